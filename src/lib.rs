@@ -9,7 +9,10 @@
 #[cfg(feature = "gpu")]
 pub mod app;
 pub mod geom;
+pub mod interact;
+pub mod jobs;
 pub mod mesh;
 pub mod partition;
+pub mod plan;
 #[cfg(feature = "gpu")]
 pub mod render;

@@ -1,0 +1,471 @@
+//! The panel's UI (egui): tool palette, Partition, job progress, strategies, undo and
+//! redo, the volumes table and the region list with show / ghost / hide toggles.
+//!
+//! [`PanelDriver`] runs egui headless on the panel's pixel size; the pen's
+//! [`PanelEvent`]s are its pointer. Every widget that takes a click is recorded by
+//! name with its rectangle ([`PanelDriver::widget`]), so sessions can be synthesised
+//! by pointing the pen at named buttons and tests can click them.
+
+use std::collections::BTreeMap;
+
+use egui::{Color32, Pos2, Rect, RichText};
+
+use super::tools::ToolKind;
+use super::PanelEvent;
+use crate::jobs::Preview;
+use crate::plan::{Plan, ViewRegion, Visibility, Volumes};
+
+/// The panel image's size in pixels (one egui point per pixel).
+pub const PANEL_PIXELS: (u32, u32) = (500, 360);
+
+/// Rows of the region list shown at most (the rest are summarised).
+const MAX_ROWS: usize = 8;
+
+/// What the panel asks the client to do.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Command {
+    /// Place a new tool of this kind (replacing one not yet partitioned).
+    AddTool(ToolKind),
+    /// Partition with the placed tool.
+    Partition,
+    /// Remove the placed tool.
+    DiscardTool,
+    /// Show, ghost or hide a region of the view.
+    SetVisibility {
+        /// The region's key in the view.
+        key: u64,
+        /// How to draw it.
+        mode: Visibility,
+    },
+    /// Switch the view to a strategy (`None`: the trunk).
+    SetStrategy(Option<usize>),
+    /// Start a new strategy (and switch to it).
+    NewStrategy,
+    /// Undo the last change.
+    Undo,
+    /// Redo.
+    Redo,
+}
+
+/// State of the partition jobs, as shown on the panel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct JobStatus {
+    /// Requests not finished.
+    pub running: usize,
+    /// Progress of the current one (0..1).
+    pub progress: f32,
+    /// The last error, shown until the next successful job.
+    pub error: Option<String>,
+    /// Duration of the last finished job, milliseconds.
+    pub last_ms: Option<f64>,
+}
+
+/// Everything the panel shows.
+pub struct PanelModel<'a> {
+    /// The plan.
+    pub plan: &'a Plan,
+    /// The view's regions.
+    pub regions: &'a [ViewRegion],
+    /// Their colours (linear RGBA, as drawn).
+    pub colors: &'a [[f32; 4]],
+    /// Volumes table.
+    pub volumes: Volumes,
+    /// Jobs.
+    pub job: &'a JobStatus,
+    /// The live preview of the placed tool.
+    pub preview: Option<&'a Preview>,
+    /// Whether undo / redo are possible.
+    pub undo_redo: (bool, bool),
+}
+
+/// Runs the panel's egui frames.
+pub struct PanelDriver {
+    ctx: egui::Context,
+    pixels: (u32, u32),
+    layout: BTreeMap<String, Rect>,
+}
+
+impl Default for PanelDriver {
+    fn default() -> Self {
+        PanelDriver::new(PANEL_PIXELS)
+    }
+}
+
+fn ml(mm3: f64) -> String {
+    format!("{:.1} mL", mm3 / 1000.0)
+}
+
+fn srgb(c: [f32; 4]) -> Color32 {
+    let e = |x: f32| {
+        let x = x.clamp(0.0, 1.0);
+        let s = if x <= 0.003_130_8 {
+            12.92 * x
+        } else {
+            1.055 * x.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round() as u8
+    };
+    Color32::from_rgb(e(c[0]), e(c[1]), e(c[2]))
+}
+
+impl PanelDriver {
+    /// A driver for a panel image of `pixels`.
+    pub fn new(pixels: (u32, u32)) -> PanelDriver {
+        let ctx = egui::Context::default();
+        // Deterministic replays: no fades.
+        ctx.global_style_mut(|s| s.animation_time = 0.0);
+        PanelDriver {
+            ctx,
+            pixels,
+            layout: BTreeMap::new(),
+        }
+    }
+
+    /// The egui context (to tessellate the output).
+    pub fn context(&self) -> &egui::Context {
+        &self.ctx
+    }
+
+    /// The panel image size.
+    pub fn pixels(&self) -> (u32, u32) {
+        self.pixels
+    }
+
+    /// Centre of the named widget in the last frame (pixels), e.g. `"tool.sphere"`,
+    /// `"partition"`, `"undo"`, `"strategy.new"`, `"strategy.0"`, `"strategy.trunk"`,
+    /// `"region.<name>.hide"`.
+    pub fn widget(&self, name: &str) -> Option<(f32, f32)> {
+        self.layout.get(name).map(|r| (r.center().x, r.center().y))
+    }
+
+    /// Names of the clickable widgets of the last frame.
+    pub fn widget_names(&self) -> Vec<String> {
+        self.layout.keys().cloned().collect()
+    }
+
+    /// One UI frame at time `t` (seconds) with the pen's events; returns the commands
+    /// clicked and egui's output (for the renderer).
+    pub fn run(
+        &mut self,
+        t: f64,
+        events: &[PanelEvent],
+        model: &PanelModel<'_>,
+    ) -> (Vec<Command>, egui::FullOutput) {
+        let mut raw = egui::RawInput {
+            screen_rect: Some(Rect::from_min_size(
+                Pos2::ZERO,
+                egui::vec2(self.pixels.0 as f32, self.pixels.1 as f32),
+            )),
+            time: Some(t),
+            ..Default::default()
+        };
+        raw.viewports
+            .entry(egui::ViewportId::ROOT)
+            .or_default()
+            .native_pixels_per_point = Some(1.0);
+        for e in events {
+            let button = |pos: (f32, f32), pressed: bool| egui::Event::PointerButton {
+                pos: Pos2::new(pos.0, pos.1),
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: egui::Modifiers::NONE,
+            };
+            raw.events.push(match *e {
+                PanelEvent::Move(x, y) => egui::Event::PointerMoved(Pos2::new(x, y)),
+                PanelEvent::Press(x, y) => button((x, y), true),
+                PanelEvent::Release(x, y) => button((x, y), false),
+                PanelEvent::Leave => egui::Event::PointerGone,
+            });
+        }
+        let mut commands = Vec::new();
+        let mut layout = BTreeMap::new();
+        let out = self.ctx.run_ui(raw, |ui| {
+            egui::CentralPanel::default().show(ui, |ui| {
+                contents(ui, model, &mut commands, &mut layout);
+            });
+        });
+        self.layout = layout;
+        (commands, out)
+    }
+}
+
+/// Adds a button, records it by name, and pushes `cmd` when clicked.
+fn button(
+    ui: &mut egui::Ui,
+    name: &str,
+    widget: impl egui::Widget,
+    cmd: Command,
+    commands: &mut Vec<Command>,
+    layout: &mut BTreeMap<String, Rect>,
+) {
+    let r = ui.add(widget);
+    layout.insert(name.to_string(), r.rect);
+    if r.clicked() {
+        commands.push(cmd);
+    }
+}
+
+fn contents(
+    ui: &mut egui::Ui,
+    m: &PanelModel<'_>,
+    commands: &mut Vec<Command>,
+    layout: &mut BTreeMap<String, Rect>,
+) {
+    ui.horizontal(|ui| {
+        for k in ToolKind::ALL {
+            let name = format!("tool.{}", k.label().to_lowercase());
+            button(
+                ui,
+                &name,
+                egui::Button::new(k.label()),
+                Command::AddTool(k),
+                commands,
+                layout,
+            );
+        }
+        let has_tool = m.plan.pending.is_some();
+        button(
+            ui,
+            "partition",
+            egui::Button::new(RichText::new("Partition").strong()).fill(if has_tool {
+                Color32::from_rgb(40, 110, 60)
+            } else {
+                Color32::from_gray(60)
+            }),
+            Command::Partition,
+            commands,
+            layout,
+        );
+        button(
+            ui,
+            "discard",
+            egui::Button::new("Discard"),
+            Command::DiscardTool,
+            commands,
+            layout,
+        );
+    });
+    ui.horizontal(|ui| {
+        let (u, r) = m.undo_redo;
+        button(
+            ui,
+            "undo",
+            egui::Button::new("Undo").selected(false).sense(if u {
+                egui::Sense::click()
+            } else {
+                egui::Sense::hover()
+            }),
+            Command::Undo,
+            commands,
+            layout,
+        );
+        button(
+            ui,
+            "redo",
+            egui::Button::new("Redo").sense(if r {
+                egui::Sense::click()
+            } else {
+                egui::Sense::hover()
+            }),
+            Command::Redo,
+            commands,
+            layout,
+        );
+        ui.separator();
+        button(
+            ui,
+            "strategy.trunk",
+            egui::Button::selectable(m.plan.active.is_none(), "Trunk"),
+            Command::SetStrategy(None),
+            commands,
+            layout,
+        );
+        for (i, s) in m.plan.strategies.iter().enumerate() {
+            button(
+                ui,
+                &format!("strategy.{i}"),
+                egui::Button::selectable(m.plan.active == Some(i), s.name.as_str()),
+                Command::SetStrategy(Some(i)),
+                commands,
+                layout,
+            );
+        }
+        button(
+            ui,
+            "strategy.new",
+            egui::Button::new("+ Strategy"),
+            Command::NewStrategy,
+            commands,
+            layout,
+        );
+    });
+    let job = m.job;
+    if job.running > 0 {
+        ui.add(
+            egui::ProgressBar::new(job.progress)
+                .text(format!("partitioning… ({} queued)", job.running))
+                .desired_width(ui.available_width()),
+        );
+    } else if let Some(e) = &job.error {
+        ui.colored_label(Color32::from_rgb(230, 90, 80), e);
+    } else if let Some(ms) = job.last_ms {
+        ui.label(format!(
+            "last partition {ms:.0} ms · {} operations",
+            m.plan.ops.len()
+        ));
+    } else {
+        ui.label(format!("{} operations", m.plan.ops.len()));
+    }
+    match (&m.plan.pending, m.preview) {
+        (Some(_), Some(p)) => {
+            ui.label(format!(
+                "preview: {} inside the tool, tumour {}",
+                ml(p.inside_volume),
+                ml(p.inside_tumour)
+            ));
+        }
+        (Some(t), None) => {
+            ui.label(format!("placed: {}", t.describe()));
+        }
+        _ => {
+            ui.label("pick a tool, place it with the pen, then Partition");
+        }
+    }
+    ui.separator();
+    let v = m.volumes;
+    ui.label(format!(
+        "resected {} · remnant {} ({:.1} %) · tumour left {}",
+        ml(v.resected),
+        ml(v.remnant),
+        v.remnant_percent,
+        ml(v.tumour_in_remnant)
+    ));
+    egui::Grid::new("regions").striped(true).show(ui, |ui| {
+        for (i, r) in m.regions.iter().take(MAX_ROWS).enumerate() {
+            let color = m.colors.get(i).copied().unwrap_or([0.7, 0.7, 0.7, 1.0]);
+            ui.label(RichText::new("■").color(srgb(color)));
+            ui.label(if r.name.is_empty() {
+                "organ"
+            } else {
+                r.name.as_str()
+            });
+            ui.label(ml(r.volume));
+            ui.label(if r.tumour_volume > 0.0 {
+                format!("tumour {}", ml(r.tumour_volume))
+            } else {
+                String::new()
+            });
+            ui.horizontal(|ui| {
+                for (mode, label, tag) in [
+                    (Visibility::Shown, "Show", "show"),
+                    (Visibility::Ghosted, "Ghost", "ghost"),
+                    (Visibility::Hidden, "Hide", "hide"),
+                ] {
+                    button(
+                        ui,
+                        &format!("region.{}.{tag}", r.name),
+                        egui::Button::selectable(r.visibility == mode, label),
+                        Command::SetVisibility { key: r.key, mode },
+                        commands,
+                        layout,
+                    );
+                }
+            });
+            ui.end_row();
+        }
+    });
+    if m.regions.len() > MAX_ROWS {
+        ui.label(format!("… and {} more regions", m.regions.len() - MAX_ROWS));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::partition::tool::Tool;
+
+    fn model<'a>(plan: &'a Plan, regions: &'a [ViewRegion], job: &'a JobStatus) -> PanelModel<'a> {
+        PanelModel {
+            plan,
+            regions,
+            colors: &[],
+            volumes: Volumes::default(),
+            job,
+            preview: None,
+            undo_redo: (true, false),
+        }
+    }
+
+    /// One frame; its texture changes are dropped (no renderer here).
+    fn run(d: &mut PanelDriver, t: f64, events: &[PanelEvent], m: &PanelModel<'_>) -> Vec<Command> {
+        let (c, mut out) = d.run(t, events, m);
+        out.textures_delta.clear();
+        c
+    }
+
+    fn click(d: &mut PanelDriver, t: f64, name: &str, m: &PanelModel<'_>) -> Vec<Command> {
+        let (x, y) = d
+            .widget(name)
+            .unwrap_or_else(|| panic!("no widget {name}: {:?}", d.widget_names()));
+        let c1 = run(d, t, &[PanelEvent::Move(x, y), PanelEvent::Press(x, y)], m);
+        let c2 = run(d, t + 0.1, &[PanelEvent::Release(x, y)], m);
+        [c1, c2].concat()
+    }
+
+    #[test]
+    fn pen_on_a_panel_button_clicks_it() {
+        let mut plan = Plan::default();
+        plan.pending = Some(Tool::Sphere {
+            center: [0.0; 3],
+            radius: 1.0,
+        });
+        let regions = [ViewRegion {
+            key: 0,
+            name: "0".into(),
+            tets: 1,
+            volume: 1000.0,
+            tumour_volume: 0.0,
+            visibility: Visibility::Shown,
+        }];
+        let job = JobStatus::default();
+        let m = model(&plan, &regions, &job);
+        let mut d = PanelDriver::default();
+        for k in 0..2 {
+            run(&mut d, k as f64 * 0.02, &[], &m);
+        }
+        assert_eq!(
+            click(&mut d, 1.0, "partition", &m),
+            vec![Command::Partition]
+        );
+        assert_eq!(
+            click(&mut d, 2.0, "tool.cylinder", &m),
+            vec![Command::AddTool(ToolKind::Cylinder)]
+        );
+        assert_eq!(
+            click(&mut d, 3.0, "region.0.hide", &m),
+            vec![Command::SetVisibility {
+                key: 0,
+                mode: Visibility::Hidden
+            }]
+        );
+        assert_eq!(click(&mut d, 4.0, "undo", &m), vec![Command::Undo]);
+        // Redo is disabled: clicking it does nothing.
+        assert!(click(&mut d, 5.0, "redo", &m).is_empty());
+        // A press on one button released on another is no click.
+        let (a, b) = (d.widget("undo").unwrap(), d.widget("partition").unwrap());
+        let c1 = run(
+            &mut d,
+            6.0,
+            &[PanelEvent::Move(a.0, a.1), PanelEvent::Press(a.0, a.1)],
+            &m,
+        );
+        let c2 = run(
+            &mut d,
+            6.1,
+            &[PanelEvent::Move(b.0, b.1), PanelEvent::Release(b.0, b.1)],
+            &m,
+        );
+        assert!(c1.is_empty() && c2.is_empty(), "{c1:?} {c2:?}");
+    }
+}

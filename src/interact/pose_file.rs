@@ -1,0 +1,594 @@
+//! Pose files: recorded device poses and buttons, replayed deterministically.
+//!
+//! Format (version 1), JSON Lines, UTF-8. Line 1 is the header:
+//!
+//! ```json
+//! {"format":"resect-poses","version":1,"units":"m","space":"world",
+//!  "devices":["head","pen","panel"],"mesh":"phantom:50000","note":"..."}
+//! ```
+//!
+//! `units` must be `"m"` and `space` `"world"` (metres, y up; see
+//! [`WorldFromMesh`](super::WorldFromMesh) for where the organ sits). `devices` lists
+//! the tracked devices the file has (any of head, pen, panel). `mesh` (optional) names
+//! the mesh the session was made for, in the CLI's form (`phantom:N` or a path).
+//! Every further line is one sample:
+//!
+//! ```json
+//! {"t":0.5,"head":{"p":[0,1.6,0],"q":[0,0,0,1]},"pen":{"p":[...],"q":[...]},
+//!  "panel":null,"buttons":{"tip":false,"secondary":false}}
+//! ```
+//!
+//! `t` is seconds and strictly increases; `p` a position in metres; `q` a unit
+//! quaternion `[x, y, z, w]` (|q| within 1e-3 of 1); a listed device that is absent or
+//! `null` is untracked in that sample. Empty lines are allowed.
+//!
+//! Sampling at time t: positions are interpolated linearly and orientations by slerp
+//! between the samples around t when both track the device (else the earlier
+//! sample's value holds); buttons hold the state of the last sample at or before t,
+//! and every change of state is an edge at that sample's exact time, so a click
+//! shorter than a frame is never lost.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use super::pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, PoseSource};
+
+/// The `format` value of a pose file's header.
+pub const FORMAT: &str = "resect-poses";
+/// The version this build reads and writes.
+pub const VERSION: u64 = 1;
+
+/// A pose file that could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PoseFileError {
+    /// The file could not be opened or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A line is malformed.
+    #[error("{path}:{line}: {msg}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What was wrong and what was expected.
+        msg: String,
+    },
+}
+
+/// The header of a pose file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Always [`VERSION`].
+    pub version: u64,
+    /// Always `"m"`.
+    pub units: String,
+    /// Always `"world"`.
+    pub space: String,
+    /// Devices present (head, pen, panel).
+    pub devices: Vec<String>,
+    /// The mesh the session was made for (`phantom:N` or a path), if stated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
+    /// Free text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+impl Header {
+    /// A version-1 header for the three devices.
+    pub fn new(mesh: Option<String>, note: Option<String>) -> Header {
+        Header {
+            format: FORMAT.into(),
+            version: VERSION,
+            units: "m".into(),
+            space: "world".into(),
+            devices: ["head", "pen", "panel"].map(String::from).to_vec(),
+            mesh,
+            note,
+        }
+    }
+}
+
+/// One sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    /// Seconds.
+    pub t: f64,
+    /// `world_from_head`.
+    pub head: Option<Pose>,
+    /// `world_from_pen`.
+    pub pen: Option<Pose>,
+    /// `world_from_panel`.
+    pub panel: Option<Pose>,
+    /// Button state.
+    pub buttons: Buttons,
+}
+
+/// A parsed pose file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseFile {
+    /// The header.
+    pub header: Header,
+    /// Samples, strictly increasing in time (at least one).
+    pub samples: Vec<Sample>,
+}
+
+const DEVICES: [&str; 3] = ["head", "pen", "panel"];
+
+impl PoseFile {
+    /// Reads and checks a pose file.
+    pub fn read(path: impl AsRef<Path>) -> Result<PoseFile, PoseFileError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| PoseFileError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        PoseFile::parse(&text, path)
+    }
+
+    /// Parses pose-file text; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<PoseFile, PoseFileError> {
+        let err = |line: usize, msg: String| PoseFileError::Parse {
+            path: path.to_path_buf(),
+            line,
+            msg,
+        };
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .map(|(i, l)| (i + 1, l.trim()))
+            .filter(|(_, l)| !l.is_empty());
+        let (hl, htext) = lines
+            .next()
+            .ok_or_else(|| err(1, "empty file: expected a header line".into()))?;
+        let hv: Value = serde_json::from_str(htext)
+            .map_err(|e| err(hl, format!("header is not JSON ({e})")))?;
+        if hv.get("format").and_then(Value::as_str) != Some(FORMAT) {
+            return Err(err(
+                hl,
+                format!(
+                    "header format is {}, expected \"{FORMAT}\"",
+                    field(&hv, "format")
+                ),
+            ));
+        }
+        match hv.get("version").and_then(Value::as_u64) {
+            Some(VERSION) => {}
+            _ => {
+                return Err(err(
+                    hl,
+                    format!(
+                        "unsupported version {}, this build reads version {VERSION}",
+                        field(&hv, "version")
+                    ),
+                ))
+            }
+        }
+        let header: Header =
+            serde_json::from_value(hv).map_err(|e| err(hl, format!("header: {e}")))?;
+        if header.units != "m" {
+            return Err(err(
+                hl,
+                format!("units \"{}\", expected \"m\"", header.units),
+            ));
+        }
+        if header.space != "world" {
+            return Err(err(
+                hl,
+                format!("space \"{}\", expected \"world\"", header.space),
+            ));
+        }
+        for d in &header.devices {
+            if !DEVICES.contains(&d.as_str()) {
+                return Err(err(
+                    hl,
+                    format!("unknown device \"{d}\", expected head, pen or panel"),
+                ));
+            }
+        }
+        let mut samples: Vec<Sample> = Vec::new();
+        for (ln, l) in lines {
+            let v: Value = serde_json::from_str(l).map_err(|e| {
+                err(
+                    ln,
+                    format!("not a JSON sample ({e}): a truncated line, a missing brace, or a non-number such as NaN?"),
+                )
+            })?;
+            let s = parse_sample(&v, &header.devices).map_err(|m| err(ln, m))?;
+            if let Some(prev) = samples.last() {
+                if s.t <= prev.t {
+                    return Err(err(
+                        ln,
+                        format!(
+                            "time {} does not increase (previous sample at {}); times must strictly increase",
+                            s.t, prev.t
+                        ),
+                    ));
+                }
+            }
+            samples.push(s);
+        }
+        if samples.is_empty() {
+            return Err(err(hl, "no samples after the header".into()));
+        }
+        Ok(PoseFile { header, samples })
+    }
+
+    /// Writes the file (header and samples).
+    pub fn write(&self, path: impl AsRef<Path>) -> Result<(), PoseFileError> {
+        let path = path.as_ref();
+        let io = |source| PoseFileError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut w = PoseWriter::create(path, &self.header)?;
+        for s in &self.samples {
+            w.push(s).map_err(io)?;
+        }
+        w.finish().map_err(io)
+    }
+
+    /// The sample time span.
+    pub fn duration(&self) -> f64 {
+        self.samples.last().map_or(0.0, |s| s.t) - self.samples[0].t
+    }
+}
+
+fn field(v: &Value, k: &str) -> String {
+    v.get(k).map_or("missing".into(), |x| x.to_string())
+}
+
+fn finite3(v: &Value, what: &str) -> Result<[f64; 3], String> {
+    let a = v
+        .as_array()
+        .filter(|a| a.len() == 3)
+        .ok_or_else(|| format!("{what}: expected an array of 3 numbers, found {v}"))?;
+    let mut out = [0.0; 3];
+    for (k, x) in a.iter().enumerate() {
+        out[k] = x
+            .as_f64()
+            .filter(|f| f.is_finite())
+            .ok_or_else(|| format!("{what}[{k}]: expected a finite number, found {x}"))?;
+    }
+    Ok(out)
+}
+
+fn parse_pose(v: &Value, dev: &str) -> Result<Option<Pose>, String> {
+    if v.is_null() {
+        return Ok(None);
+    }
+    let p = finite3(
+        v.get("p").ok_or_else(|| format!("{dev}: missing \"p\""))?,
+        &format!("{dev}.p"),
+    )?;
+    let qv = v.get("q").ok_or_else(|| format!("{dev}: missing \"q\""))?;
+    let qa = qv
+        .as_array()
+        .filter(|a| a.len() == 4)
+        .ok_or_else(|| format!("{dev}.q: expected [x, y, z, w], found {qv}"))?;
+    let mut q = [0.0f64; 4];
+    for (k, x) in qa.iter().enumerate() {
+        q[k] = x
+            .as_f64()
+            .filter(|f| f.is_finite())
+            .ok_or_else(|| format!("{dev}.q[{k}]: expected a finite number, found {x}"))?;
+    }
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(format!(
+            "{dev}.q has length {n:.6}, expected a unit quaternion (within 1e-3)"
+        ));
+    }
+    Ok(Some(Pose::new(
+        Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32),
+        Quat::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32).normalize(),
+    )))
+}
+
+fn parse_sample(v: &Value, devices: &[String]) -> Result<Sample, String> {
+    let obj = v
+        .as_object()
+        .ok_or_else(|| format!("expected a JSON object per sample, found {v}"))?;
+    let t = obj
+        .get("t")
+        .ok_or("missing time \"t\"")?
+        .as_f64()
+        .filter(|t| t.is_finite())
+        .ok_or_else(|| format!("\"t\": expected a finite number, found {}", obj["t"]))?;
+    let mut s = Sample {
+        t,
+        ..Sample::default()
+    };
+    for (k, x) in obj {
+        match k.as_str() {
+            "t" | "buttons" => {}
+            d if DEVICES.contains(&d) => {
+                if !devices.iter().any(|h| h == d) {
+                    return Err(format!("device \"{d}\" is not listed in the header"));
+                }
+                let pose = parse_pose(x, d)?;
+                match d {
+                    "head" => s.head = pose,
+                    "pen" => s.pen = pose,
+                    _ => s.panel = pose,
+                }
+            }
+            other => return Err(format!("unknown key \"{other}\" in a sample")),
+        }
+    }
+    if let Some(b) = obj.get("buttons") {
+        let flag = |name: &str| -> Result<bool, String> {
+            match b.get(name) {
+                None => Ok(false),
+                Some(Value::Bool(x)) => Ok(*x),
+                Some(x) => Err(format!("buttons.{name}: expected true or false, found {x}")),
+            }
+        };
+        s.buttons = Buttons {
+            tip: flag("tip")?,
+            secondary: flag("secondary")?,
+        };
+    }
+    Ok(s)
+}
+
+fn pose_json(p: &Option<Pose>) -> Value {
+    match p {
+        None => Value::Null,
+        Some(p) => serde_json::json!({
+            "p": p.position.to_array(),
+            "q": p.orientation.to_array(),
+        }),
+    }
+}
+
+/// Writes a pose file line by line (for recording a live source).
+pub struct PoseWriter {
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl PoseWriter {
+    /// Creates the file and writes the header.
+    pub fn create(path: &Path, header: &Header) -> Result<PoseWriter, PoseFileError> {
+        let io = |source| PoseFileError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let f = std::fs::File::create(path).map_err(io)?;
+        let mut out = std::io::BufWriter::new(f);
+        let h = serde_json::to_string(header).expect("a header serializes");
+        writeln!(out, "{h}").map_err(io)?;
+        Ok(PoseWriter { out })
+    }
+
+    /// Appends a sample.
+    pub fn push(&mut self, s: &Sample) -> std::io::Result<()> {
+        let v = serde_json::json!({
+            "t": s.t,
+            "head": pose_json(&s.head),
+            "pen": pose_json(&s.pen),
+            "panel": pose_json(&s.panel),
+            "buttons": {"tip": s.buttons.tip, "secondary": s.buttons.secondary},
+        });
+        writeln!(self.out, "{v}")
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// Replays a [`PoseFile`] as a [`PoseSource`].
+pub struct PoseFileSource {
+    file: PoseFile,
+    /// Time of the previous request (edges after it are reported next).
+    last_t: Option<f64>,
+}
+
+impl PoseFileSource {
+    /// A source over `file`.
+    pub fn new(file: PoseFile) -> PoseFileSource {
+        PoseFileSource { file, last_t: None }
+    }
+
+    /// The file being replayed.
+    pub fn file(&self) -> &PoseFile {
+        &self.file
+    }
+
+    /// Index of the last sample at or before `t` (0 before the first).
+    fn index_at(&self, t: f64) -> usize {
+        self.file
+            .samples
+            .partition_point(|s| s.t <= t)
+            .saturating_sub(1)
+    }
+
+    /// The pose of one device at `t`.
+    fn device_at(&self, t: f64, get: impl Fn(&Sample) -> Option<Pose>) -> Option<Pose> {
+        let s = &self.file.samples;
+        let i = self.index_at(t);
+        let a = get(&s[i])?;
+        match s.get(i + 1).and_then(|n| get(n).map(|b| (n.t, b))) {
+            Some((tb, b)) if t > s[i].t => {
+                let f = ((t - s[i].t) / (tb - s[i].t)).clamp(0.0, 1.0) as f32;
+                Some(a.interpolate(&b, f))
+            }
+            _ => Some(a),
+        }
+    }
+
+    /// Pen pose at `t`.
+    pub fn pen_at(&self, t: f64) -> Option<Pose> {
+        self.device_at(t, |s| s.pen)
+    }
+}
+
+impl PoseSource for PoseFileSource {
+    fn frame(&mut self, t: f64) -> InputFrame {
+        let s = &self.file.samples;
+        let mut edges = Vec::new();
+        let from = self.last_t.unwrap_or(f64::NEG_INFINITY);
+        let start = s.partition_point(|x| x.t <= from);
+        for i in start..s.len() {
+            if s[i].t > t {
+                break;
+            }
+            let prev = if i == 0 {
+                Buttons::default()
+            } else {
+                s[i - 1].buttons
+            };
+            for (button, was, now) in [
+                (Button::Tip, prev.tip, s[i].buttons.tip),
+                (Button::Secondary, prev.secondary, s[i].buttons.secondary),
+            ] {
+                if was != now {
+                    edges.push(ButtonEdge {
+                        t: s[i].t,
+                        button,
+                        pressed: now,
+                        pen: s[i].pen,
+                    });
+                }
+            }
+        }
+        self.last_t = Some(t);
+        let i = self.index_at(t);
+        let buttons = if t < s[0].t {
+            Buttons::default()
+        } else {
+            s[i].buttons
+        };
+        InputFrame {
+            t,
+            head: self.device_at(t, |x| x.head),
+            pen: self.device_at(t, |x| x.pen),
+            panel: self.device_at(t, |x| x.panel),
+            buttons,
+            edges,
+        }
+    }
+
+    fn end_time(&self) -> Option<f64> {
+        self.file.samples.last().map(|s| s.t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADER: &str = r#"{"format":"resect-poses","version":1,"units":"m","space":"world","devices":["head","pen","panel"]}"#;
+
+    fn parse(body: &str) -> Result<PoseFile, PoseFileError> {
+        PoseFile::parse(&format!("{HEADER}\n{body}"), Path::new("s.poses"))
+    }
+
+    fn msg(r: Result<PoseFile, PoseFileError>) -> String {
+        r.expect_err("must fail").to_string()
+    }
+
+    const S0: &str = r#"{"t":0,"pen":{"p":[0,0,0],"q":[0,0,0,1]},"buttons":{"tip":false}}"#;
+    const S1: &str =
+        r#"{"t":1,"pen":{"p":[1,0,0],"q":[0,0.7071068,0,0.7071068]},"buttons":{"tip":true}}"#;
+
+    #[test]
+    fn interpolates_and_reports_exact_edges() {
+        let f = parse(&format!("{S0}\n{S1}\n")).unwrap();
+        let mut src = PoseFileSource::new(f);
+        let a = src.frame(0.25);
+        assert!(a.edges.is_empty());
+        let pen = a.pen.unwrap();
+        assert!((pen.position.x - 0.25).abs() < 1e-6);
+        let angle = pen.orientation.angle_between(Quat::IDENTITY);
+        assert!((angle - std::f32::consts::FRAC_PI_2 * 0.25).abs() < 1e-4);
+        assert!(!a.buttons.tip && a.head.is_none());
+        let b = src.frame(2.0);
+        assert_eq!(b.edges.len(), 1);
+        assert_eq!(b.edges[0].t, 1.0);
+        assert!(b.edges[0].pressed && b.buttons.tip);
+        // The same window twice reports nothing new.
+        assert!(src.frame(2.0).edges.is_empty());
+    }
+
+    #[test]
+    fn a_click_inside_one_frame_gives_both_edges() {
+        let body = [
+            S0.to_string(),
+            S0.replace("\"t\":0", "\"t\":0.01").replace("false", "true"),
+            S0.replace("\"t\":0", "\"t\":0.02"),
+        ]
+        .join("\n");
+        let mut src = PoseFileSource::new(parse(&body).unwrap());
+        let f = src.frame(0.05);
+        let kinds: Vec<(f64, bool)> = f.edges.iter().map(|e| (e.t, e.pressed)).collect();
+        assert_eq!(kinds, vec![(0.01, true), (0.02, false)]);
+        assert!(!f.buttons.tip);
+    }
+
+    #[test]
+    fn round_trips_through_the_writer() {
+        let f = parse(&format!("{S0}\n{S1}\n")).unwrap();
+        let dir = std::env::temp_dir().join(format!("resect-poses-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("rt.poses");
+        f.write(&path).unwrap();
+        let g = PoseFile::read(&path).unwrap();
+        assert_eq!(f, g);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_input_names_the_line() {
+        let wrong_version = PoseFile::parse(
+            &HEADER.replace("\"version\":1", "\"version\":7"),
+            Path::new("s.poses"),
+        );
+        assert!(msg(wrong_version).contains("s.poses:1: unsupported version 7"));
+        let m = msg(parse(&format!("{S1}\n{S0}\n")));
+        assert!(
+            m.contains("s.poses:3:") && m.contains("does not increase"),
+            "{m}"
+        );
+        let m = msg(parse(&S0.replace("[0,0,0]", "[0,NaN,0]")));
+        assert!(m.contains("s.poses:2:"), "{m}");
+        let m = msg(parse(&S0.replace("[0,0,0,1]", "[0,0,0,2]")));
+        assert!(
+            m.contains("s.poses:2:") && m.contains("unit quaternion"),
+            "{m}"
+        );
+        let m = msg(parse(&format!("{S0}\n{}", &S1[..30])));
+        assert!(m.contains("s.poses:3:") && m.contains("truncated"), "{m}");
+        let m = msg(parse(&S0.replace("\"t\":0", "\"t\":\"soon\"")));
+        assert!(m.contains("s.poses:2:") && m.contains("\"t\""), "{m}");
+        let m = msg(parse(&S0.replace("pen", "hand")));
+        assert!(m.contains("unknown key \"hand\""), "{m}");
+        let m = msg(parse(""));
+        assert!(m.contains("no samples"), "{m}");
+        let m = msg(PoseFile::parse(
+            &HEADER.replace("\"m\"", "\"mm\""),
+            Path::new("s.poses"),
+        ));
+        assert!(m.contains("units \"mm\""), "{m}");
+        let m = msg(PoseFile::parse(
+            "{\"format\":\"other\"}",
+            Path::new("s.poses"),
+        ));
+        assert!(m.contains("expected \"resect-poses\""), "{m}");
+    }
+}

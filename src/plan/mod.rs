@@ -1,0 +1,480 @@
+//! The plan document: the ordered operations, the strategies they belong to, what is
+//! shown of each region, the tool being placed, and undo/redo over all of it.
+//!
+//! Strategies: every operation belongs to the common trunk (`strategy: None`) or to
+//! one strategy. The active strategy's operations and the trunk's are the *active
+//! bits*; the others are don't-care bits, so switching strategies only re-groups
+//! regions (a region of the view is a leaf code masked by the active bits) and no
+//! geometry is recomputed. Visibility is kept per strategy, keyed by the masked code.
+//!
+//! Resected and remnant: the regions the surgeon hides are the ones taken out (hiding
+//! simulates the resection, as in the paper); shown and ghosted regions are the
+//! remnant.
+#![forbid(unsafe_code)]
+
+use serde::{Deserialize, Serialize};
+
+use crate::geom::KahanSum;
+use crate::partition::region::RegionStats;
+use crate::partition::tool::Tool;
+use crate::partition::MAX_OPS;
+
+/// How a region is drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Visibility {
+    /// Drawn opaque.
+    #[default]
+    Shown,
+    /// Drawn translucent.
+    Ghosted,
+    /// Not drawn (counted as resected).
+    Hidden,
+}
+
+/// One operation of the plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanOp {
+    /// The cutting tool.
+    pub tool: Tool,
+    /// The strategy it belongs to (`None`: the common trunk).
+    pub strategy: Option<usize>,
+}
+
+/// An alternative resection strategy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Strategy {
+    /// Shown on the panel.
+    pub name: String,
+}
+
+/// Visibility of one region in one strategy's view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct VisibilityEntry {
+    /// The view (`None`: trunk only).
+    pub strategy: Option<usize>,
+    /// The region: a leaf code masked by that view's active bits.
+    pub key: u64,
+    /// How it is drawn.
+    pub mode: Visibility,
+}
+
+/// The plan document.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Operations in order; operation k is bit k of every location code.
+    pub ops: Vec<PlanOp>,
+    /// Strategies.
+    pub strategies: Vec<Strategy>,
+    /// The active strategy (`None`: only the trunk's operations are active).
+    pub active: Option<usize>,
+    /// Non-default visibilities.
+    pub visibility: Vec<VisibilityEntry>,
+    /// The tool being placed (not yet partitioned).
+    pub pending: Option<Tool>,
+}
+
+/// A plan change that is refused, with why.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum PlanError {
+    /// The plan is full.
+    #[error("the plan holds at most {MAX_OPS} operations")]
+    Full,
+    /// There is no tool to partition with.
+    #[error("no tool placed: pick one from the palette first")]
+    NoPendingTool,
+    /// A strategy index out of range.
+    #[error("no strategy {0}")]
+    NoStrategy(usize),
+}
+
+impl Plan {
+    /// The operations' tools in order (what the partition applies).
+    pub fn tools(&self) -> Vec<Tool> {
+        self.ops.iter().map(|o| o.tool.clone()).collect()
+    }
+
+    /// Bits of the operations active in the current view.
+    pub fn active_mask(&self) -> u64 {
+        self.mask_for(self.active)
+    }
+
+    /// Bits of the operations active in the view of `strategy`.
+    pub fn mask_for(&self, strategy: Option<usize>) -> u64 {
+        self.ops
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.strategy.is_none() || o.strategy == strategy)
+            .fold(0, |m, (k, _)| m | 1 << k)
+    }
+
+    /// The view's region of a leaf code.
+    pub fn key(&self, code: u64) -> u64 {
+        code & self.active_mask()
+    }
+
+    /// How the region with view key `key` is drawn in the current view.
+    pub fn visibility_of(&self, key: u64) -> Visibility {
+        self.visibility
+            .iter()
+            .find(|e| e.strategy == self.active && e.key == key)
+            .map_or(Visibility::Shown, |e| e.mode)
+    }
+
+    /// Sets how the region with view key `key` is drawn in the current view.
+    pub fn set_visibility(&mut self, key: u64, mode: Visibility) {
+        let active = self.active;
+        self.visibility
+            .retain(|e| !(e.strategy == active && e.key == key));
+        if mode != Visibility::Shown {
+            self.visibility.push(VisibilityEntry {
+                strategy: active,
+                key,
+                mode,
+            });
+            self.visibility.sort_by_key(|e| (e.strategy, e.key));
+        }
+    }
+
+    /// A region's name in the view: character k is its side of operation k, `x` where
+    /// operation k is not active.
+    pub fn region_name(&self, key: u64) -> String {
+        let mask = self.active_mask();
+        (0..self.ops.len())
+            .map(|k| match (mask >> k & 1, key >> k & 1) {
+                (0, _) => 'x',
+                (_, 1) => '1',
+                _ => '0',
+            })
+            .collect()
+    }
+
+    /// Moves the pending tool into the plan as the next operation, in the active
+    /// strategy.
+    pub fn commit_pending(&mut self) -> Result<(), PlanError> {
+        if self.ops.len() >= MAX_OPS {
+            return Err(PlanError::Full);
+        }
+        let tool = self.pending.take().ok_or(PlanError::NoPendingTool)?;
+        self.ops.push(PlanOp {
+            tool,
+            strategy: self.active,
+        });
+        Ok(())
+    }
+
+    /// Adds a strategy, makes it active and returns its index.
+    pub fn new_strategy(&mut self) -> usize {
+        let i = self.strategies.len();
+        self.strategies.push(Strategy {
+            name: format!("Strategy {}", i + 1),
+        });
+        self.active = Some(i);
+        i
+    }
+
+    /// Switches the view to `strategy` (`None`: the trunk only).
+    pub fn set_active(&mut self, strategy: Option<usize>) -> Result<(), PlanError> {
+        if let Some(s) = strategy {
+            if s >= self.strategies.len() {
+                return Err(PlanError::NoStrategy(s));
+            }
+        }
+        self.active = strategy;
+        Ok(())
+    }
+
+    /// The view's regions with their figures, grouped from the leaf regions.
+    pub fn regions(&self, leaves: &[RegionStats]) -> Vec<ViewRegion> {
+        let mask = self.active_mask();
+        let mut out: Vec<(u64, usize, KahanSum, KahanSum)> = Vec::new();
+        // Leaves come sorted by code; grouping keeps that order within a key.
+        let mut keyed: Vec<(u64, &RegionStats)> =
+            leaves.iter().map(|r| (r.code & mask, r)).collect();
+        keyed.sort_by_key(|(k, r)| (*k, r.code));
+        for (key, r) in keyed {
+            if out.last().is_none_or(|l| l.0 != key) {
+                out.push((key, 0, KahanSum::default(), KahanSum::default()));
+            }
+            let e = out.last_mut().expect("just pushed");
+            e.1 += r.tets;
+            e.2.add(r.volume);
+            for (&mat, &(_, v)) in &r.materials {
+                if mat >= crate::mesh::phantom::MAT_TUMOUR {
+                    e.3.add(v);
+                }
+            }
+        }
+        out.into_iter()
+            .map(|(key, tets, v, t)| ViewRegion {
+                key,
+                name: self.region_name(key),
+                tets,
+                volume: v.value(),
+                tumour_volume: t.value(),
+                visibility: self.visibility_of(key),
+            })
+            .collect()
+    }
+}
+
+/// A region of the current view with its figures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ViewRegion {
+    /// Leaf code masked by the active bits.
+    pub key: u64,
+    /// See [`Plan::region_name`].
+    pub name: String,
+    /// Tets.
+    pub tets: usize,
+    /// Volume (mm³).
+    pub volume: f64,
+    /// Volume of tumour material in it (mm³).
+    pub tumour_volume: f64,
+    /// How it is drawn.
+    pub visibility: Visibility,
+}
+
+/// The volumes table: resected (hidden regions) and remnant (the rest).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Volumes {
+    /// Total (mm³).
+    pub total: f64,
+    /// Hidden regions (mm³).
+    pub resected: f64,
+    /// The rest (mm³).
+    pub remnant: f64,
+    /// `remnant / total` in percent.
+    pub remnant_percent: f64,
+    /// Tumour volume left in the remnant (mm³).
+    pub tumour_in_remnant: f64,
+}
+
+/// The volumes table of a view's regions.
+pub fn volumes(regions: &[ViewRegion]) -> Volumes {
+    let (mut total, mut res, mut tum) = (
+        KahanSum::default(),
+        KahanSum::default(),
+        KahanSum::default(),
+    );
+    for r in regions {
+        total.add(r.volume);
+        if r.visibility == Visibility::Hidden {
+            res.add(r.volume);
+        } else {
+            tum.add(r.tumour_volume);
+        }
+    }
+    let (total, resected) = (total.value(), res.value());
+    let remnant = total - resected;
+    Volumes {
+        total,
+        resected,
+        remnant,
+        remnant_percent: if total > 0.0 {
+            100.0 * remnant / total
+        } else {
+            0.0
+        },
+        tumour_in_remnant: tum.value(),
+    }
+}
+
+/// The plan with undo and redo. Every change goes through [`History::edit`] (one
+/// undo step) or, for a drag, [`History::checkpoint`] once and then
+/// [`History::current_mut`] for each motion.
+#[derive(Clone, Debug, Default)]
+pub struct History {
+    current: Plan,
+    undo: Vec<Plan>,
+    redo: Vec<Plan>,
+}
+
+impl History {
+    /// A history starting at `plan`.
+    pub fn new(plan: Plan) -> History {
+        History {
+            current: plan,
+            ..History::default()
+        }
+    }
+
+    /// The current plan.
+    pub fn plan(&self) -> &Plan {
+        &self.current
+    }
+
+    /// Applies `f` as one undoable step (nothing is recorded when it changes nothing
+    /// or fails; a failed change leaves the plan as it was).
+    pub fn edit<T, E>(&mut self, f: impl FnOnce(&mut Plan) -> Result<T, E>) -> Result<T, E> {
+        let mut next = self.current.clone();
+        let r = f(&mut next)?;
+        if next != self.current {
+            self.undo.push(std::mem::replace(&mut self.current, next));
+            self.redo.clear();
+        }
+        Ok(r)
+    }
+
+    /// Records the current plan as an undo step (before a drag).
+    pub fn checkpoint(&mut self) {
+        self.undo.push(self.current.clone());
+        self.redo.clear();
+    }
+
+    /// The current plan for changes not recorded on their own (during a drag).
+    pub fn current_mut(&mut self) -> &mut Plan {
+        &mut self.current
+    }
+
+    /// Steps back; false when there is nothing to undo.
+    pub fn undo(&mut self) -> bool {
+        match self.undo.pop() {
+            Some(p) => {
+                self.redo.push(std::mem::replace(&mut self.current, p));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Steps forward; false when there is nothing to redo.
+    pub fn redo(&mut self) -> bool {
+        match self.redo.pop() {
+            Some(p) => {
+                self.undo.push(std::mem::replace(&mut self.current, p));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Whether undo / redo would do something.
+    pub fn can_undo_redo(&self) -> (bool, bool) {
+        (!self.undo.is_empty(), !self.redo.is_empty())
+    }
+
+    /// Drops the last undo step when it equals the current plan (a drag that moved
+    /// nothing).
+    pub fn drop_empty_step(&mut self) {
+        if self.undo.last() == Some(&self.current) {
+            self.undo.pop();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    fn sphere(r: f64) -> Tool {
+        Tool::Sphere {
+            center: [0.0; 3],
+            radius: r,
+        }
+    }
+
+    fn leaf(code: u64, volume: f64, tumour: f64) -> RegionStats {
+        let mut materials = BTreeMap::new();
+        materials.insert(1, (1, volume - tumour));
+        if tumour > 0.0 {
+            materials.insert(2, (1, tumour));
+        }
+        RegionStats {
+            code,
+            tets: 2,
+            volume,
+            materials,
+        }
+    }
+
+    /// Trunk plane (bit 0), strategy 0 with two spheres (bits 1, 2), strategy 1 with one.
+    fn figure7() -> Plan {
+        let mut p = Plan::default();
+        p.pending = Some(sphere(1.0));
+        p.commit_pending().unwrap();
+        p.new_strategy();
+        for r in [2.0, 3.0] {
+            p.pending = Some(sphere(r));
+            p.commit_pending().unwrap();
+        }
+        p.new_strategy();
+        p.pending = Some(sphere(4.0));
+        p.commit_pending().unwrap();
+        p
+    }
+
+    #[test]
+    fn strategies_mask_their_operations() {
+        let mut p = figure7();
+        assert_eq!(p.active_mask(), 0b1001);
+        p.set_active(Some(0)).unwrap();
+        assert_eq!(p.active_mask(), 0b0111);
+        assert_eq!(p.region_name(0b0101), "101x");
+        p.set_active(None).unwrap();
+        assert_eq!(p.active_mask(), 0b0001);
+        assert_eq!(p.set_active(Some(5)), Err(PlanError::NoStrategy(5)));
+    }
+
+    #[test]
+    fn regions_group_leaves_and_volumes_follow_visibility() {
+        let mut p = figure7();
+        p.set_active(Some(1)).unwrap(); // bits 0 and 3
+        let leaves = [
+            leaf(0b0000, 10.0, 0.0),
+            leaf(0b0010, 5.0, 1.0),
+            leaf(0b1000, 3.0, 2.0),
+            leaf(0b1110, 2.0, 0.5),
+        ];
+        let regions = p.regions(&leaves);
+        let keys: Vec<(u64, f64)> = regions.iter().map(|r| (r.key, r.volume)).collect();
+        assert_eq!(keys, vec![(0b0000, 15.0), (0b1000, 5.0)]);
+        assert_eq!(regions[1].tumour_volume, 2.5);
+        p.set_visibility(0b1000, Visibility::Hidden);
+        let v = volumes(&p.regions(&leaves));
+        assert_eq!((v.total, v.resected, v.remnant), (20.0, 5.0, 15.0));
+        assert_eq!(v.remnant_percent, 75.0);
+        assert_eq!(v.tumour_in_remnant, 1.0);
+        // Visibility is per view: the other strategy's view is untouched.
+        p.set_active(Some(0)).unwrap();
+        assert!(p
+            .regions(&leaves)
+            .iter()
+            .all(|r| r.visibility == Visibility::Shown));
+        p.set_active(Some(1)).unwrap();
+        p.set_visibility(0b1000, Visibility::Shown);
+        assert!(p.visibility.is_empty());
+    }
+
+    #[test]
+    fn undo_redo_and_failed_edits() {
+        let mut h = History::new(Plan::default());
+        assert_eq!(
+            h.edit(|p| p.commit_pending()),
+            Err(PlanError::NoPendingTool)
+        );
+        assert_eq!(h.can_undo_redo(), (false, false));
+        h.edit(|p| {
+            p.pending = Some(sphere(1.0));
+            Ok::<_, PlanError>(())
+        })
+        .unwrap();
+        h.edit(|p| p.commit_pending()).unwrap();
+        assert_eq!(h.plan().ops.len(), 1);
+        assert!(h.undo());
+        assert_eq!(h.plan().ops.len(), 0);
+        assert_eq!(
+            h.plan().pending,
+            Some(sphere(1.0)),
+            "undo restores the pending tool"
+        );
+        assert!(h.redo());
+        assert_eq!(h.plan().ops.len(), 1);
+        assert!(!h.redo());
+        h.checkpoint();
+        h.drop_empty_step();
+        assert!(h.undo() && h.undo() && !h.undo());
+    }
+}
