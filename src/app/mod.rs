@@ -3,5 +3,8 @@
 //! renderer draws. Kept free of `unsafe`; everything GPU lives in `render`.
 #![forbid(unsafe_code)]
 
+pub mod client;
 pub mod gizmo;
+pub mod replay;
 pub mod scene;
+pub mod synth;

@@ -63,11 +63,19 @@ pub const GIZMO_COLOR: [f32; 4] = [0.55, 0.85, 1.0, 0.35];
 /// The gizmo meshes of the tools of `p`'s applied operations, in operation order.
 pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
     let bb = p.mesh.bounds();
-    let v = |x: crate::geom::P3| glam::Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
     p.ops
         .iter()
-        .filter_map(|op| {
-            match &op.tool {
+        .filter_map(|op| tool_gizmo(&op.tool, &bb))
+        .collect()
+}
+
+/// The gizmo of one tool; a plane's quad spans `bounds` (the organ's box).
+pub fn tool_gizmo(tool: &Tool, bounds: &crate::geom::Aabb) -> Option<SurfaceMesh> {
+    let bb = bounds;
+    let v = |x: crate::geom::P3| glam::Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
+    {
+        {
+            match tool {
                 Tool::Plane { point, normal } => Some(super::gizmo::plane_gizmo(
                     v(*point),
                     v(*normal),
@@ -105,8 +113,8 @@ pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
                 // Cylinders have no gizmo yet.
                 _ => None,
             }
-        })
-        .collect()
+        }
+    }
 }
 
 /// The region index of each leaf code present in the partition (ids for the
@@ -149,7 +157,7 @@ pub fn snapshot_parts(p: &Partition) -> SnapshotParts {
 
 /// Compacts triangles over a large vertex array into a small mesh (a dense remap
 /// array: one pass, no hashing).
-fn compact(
+pub(crate) fn compact(
     positions: &[crate::geom::P3],
     tris: &[[u32; 3]],
     region: impl Fn(usize) -> u32,

@@ -3,6 +3,8 @@
 mod bench;
 #[cfg(feature = "gpu")]
 mod render;
+#[cfg(feature = "gpu")]
+mod session;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -37,6 +39,9 @@ enum Cmd {
     /// Open the desktop mirror window: orbit with the mouse, toggle regions with keys.
     #[cfg(feature = "gpu")]
     Mirror(render::MirrorArgs),
+    /// Replay a recorded pen-and-panel session headless and write frames and a report.
+    #[cfg(feature = "gpu")]
+    Replay(session::ReplayArgs),
     /// Developer tasks (regenerate generated sources).
     #[command(subcommand, hide = true)]
     Dev(DevCmd),
@@ -114,6 +119,9 @@ enum DevCmd {
         #[arg(long)]
         check: bool,
     },
+    /// Regenerate the shipped sessions in assets/sessions.
+    #[cfg(feature = "gpu")]
+    SynthSessions(session::SynthArgs),
 }
 
 /// Runs the CLI and maps errors to exit code 1 (2 for usage errors, from clap).
@@ -143,6 +151,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Render(a) => render::render_cmd(a),
         #[cfg(feature = "gpu")]
         Cmd::Mirror(a) => render::mirror_cmd(a),
+        #[cfg(feature = "gpu")]
+        Cmd::Replay(a) => session::replay_cmd(a),
+        #[cfg(feature = "gpu")]
+        Cmd::Dev(DevCmd::SynthSessions(a)) => session::synth_cmd(a),
         Cmd::Dev(DevCmd::GenCutTable { check }) => {
             let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/partition/cut_table.rs");
             let src = partition::cut_table_gen::generate_source();

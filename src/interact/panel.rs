@@ -415,11 +415,13 @@ mod tests {
 
     #[test]
     fn pen_on_a_panel_button_clicks_it() {
-        let mut plan = Plan::default();
-        plan.pending = Some(Tool::Sphere {
-            center: [0.0; 3],
-            radius: 1.0,
-        });
+        let plan = Plan {
+            pending: Some(Tool::Sphere {
+                center: [0.0; 3],
+                radius: 1.0,
+            }),
+            ..Plan::default()
+        };
         let regions = [ViewRegion {
             key: 0,
             name: "0".into(),

@@ -20,7 +20,10 @@
 //!
 //! `t` is seconds and strictly increases; `p` a position in metres; `q` a unit
 //! quaternion `[x, y, z, w]` (|q| within 1e-3 of 1); a listed device that is absent or
-//! `null` is untracked in that sample. Empty lines are allowed.
+//! `null` is untracked in that sample. `"sync": true` (optional) marks a sample that
+//! must meet a settled client: a replay holds its clock before it until every
+//! partition job has finished (what a surgeon does by waiting for the result). Empty
+//! lines are allowed.
 //!
 //! Sampling at time t: positions are interpolated linearly and orientations by slerp
 //! between the samples around t when both track the device (else the earlier
@@ -115,6 +118,8 @@ pub struct Sample {
     pub panel: Option<Pose>,
     /// Button state.
     pub buttons: Buttons,
+    /// The replay waits for running jobs before this sample.
+    pub sync: bool,
 }
 
 /// A parsed pose file.
@@ -315,6 +320,11 @@ fn parse_sample(v: &Value, devices: &[String]) -> Result<Sample, String> {
     for (k, x) in obj {
         match k.as_str() {
             "t" | "buttons" => {}
+            "sync" => {
+                s.sync = x
+                    .as_bool()
+                    .ok_or_else(|| format!("\"sync\": expected true or false, found {x}"))?
+            }
             d if DEVICES.contains(&d) => {
                 if !devices.iter().any(|h| h == d) {
                     return Err(format!("device \"{d}\" is not listed in the header"));
@@ -376,13 +386,16 @@ impl PoseWriter {
 
     /// Appends a sample.
     pub fn push(&mut self, s: &Sample) -> std::io::Result<()> {
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "t": s.t,
             "head": pose_json(&s.head),
             "pen": pose_json(&s.pen),
             "panel": pose_json(&s.panel),
             "buttons": {"tip": s.buttons.tip, "secondary": s.buttons.secondary},
         });
+        if s.sync {
+            v["sync"] = Value::Bool(true);
+        }
         writeln!(self.out, "{v}")
     }
 
@@ -430,6 +443,13 @@ impl PoseFileSource {
             }
             _ => Some(a),
         }
+    }
+
+    /// Time of the first sync sample after `t`, if any.
+    pub fn next_sync_after(&self, t: f64) -> Option<f64> {
+        let s = &self.file.samples;
+        let start = s.partition_point(|x| x.t <= t);
+        s[start..].iter().find(|x| x.sync).map(|x| x.t)
     }
 
     /// Pen pose at `t`.

@@ -145,6 +145,36 @@ impl Tool {
         Ok(tool)
     }
 
+    /// The CLI form (`sphere:CX,CY,CZ,R`, …) with every number written exactly
+    /// (shortest round-trip form): [`Tool::parse`] gives back the same tool.
+    pub fn cli_string(&self) -> String {
+        let join = |xs: &[f64]| {
+            xs.iter()
+                .map(|x| format!("{x:?}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        match self {
+            Tool::Plane { point, normal } => {
+                format!("plane:{}", join(&[point.as_slice(), normal].concat()))
+            }
+            Tool::Sphere { center, radius } => {
+                format!("sphere:{}", join(&[center.as_slice(), &[*radius]].concat()))
+            }
+            Tool::Ellipsoid {
+                center,
+                radii,
+                rotation,
+            } => format!(
+                "ellipsoid:{}",
+                join(&[center.as_slice(), radii, rotation].concat())
+            ),
+            Tool::Cylinder { a, b, radius } => {
+                format!("cylinder:{}", join(&[a.as_slice(), b, &[*radius]].concat()))
+            }
+        }
+    }
+
     /// Short human-readable description.
     pub fn describe(&self) -> String {
         match self {

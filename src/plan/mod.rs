@@ -157,10 +157,22 @@ impl Plan {
             return Err(PlanError::Full);
         }
         let tool = self.pending.take().ok_or(PlanError::NoPendingTool)?;
-        self.ops.push(PlanOp {
-            tool,
-            strategy: self.active,
-        });
+        let bit = 1u64 << self.ops.len();
+        let strategy = self.active;
+        self.ops.push(PlanOp { tool, strategy });
+        // A region split by the new operation keeps its look on both sides, in every
+        // view where the operation is active.
+        let inherited: Vec<VisibilityEntry> = self
+            .visibility
+            .iter()
+            .filter(|e| strategy.is_none() || e.strategy == strategy)
+            .map(|e| VisibilityEntry {
+                key: e.key | bit,
+                ..*e
+            })
+            .collect();
+        self.visibility.extend(inherited);
+        self.visibility.sort_by_key(|e| (e.strategy, e.key));
         Ok(())
     }
 
@@ -392,8 +404,10 @@ mod tests {
 
     /// Trunk plane (bit 0), strategy 0 with two spheres (bits 1, 2), strategy 1 with one.
     fn figure7() -> Plan {
-        let mut p = Plan::default();
-        p.pending = Some(sphere(1.0));
+        let mut p = Plan {
+            pending: Some(sphere(1.0)),
+            ..Plan::default()
+        };
         p.commit_pending().unwrap();
         p.new_strategy();
         for r in [2.0, 3.0] {
@@ -446,6 +460,26 @@ mod tests {
         p.set_active(Some(1)).unwrap();
         p.set_visibility(0b1000, Visibility::Shown);
         assert!(p.visibility.is_empty());
+    }
+
+    #[test]
+    fn a_split_region_keeps_its_visibility_on_both_sides() {
+        let mut p = Plan {
+            pending: Some(sphere(1.0)),
+            ..Plan::default()
+        };
+        p.commit_pending().unwrap();
+        p.set_visibility(0b1, Visibility::Hidden);
+        p.pending = Some(sphere(2.0));
+        p.commit_pending().unwrap();
+        assert_eq!(p.visibility_of(0b01), Visibility::Hidden);
+        assert_eq!(p.visibility_of(0b11), Visibility::Hidden);
+        assert_eq!(p.visibility_of(0b10), Visibility::Shown);
+        // An operation of another strategy leaves this view's entries alone.
+        p.new_strategy();
+        p.pending = Some(sphere(3.0));
+        p.commit_pending().unwrap();
+        assert_eq!(p.visibility.len(), 2);
     }
 
     #[test]

@@ -1,0 +1,575 @@
+//! The client: one frame loop body shared by the headless replay, the desktop mirror
+//! and (later) the XR mode. It owns the plan with its history, the job threads, the
+//! current snapshot, the pen's interaction state and the panel, and turns one frame's
+//! input into a [`Scene`].
+//!
+//! Never blocks: replies from the jobs are polled; a new snapshot replaces the drawn
+//! one at the top of a frame; the organ's surface is rebuilt only when the snapshot or
+//! the view changes.
+
+use std::sync::Arc;
+
+use glam::{Quat, Vec3};
+
+use super::gizmo;
+use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR};
+use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
+use crate::interact::{Interaction, PanelGeometry, Pose, ToolKind, WorldFromMesh};
+use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
+use crate::mesh::adjacency::NONE;
+use crate::partition::tool::Tool;
+use crate::partition::Partition;
+use crate::plan::{volumes, History, Plan, ViewRegion, Visibility, Volumes};
+use crate::render::{Camera, DrawMode, PanelQuad, PanelUi, RegionStyle, Scene, SurfaceMesh};
+
+/// Seconds between preview requests while a tool moves (≥ 10 Hz).
+const PREVIEW_PERIOD_S: f64 = 0.08;
+/// Opacity of ghosted regions.
+pub const GHOST_ALPHA: f32 = 0.3;
+/// Colour of the pen and the panel's body.
+const DEVICE_COLOR: [f32; 4] = [0.35, 0.37, 0.42, 1.0];
+/// Gizmo colour while the pen hovers or holds the tool.
+const HOVER_COLOR: [f32; 4] = [1.0, 0.75, 0.35, 0.5];
+
+/// Options of a client.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ClientOptions {
+    /// The job threads.
+    pub jobs: JobOptions,
+}
+
+/// The organ surface of one (snapshot, view), kept while neither changes.
+struct OrganCache {
+    key: (u64, u64, Vec<(u64, Visibility)>),
+    organ: SurfaceMesh,
+    styles: Vec<RegionStyle>,
+}
+
+/// A client frame's result.
+pub struct FrameOut {
+    /// What to draw.
+    pub scene: Scene,
+    /// Region key of each region id in the scene (index = id).
+    pub region_keys: Vec<u64>,
+    /// Milliseconds spent in [`Client::frame`].
+    pub cpu_ms: f64,
+}
+
+/// The client state.
+pub struct Client {
+    history: History,
+    jobs: Jobs,
+    snapshot: Arc<Snapshot>,
+    world_from_mesh: WorldFromMesh,
+    bounds: crate::geom::Aabb,
+    interaction: Interaction,
+    panel: PanelDriver,
+    job: JobStatus,
+    requested: Vec<Tool>,
+    preview: Option<Preview>,
+    preview_sent: Option<(Tool, u64, f64)>,
+    organ: Option<OrganCache>,
+    tumours: (u64, Vec<SurfaceMesh>),
+    textures_set: Vec<(egui::TextureId, egui::epaint::ImageDelta)>,
+    textures_free: Vec<egui::TextureId>,
+    hovered: bool,
+    /// What the client did, one line per command or job event (for reports and logs).
+    pub log: Vec<String>,
+}
+
+impl Client {
+    /// A client over the unpartitioned mesh `base`.
+    pub fn new(base: Partition, options: ClientOptions) -> Client {
+        let bounds = base.mesh.bounds();
+        let world_from_mesh = WorldFromMesh::for_bounds(bounds.min, bounds.max);
+        let (jobs, snapshot) = Jobs::start(base, options.jobs);
+        Client {
+            history: History::new(Plan::default()),
+            jobs,
+            snapshot,
+            world_from_mesh,
+            bounds,
+            interaction: Interaction::default(),
+            panel: PanelDriver::default(),
+            job: JobStatus::default(),
+            requested: Vec::new(),
+            preview: None,
+            preview_sent: None,
+            organ: None,
+            tumours: (u64::MAX, Vec::new()),
+            textures_set: Vec::new(),
+            textures_free: Vec::new(),
+            hovered: false,
+            log: Vec::new(),
+        }
+    }
+
+    /// The plan.
+    pub fn plan(&self) -> &Plan {
+        self.history.plan()
+    }
+
+    /// The snapshot drawn now.
+    pub fn snapshot(&self) -> &Arc<Snapshot> {
+        &self.snapshot
+    }
+
+    /// Where the organ sits in the world.
+    pub fn world_from_mesh(&self) -> WorldFromMesh {
+        self.world_from_mesh
+    }
+
+    /// The panel's UI driver (widget positions of the last frame).
+    pub fn panel(&self) -> &PanelDriver {
+        &self.panel
+    }
+
+    /// Partition requests not finished.
+    pub fn jobs_pending(&self) -> usize {
+        self.jobs.pending()
+    }
+
+    /// Whether the drawn snapshot is the partition the plan asks for.
+    pub fn up_to_date(&self) -> bool {
+        self.jobs.pending() == 0 && self.snapshot.tools() == self.history.plan().tools()
+    }
+
+    /// The job status shown on the panel.
+    pub fn job_status(&self) -> &JobStatus {
+        &self.job
+    }
+
+    /// The latest preview.
+    pub fn preview(&self) -> Option<&Preview> {
+        self.preview.as_ref()
+    }
+
+    /// The current view's regions with their figures.
+    pub fn regions(&self) -> Vec<ViewRegion> {
+        self.history.plan().regions(&self.snapshot.regions)
+    }
+
+    /// The volumes table.
+    pub fn volumes(&self) -> Volumes {
+        volumes(&self.regions())
+    }
+
+    /// Applies a command as the panel would (also used by tests and the desktop keys).
+    pub fn command(&mut self, c: Command, pen_tip_mesh: Option<[f64; 3]>) {
+        let size = 0.1 * crate::geom::norm(crate::geom::sub(self.bounds.max, self.bounds.min));
+        let centre = crate::geom::lerp(self.bounds.min, self.bounds.max, 0.5);
+        let r: Result<(), String> = match &c {
+            Command::AddTool(kind) => {
+                let inside = |p: [f64; 3]| {
+                    (0..3).all(|k| p[k] >= self.bounds.min[k] && p[k] <= self.bounds.max[k])
+                };
+                let at = pen_tip_mesh.filter(|&p| inside(p)).unwrap_or(centre);
+                let tool = kind.make(at, size);
+                self.history.edit(|p| {
+                    p.pending = Some(tool);
+                    Ok::<_, String>(())
+                })
+            }
+            Command::Partition => self
+                .history
+                .edit(|p| p.commit_pending())
+                .map_err(|e| e.to_string()),
+            Command::DiscardTool => self.history.edit(|p| {
+                p.pending = None;
+                Ok(())
+            }),
+            Command::SetVisibility { key, mode } => self.history.edit(|p| {
+                p.set_visibility(*key, *mode);
+                Ok(())
+            }),
+            Command::SetStrategy(s) => self
+                .history
+                .edit(|p| p.set_active(*s))
+                .map_err(|e| e.to_string()),
+            Command::NewStrategy => self.history.edit(|p| {
+                p.new_strategy();
+                Ok(())
+            }),
+            Command::Undo => {
+                self.history.undo();
+                Ok(())
+            }
+            Command::Redo => {
+                self.history.redo();
+                Ok(())
+            }
+        };
+        match r {
+            Ok(()) => self.log.push(format!("{c:?}")),
+            Err(e) => {
+                self.log.push(format!("{c:?} refused: {e}"));
+                self.job.error = Some(e);
+            }
+        }
+    }
+
+    fn poll_jobs(&mut self) {
+        let mut newest: Option<Arc<Snapshot>> = None;
+        for r in self.jobs.poll() {
+            match r {
+                Reply::Progress { done, total, .. } => {
+                    self.job.progress = done as f32 / total.max(1) as f32;
+                }
+                Reply::Done { snapshot, .. } => {
+                    self.job.error = None;
+                    self.job.last_ms = Some(snapshot.job_ms);
+                    newest = Some(snapshot);
+                }
+                Reply::Failed {
+                    op,
+                    error,
+                    snapshot,
+                    ..
+                } => {
+                    // Nothing is lost: the failed tool goes back to the pen.
+                    let msg = format!(
+                        "operation {} failed: {error}; the tool is back for editing",
+                        op + 1
+                    );
+                    self.log.push(msg.clone());
+                    self.job.error = Some(msg);
+                    let _ = self.history.edit(|p| {
+                        if op < p.ops.len() && p.tools()[..op] == snapshot.tools()[..] {
+                            let failed = p.ops.remove(op);
+                            if p.pending.is_none() {
+                                p.pending = Some(failed.tool);
+                            }
+                        }
+                        Ok::<_, ()>(())
+                    });
+                    newest = Some(snapshot);
+                }
+                Reply::Preview(p) => self.preview = Some(p),
+            }
+        }
+        if let Some(s) = newest {
+            self.log.push(format!(
+                "snapshot {} with {} operations",
+                s.id,
+                s.partition.ops.len()
+            ));
+            self.snapshot = s;
+        }
+        self.job.running = self.jobs.pending();
+        if self.job.running == 0 {
+            self.job.progress = 0.0;
+        }
+    }
+
+    fn sync_jobs(&mut self, t: f64) {
+        let tools = self.history.plan().tools();
+        if tools != self.requested {
+            self.jobs.request_partition(tools.clone());
+            self.log.push(format!(
+                "partition requested with {} operations",
+                tools.len()
+            ));
+            self.requested = tools;
+        }
+        match self.history.plan().pending.clone() {
+            Some(tool) => {
+                let due = match &self.preview_sent {
+                    None => true,
+                    Some((last, snap, at)) => {
+                        (*last != tool || *snap != self.snapshot.id) && t - at >= PREVIEW_PERIOD_S
+                    }
+                };
+                if due {
+                    self.jobs
+                        .request_preview(tool.clone(), self.snapshot.clone());
+                    self.preview_sent = Some((tool, self.snapshot.id, t));
+                }
+            }
+            None => {
+                self.preview = None;
+                self.preview_sent = None;
+            }
+        }
+    }
+
+    /// One frame: polls the jobs, runs the pen and the panel on `input`, applies the
+    /// panel's commands, requests jobs, and builds the scene. `submit`: the scene will
+    /// be drawn (the panel's texture changes go with it; otherwise they wait).
+    pub fn frame(&mut self, input: &crate::interact::InputFrame, submit: bool) -> FrameOut {
+        let t0 = std::time::Instant::now();
+        self.poll_jobs();
+        let wfm = self.world_from_mesh;
+        let geometry = input.panel.map(|p| PanelGeometry {
+            world_from_panel: p,
+            pixels: self.panel.pixels(),
+        });
+        let pending = self.history.plan().pending.clone();
+        let upd = self
+            .interaction
+            .update_inner(input, pending.as_ref(), geometry.as_ref(), &|w| {
+                wfm.inverse_point(w)
+            });
+        if upd.grab_began {
+            self.history.checkpoint();
+        }
+        if let Some(t) = upd.tool {
+            self.history.current_mut().pending = Some(t);
+        }
+        if upd.grab_ended {
+            self.history.drop_empty_step();
+            self.log.push("tool moved".into());
+        }
+        self.hovered = upd.hovered || self.interaction.grabbing();
+        let regions = self.regions();
+        let colors: Vec<[f32; 4]> = (0..regions.len()).map(region_color).collect();
+        let model = PanelModel {
+            plan: self.history.plan(),
+            regions: &regions,
+            colors: &colors,
+            volumes: volumes(&regions),
+            job: &self.job,
+            preview: self.preview.as_ref(),
+            undo_redo: self.history.can_undo_redo(),
+        };
+        let (commands, mut ui_out) = self.panel.run(input.t, &upd.panel_events, &model);
+        let tip = input.pen.map(|p| {
+            let m = wfm.inverse_point(p.position);
+            [m.x as f64, m.y as f64, m.z as f64]
+        });
+        for c in commands {
+            self.command(c, tip);
+        }
+        self.sync_jobs(input.t);
+        let delta = &mut ui_out.textures_delta;
+        self.textures_set.extend(
+            delta
+                .set
+                .drain()
+                .flat_map(|(id, ds)| ds.into_iter().map(move |d| (id, d))),
+        );
+        self.textures_free.extend(delta.free.drain());
+        let (scene, region_keys) = self.scene(input, geometry.as_ref(), &regions, ui_out, submit);
+        FrameOut {
+            scene,
+            region_keys,
+            cpu_ms: t0.elapsed().as_secs_f64() * 1e3,
+        }
+    }
+
+    fn mesh_pose(&self, p: &Pose) -> glam::Mat4 {
+        Pose::new(
+            self.world_from_mesh.inverse_point(p.position),
+            p.orientation,
+        )
+        .matrix()
+    }
+
+    /// The camera of the head pose (mesh units), or one that fits the organ.
+    pub fn camera(&self, head: Option<&Pose>) -> Camera {
+        let f = |x: crate::geom::P3| [x[0] as f32, x[1] as f32, x[2] as f32];
+        match head {
+            Some(h) => {
+                let eye = self.world_from_mesh.inverse_point(h.position);
+                let fwd = h.orientation * -Vec3::Z;
+                let up = h.orientation * Vec3::Y;
+                Camera {
+                    eye: eye.into(),
+                    target: (eye + fwd * 100.0).into(),
+                    up: up.into(),
+                    fov_y: 60f32.to_radians(),
+                    near: 10.0,
+                    far: 5000.0,
+                }
+            }
+            None => Camera::fit(f(self.bounds.min), f(self.bounds.max)),
+        }
+    }
+
+    fn scene(
+        &mut self,
+        input: &crate::interact::InputFrame,
+        geometry: Option<&PanelGeometry>,
+        regions: &[ViewRegion],
+        ui_out: egui::FullOutput,
+        submit: bool,
+    ) -> (Scene, Vec<u64>) {
+        let plan = self.history.plan();
+        let mask = plan.active_mask();
+        let vis: Vec<(u64, Visibility)> = regions
+            .iter()
+            .filter(|r| r.visibility != Visibility::Shown)
+            .map(|r| (r.key, r.visibility))
+            .collect();
+        let key = (self.snapshot.id, mask, vis);
+        if self.organ.as_ref().is_none_or(|c| c.key != key) {
+            let p = &self.snapshot.partition;
+            let ids: std::collections::HashMap<u64, u32> = regions
+                .iter()
+                .enumerate()
+                .map(|(i, r)| (r.key, i as u32))
+                .collect();
+            let hidden: std::collections::HashSet<u64> = regions
+                .iter()
+                .filter(|r| r.visibility == Visibility::Hidden)
+                .map(|r| r.key)
+                .collect();
+            let (tris, keys) = grouped_interface(p, mask, |k| !hidden.contains(&k));
+            let organ = compact(&p.mesh.positions, &tris, |i| {
+                ids.get(&keys[i]).copied().unwrap_or(0)
+            });
+            let styles = regions
+                .iter()
+                .enumerate()
+                .map(|(i, r)| RegionStyle {
+                    id: i as u32,
+                    color: region_color(i),
+                    mode: match r.visibility {
+                        Visibility::Shown => DrawMode::Opaque,
+                        Visibility::Ghosted => DrawMode::Ghost { alpha: GHOST_ALPHA },
+                        Visibility::Hidden => DrawMode::Hidden,
+                    },
+                })
+                .collect();
+            self.organ = Some(OrganCache { key, organ, styles });
+        }
+        if self.tumours.0 != self.snapshot.id {
+            let p = &self.snapshot.partition;
+            self.tumours = (
+                self.snapshot.id,
+                self.snapshot
+                    .tumours
+                    .iter()
+                    .map(|(_, tris)| compact(&p.mesh.positions, tris, |_| 0))
+                    .collect(),
+            );
+        }
+        let mut extra: Vec<(SurfaceMesh, [f32; 4])> = self
+            .tumours
+            .1
+            .iter()
+            .map(|t| (t.clone(), TUMOUR_COLOR))
+            .collect();
+        if let Some(tool) = &plan.pending {
+            if let Some(g) = tool_gizmo(tool, &self.bounds) {
+                extra.push((
+                    g,
+                    if self.hovered {
+                        HOVER_COLOR
+                    } else {
+                        GIZMO_COLOR
+                    },
+                ));
+            }
+        }
+        let upm = self.world_from_mesh.units_per_metre();
+        if let Some(pen) = &input.pen {
+            extra.push((gizmo::pen(self.mesh_pose(pen), upm), DEVICE_COLOR));
+        }
+        let panel = geometry.map(|g| {
+            let m = self.mesh_pose(&g.world_from_panel);
+            extra.push((gizmo::panel(m, upm), DEVICE_COLOR));
+            let ctx = self.panel.context();
+            let ui = PanelUi {
+                primitives: if submit {
+                    ctx.tessellate(ui_out.shapes, ui_out.pixels_per_point)
+                } else {
+                    Vec::new()
+                },
+                textures_set: if submit {
+                    std::mem::take(&mut self.textures_set)
+                } else {
+                    Vec::new()
+                },
+                textures_free: if submit {
+                    std::mem::take(&mut self.textures_free)
+                } else {
+                    Vec::new()
+                },
+                pixels_per_point: ui_out.pixels_per_point,
+            };
+            PanelQuad {
+                corners: gizmo::panel_face(m, upm),
+                pixels: g.pixels,
+                ui: Arc::new(ui),
+            }
+        });
+        let cache = self.organ.as_ref().expect("just built");
+        let scene = Scene {
+            organ: cache.organ.clone(),
+            styles: cache.styles.clone(),
+            extra,
+            camera: self.camera(input.head.as_ref()),
+            panel,
+        };
+        (scene, regions.iter().map(|r| r.key).collect())
+    }
+}
+
+/// The faces bounding each visible region of a grouped view: candidate faces whose
+/// tet's key (`code & mask`) is visible and whose neighbour has another key or is the
+/// organ boundary. Returns the triangles and each one's key.
+pub fn grouped_interface(
+    p: &Partition,
+    mask: u64,
+    visible: impl Fn(u64) -> bool + Sync,
+) -> (Vec<[u32; 3]>, Vec<u64>) {
+    use rayon::prelude::*;
+    let chosen: Vec<u32> = p
+        .candidates
+        .par_iter()
+        .copied()
+        .filter(|&c| {
+            let t = (c / 4) as usize;
+            let k = p.codes[t] & mask;
+            if !visible(k) {
+                return false;
+            }
+            let x = p.adjacency.neighbours[t][(c % 4) as usize];
+            x == NONE || p.codes[(x / 4) as usize] & mask != k
+        })
+        .collect();
+    let tris = chosen
+        .iter()
+        .map(|&c| p.mesh.face((c / 4) as usize, (c % 4) as usize))
+        .collect();
+    let keys = chosen
+        .iter()
+        .map(|&c| p.codes[(c / 4) as usize] & mask)
+        .collect();
+    (tris, keys)
+}
+
+/// Where the client's default devices sit (metres, world): the head above and in
+/// front of the organ looking at it, the panel held low on the left facing the head.
+/// Used by the desktop emulation and the session synthesiser.
+pub fn default_head() -> Pose {
+    let organ = WorldFromMesh::ORGAN_CENTRE;
+    let eye = organ + Vec3::new(0.0, 0.22, 0.3);
+    Pose::new(eye, look_rotation(organ - eye, Vec3::Y))
+}
+
+/// The panel's default pose: in the lower left of the head's view, facing the head.
+pub fn default_panel() -> Pose {
+    let head = default_head();
+    let at = head.transform_point(Vec3::new(-0.13, -0.12, -0.36));
+    // The panel's front (+Z) faces the head.
+    Pose::new(at, look_rotation(at - head.position, Vec3::Y))
+}
+
+/// Where the pen rests when not used: lower right of the head's view.
+pub fn default_pen() -> Pose {
+    let head = default_head();
+    let at = head.transform_point(Vec3::new(0.14, -0.1, -0.3));
+    Pose::new(at, look_rotation(at - head.position, Vec3::Y))
+}
+
+/// The rotation whose −Z points along `forward`, +Y as close to `up` as possible.
+pub fn look_rotation(forward: Vec3, up: Vec3) -> Quat {
+    let f = forward.normalize();
+    let r = f.cross(up).normalize();
+    let u = r.cross(f);
+    Quat::from_mat3(&glam::Mat3::from_cols(r, u, -f)).normalize()
+}
+
+/// The pen's tool kinds as shown on the palette (re-exported for the mirror keys).
+pub const PALETTE: [ToolKind; 4] = ToolKind::ALL;

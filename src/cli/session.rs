@@ -1,0 +1,203 @@
+//! `resect replay` and `resect dev synth-sessions`: sessions driven by pose files.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use resect::app::client::{Client, ClientOptions};
+use resect::app::replay::{display_name, replay, ReplayOptions};
+use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
+use resect::geom::Tolerances;
+use resect::interact::pose_file::{PoseFile, PoseFileSource};
+use resect::partition::{report, Partition};
+use resect::render::{Renderer, RendererOptions, Validation};
+
+/// `resect replay`.
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// The pose file (see the README's "Pose files").
+    pub session: PathBuf,
+    /// Mesh file or `phantom:N`; default: the session's own mesh, else the phantom.
+    pub mesh: Option<String>,
+    /// Output directory for frames, report.json and frames.json.
+    #[arg(long, default_value = "out/replay")]
+    pub out: PathBuf,
+    /// Save every N-th frame as PNG (0: only the last).
+    #[arg(long, default_value_t = 30)]
+    pub every: u64,
+    /// Session frames per second.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Frame size.
+    #[arg(long, default_value = "640x480")]
+    pub size: String,
+    /// Run the client without drawing (no GPU needed; frame times only).
+    #[arg(long)]
+    pub no_render: bool,
+    /// GPU to use (substring of its name).
+    #[arg(long)]
+    pub gpu: Option<String>,
+}
+
+/// `resect dev synth-sessions`.
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// Directory to write the sessions to.
+    #[arg(long, default_value = "assets/sessions")]
+    pub out: PathBuf,
+}
+
+/// Loads `phantom:N` or a mesh file as an unpartitioned partition.
+pub fn base_partition(spec: &str) -> Result<Partition> {
+    let mesh = match spec.strip_prefix("phantom:") {
+        Some(n) => {
+            let n: usize = n
+                .replace('_', "")
+                .parse()
+                .with_context(|| format!("mesh '{spec}': expected phantom:N with N a tet count"))?;
+            super::phantom_mesh(n)?
+        }
+        None => super::load_mesh(Path::new(spec))?,
+    };
+    Ok(Partition::new(mesh, Tolerances::default())?)
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .with_context(|| format!("size '{s}': expected WxH"))?;
+    Ok((w.parse()?, h.parse()?))
+}
+
+/// `resect replay`.
+pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
+    let file = PoseFile::read(&a.session)?;
+    let spec = a
+        .mesh
+        .clone()
+        .or_else(|| file.header.mesh.clone())
+        .unwrap_or_else(|| "phantom:100000".into());
+    let base = base_partition(&spec)?;
+    let input = (
+        base.mesh.positions.len(),
+        base.mesh.tets.len(),
+        base.original_volume,
+    );
+    std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
+    let mut renderer = if a.no_render {
+        None
+    } else {
+        Some(Renderer::new(RendererOptions {
+            gpu_name: a.gpu.clone(),
+            validation: Validation::FromEnv,
+            ..RendererOptions::default()
+        })?)
+    };
+    let mut client = Client::new(base, ClientOptions::default());
+    let mut source = PoseFileSource::new(file);
+    let opts = ReplayOptions {
+        fps: a.fps,
+        every: a.every,
+        out: Some(a.out.clone()),
+        size: parse_size(&a.size)?,
+    };
+    let t = std::time::Instant::now();
+    let outcome = replay(&mut client, &mut source, renderer.as_mut(), &opts)?;
+    let wall = t.elapsed().as_secs_f64();
+    if let Some(r) = &renderer {
+        let v = r.validation_report();
+        anyhow::ensure!(
+            v.errors == 0,
+            "the Vulkan validation layer reported {} errors",
+            v.errors
+        );
+    }
+    let snap = client.snapshot().clone();
+    let mut rep = report::build(&snap.partition, input, &[("replay".into(), wall * 1e3)]);
+    let plan = client.plan();
+    rep["plan"] = serde_json::json!({
+        "operations": plan.ops.iter().map(|o| serde_json::json!({
+            "tool": o.tool,
+            "op": o.tool.cli_string(),
+            "strategy": o.strategy,
+        })).collect::<Vec<_>>(),
+        "strategies": plan.strategies,
+        "active": plan.active,
+        "pending": plan.pending,
+    });
+    let regions = client.regions();
+    rep["view"] = serde_json::json!({
+        "regions": regions.iter().map(|r| serde_json::json!({
+            "name": display_name(&r.name),
+            "tets": r.tets,
+            "volume": r.volume,
+            "tumour_volume": r.tumour_volume,
+            "visibility": r.visibility,
+        })).collect::<Vec<_>>(),
+        "volumes": client.volumes(),
+    });
+    rep["session"] = serde_json::json!({
+        "file": a.session.display().to_string(),
+        "mesh": spec,
+        "frames": outcome.frames,
+        "hold_frames": outcome.hold_frames,
+        "frame_times_ms": outcome.frame_times_ms,
+        "log": client.log,
+    });
+    let report_path = a.out.join("report.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
+        .with_context(|| report_path.display().to_string())?;
+    let frames_path = a.out.join("frames.json");
+    std::fs::write(&frames_path, serde_json::to_string_pretty(&outcome.drawn)?)
+        .with_context(|| frames_path.display().to_string())?;
+    let v = client.volumes();
+    println!(
+        "{}: {} frames ({} held for jobs), {} operations, {} drawn",
+        a.session.display(),
+        outcome.frames,
+        outcome.hold_frames,
+        plan.ops.len(),
+        outcome.drawn.len()
+    );
+    println!(
+        "resected {:.1} mL, remnant {:.1} mL ({:.1} %), tumour left {:.2} mL",
+        v.resected / 1000.0,
+        v.remnant / 1000.0,
+        v.remnant_percent,
+        v.tumour_in_remnant / 1000.0
+    );
+    let ft = outcome.frame_times_ms;
+    println!(
+        "client frame ms: idle p50 {:.2} p99 {:.2} ({} frames); during jobs p50 {:.2} p99 {:.2} ({} frames)",
+        ft.idle.p50, ft.idle.p99, ft.idle.frames, ft.busy.p50, ft.busy.p99, ft.busy.frames
+    );
+    println!(
+        "wrote {} and {}",
+        report_path.display(),
+        frames_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `resect dev synth-sessions`.
+pub fn synth_cmd(a: SynthArgs) -> Result<ExitCode> {
+    std::fs::create_dir_all(&a.out).with_context(|| a.out.display().to_string())?;
+    for (name, note, script) in SESSIONS {
+        let base = base_partition(SESSION_MESH)?;
+        let mut robot = Robot::new(Client::new(base, ClientOptions::default()));
+        script(&mut robot);
+        let (file, client) = robot.finish(SESSION_MESH, note);
+        let path = a.out.join(name);
+        file.write(&path)?;
+        println!(
+            "wrote {} ({:.1} s, {} operations: {})",
+            path.display(),
+            file.duration(),
+            client.plan().ops.len(),
+            client.log.join("; ")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,273 @@
+//! The shipped sessions replayed headless through the whole client: the plan they
+//! build partitions exactly as `resect partition` does, hidden regions have no pixels
+//! in the frames, and the sessions are what the synthesiser makes.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use resect::app::client::{Client, ClientOptions};
+use resect::app::replay::{display_name, replay, ReplayOptions, ReplayOutcome};
+use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
+use resect::geom::Tolerances;
+use resect::interact::pose_file::{PoseFile, PoseFileSource};
+use resect::mesh::phantom::{generate, PhantomParams};
+use resect::partition::region::region_stats;
+use resect::partition::Partition;
+use resect::plan::Visibility;
+
+fn session_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/sessions")
+        .join(name)
+}
+
+fn base() -> Partition {
+    let n: usize = SESSION_MESH.trim_start_matches("phantom:").parse().unwrap();
+    let ph = generate(&PhantomParams { target_tets: n }).unwrap();
+    Partition::new(ph.mesh, Tolerances::default()).unwrap()
+}
+
+fn run(name: &str) -> (Client, ReplayOutcome) {
+    let file = PoseFile::read(session_path(name)).unwrap();
+    assert_eq!(file.header.mesh.as_deref(), Some(SESSION_MESH));
+    let mut client = Client::new(base(), ClientOptions::default());
+    let mut renderer = support::renderer();
+    let opts = ReplayOptions {
+        every: 45,
+        size: (320, 240),
+        ..ReplayOptions::default()
+    };
+    let out = replay(
+        &mut client,
+        &mut PoseFileSource::new(file),
+        renderer.as_mut(),
+        &opts,
+    )
+    .unwrap();
+    if let Some(r) = &renderer {
+        support::assert_validation_clean(r);
+        assert!(out.drawn.len() >= 5, "{} frames drawn", out.drawn.len());
+    }
+    (client, out)
+}
+
+/// The replayed snapshot equals a direct partition by the plan's tools, bit for bit.
+fn assert_same_as_direct(client: &Client) {
+    let tools = client.plan().tools();
+    let mut direct = base();
+    for t in &tools {
+        direct.apply(t).unwrap();
+    }
+    let snap = client.snapshot();
+    assert_eq!(
+        snap.partition.ops.len(),
+        tools.len(),
+        "the snapshot is the plan's"
+    );
+    let (a, b) = (region_stats(&snap.partition), region_stats(&direct));
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.code, x.tets), (y.code, y.tets));
+        assert_eq!(
+            x.volume.to_bits(),
+            y.volume.to_bits(),
+            "region {} volume",
+            x.code
+        );
+    }
+}
+
+/// Hidden regions draw no pixels; some visible region always does.
+fn assert_frames_show_visibility(out: &ReplayOutcome) {
+    let mut with_hidden = 0;
+    for f in &out.drawn {
+        for h in &f.hidden {
+            assert!(
+                !f.region_pixels.contains_key(h),
+                "frame {}: hidden region {h} has {:?} pixels",
+                f.frame,
+                f.region_pixels.get(h)
+            );
+        }
+        with_hidden += usize::from(!f.hidden.is_empty());
+        assert!(
+            f.region_pixels.values().sum::<usize>() > 0 || f.hidden.is_empty(),
+            "frame {}: no region visible",
+            f.frame
+        );
+    }
+    if !out.drawn.is_empty() {
+        assert!(with_hidden > 0, "the session hides something");
+    }
+}
+
+#[test]
+fn figure1_resects_the_big_tumour_with_a_sphere() {
+    let (client, out) = run("figure1.poses");
+    assert_same_as_direct(&client);
+    assert_frames_show_visibility(&out);
+    let plan = client.plan();
+    assert_eq!(plan.ops.len(), 2, "a plane and a sphere");
+    let v = client.volumes();
+    // The big tumour (≈ 33.5 mL) is inside the hidden sphere; the small one (≈ 13–14
+    // mL) is left in the remnant.
+    assert!(
+        (12_000.0..15_000.0).contains(&v.tumour_in_remnant),
+        "tumour left {}",
+        v.tumour_in_remnant
+    );
+    let resected_tumour: f64 = client
+        .regions()
+        .iter()
+        .filter(|r| r.visibility == Visibility::Hidden)
+        .map(|r| r.tumour_volume)
+        .sum();
+    assert!(resected_tumour > 30_000.0, "{resected_tumour}");
+    assert!((v.resected + v.remnant - v.total).abs() < 1e-6 * v.total);
+}
+
+#[test]
+fn figure7_strategies_switch_without_recomputing() {
+    let (client, out) = run("figure7.poses");
+    assert_same_as_direct(&client);
+    assert_frames_show_visibility(&out);
+    let plan = client.plan().clone();
+    assert_eq!(plan.strategies.len(), 2);
+    assert_eq!(plan.ops.iter().filter(|o| o.strategy == Some(0)).count(), 2);
+    assert_eq!(plan.ops.iter().filter(|o| o.strategy == Some(1)).count(), 1);
+    let leaves = &client.snapshot().regions;
+    let by = |s: usize| {
+        let mut p = plan.clone();
+        p.set_active(Some(s)).unwrap();
+        resect::plan::volumes(&p.regions(leaves))
+    };
+    let (small, large) = (by(0), by(1));
+    // Both strategies take out both tumours; one large sphere takes far more liver.
+    assert!(small.tumour_in_remnant < 1.0 && large.tumour_in_remnant < 1.0);
+    assert!(
+        small.resected > 0.0 && large.resected > 3.0 * small.resected,
+        "{small:?} {large:?}"
+    );
+}
+
+#[test]
+fn panel_session_toggles_undoes_and_queues() {
+    let (client, out) = run("panel.poses");
+    assert_same_as_direct(&client);
+    assert_frames_show_visibility(&out);
+    assert_eq!(client.plan().ops.len(), 3);
+    let log = client.log.join("\n");
+    for what in ["Undo", "Redo", "Ghosted", "DiscardTool"] {
+        assert!(log.contains(what), "{what} missing from the log:\n{log}");
+    }
+    // The second partition was asked for without waiting for the first (no sync
+    // between them in the file; whether it overlaps depends on the machine, so the
+    // queueing itself is tested in jobs' unit tests), and undo/redo re-requested.
+    assert!(log.matches("partition requested").count() >= 5, "{log}");
+    let modes: Vec<Visibility> = client.regions().iter().map(|r| r.visibility).collect();
+    assert!(modes.contains(&Visibility::Ghosted) && modes.contains(&Visibility::Hidden));
+}
+
+#[test]
+fn shipped_sessions_are_what_the_synthesiser_makes() {
+    for (name, note, script) in SESSIONS {
+        let mut robot = Robot::new(Client::new(base(), ClientOptions::default()));
+        script(&mut robot);
+        let (file, _) = robot.finish(SESSION_MESH, note);
+        let shipped = std::fs::read_to_string(session_path(name)).unwrap();
+        let fresh =
+            std::env::temp_dir().join(format!("resect-fresh-{}-{name}", std::process::id()));
+        file.write(&fresh).unwrap();
+        if std::fs::read_to_string(&fresh).unwrap() != shipped {
+            panic!(
+                "{name} is stale (fresh copy in {}): run `tools/synth-sessions`",
+                fresh.display()
+            );
+        }
+        std::fs::remove_file(&fresh).unwrap();
+    }
+}
+
+#[test]
+fn cli_replay_report_matches_cli_partition() {
+    let exe = env!("CARGO_BIN_EXE_resect");
+    let dir = std::env::temp_dir().join(format!("resect-replay-{}", std::process::id()));
+    let gpu = support::renderer().is_some();
+    let mut cmd = Command::new(exe);
+    cmd.arg("replay")
+        .arg(session_path("figure1.poses"))
+        .args(["--every", "0", "--size", "160x120", "--out"])
+        .arg(&dir);
+    if !gpu {
+        cmd.arg("--no-render");
+    }
+    let st = cmd.status().unwrap();
+    assert!(st.success(), "resect replay failed");
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let ops: Vec<String> = rep["plan"]["operations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["op"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(ops.len(), 2);
+    let mut part = Command::new(exe);
+    part.args([
+        "partition",
+        "--phantom-tets",
+        SESSION_MESH.trim_start_matches("phantom:"),
+    ]);
+    for o in &ops {
+        part.arg("--op").arg(o);
+    }
+    let r2 = dir.join("partition.json");
+    assert!(part.arg("--report").arg(&r2).status().unwrap().success());
+    let rep2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&r2).unwrap()).unwrap();
+    assert_eq!(
+        rep["regions"], rep2["regions"],
+        "replay and partition disagree"
+    );
+    assert_eq!(rep["mesh"], rep2["mesh"]);
+    let names: Vec<String> = rep["view"]["regions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["name"].as_str().unwrap().to_string())
+        .collect();
+    assert!(names.iter().all(|n| n != &display_name("")), "{names:?}");
+    if gpu {
+        let frames: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("frames.json")).unwrap())
+                .unwrap();
+        let last = frames.as_array().unwrap().last().unwrap();
+        assert!(dir.join(last["file"].as_str().unwrap()).exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn replay_names_the_line_of_a_bad_pose_file() {
+    let dir = std::env::temp_dir().join(format!("resect-badposes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(session_path("figure1.poses")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[5] = &lines[5][..40];
+    let bad = dir.join("bad.poses");
+    std::fs::write(&bad, lines.join("\n")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_resect"))
+        .args(["replay", "--no-render"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.poses:6:") && err.contains("truncated"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
