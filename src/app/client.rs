@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 
 use super::gizmo;
 use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR};
@@ -73,11 +73,44 @@ pub struct Client {
     textures_set: Vec<(egui::TextureId, egui::epaint::ImageDelta)>,
     textures_free: Vec<egui::TextureId>,
     hovered: bool,
+    surfaces: Vec<(SurfaceMesh, [f32; 4])>,
     /// What the client did, one line per command or job event (for reports and logs).
     pub log: Vec<String>,
 }
 
 impl Client {
+    /// A client over the unpartitioned mesh `base` whose plan starts as `plan` (its
+    /// operations are partitioned by the first frame's request).
+    pub fn with_plan(base: Partition, plan: Plan, options: ClientOptions) -> Client {
+        let mut c = Client::new(base, options);
+        c.history = History::new(plan);
+        c
+    }
+
+    /// Adds a surface drawn every frame (vessels, for instance).
+    pub fn add_surface(&mut self, s: &crate::geom::TriSurface, color: [f32; 4]) {
+        self.surfaces
+            .push((compact(&s.positions, &s.triangles, |_| 0), color));
+    }
+
+    /// Sets how the regions matching `pred` (a test on leaf codes) are drawn in the
+    /// current view (one undo step); for command-line options like `--hide`.
+    pub fn set_visibility_where(&mut self, pred: impl Fn(u64) -> bool, mode: Visibility) {
+        let keys: Vec<u64> = self
+            .snapshot
+            .regions
+            .iter()
+            .filter(|r| pred(r.code))
+            .map(|r| self.history.plan().key(r.code))
+            .collect();
+        let _ = self.history.edit(|p| {
+            for k in keys {
+                p.set_visibility(k, mode);
+            }
+            Ok::<_, ()>(())
+        });
+    }
+
     /// A client over the unpartitioned mesh `base`.
     pub fn new(base: Partition, options: ClientOptions) -> Client {
         let bounds = base.mesh.bounds();
@@ -100,6 +133,7 @@ impl Client {
             textures_set: Vec::new(),
             textures_free: Vec::new(),
             hovered: false,
+            surfaces: Vec::new(),
             log: Vec::new(),
         }
     }
@@ -117,6 +151,15 @@ impl Client {
     /// Where the organ sits in the world.
     pub fn world_from_mesh(&self) -> WorldFromMesh {
         self.world_from_mesh
+    }
+
+    /// World position of the placed tool's centre (what the desktop pen's depth follows).
+    pub fn pending_focus(&self) -> Option<Vec3> {
+        self.history.plan().pending.as_ref().map(|t| {
+            let o = crate::interact::tools::tool_frame(t).0;
+            self.world_from_mesh
+                .point(Vec3::new(o.x as f32, o.y as f32, o.z as f32))
+        })
     }
 
     /// The panel's UI driver (widget positions of the last frame).
@@ -376,7 +419,7 @@ impl Client {
                     eye: eye.into(),
                     target: (eye + fwd * 100.0).into(),
                     up: up.into(),
-                    fov_y: 60f32.to_radians(),
+                    fov_y: crate::interact::desktop::HEAD_FOV_Y_DEG.to_radians(),
                     near: 10.0,
                     far: 5000.0,
                 }
@@ -449,6 +492,7 @@ impl Client {
             .iter()
             .map(|t| (t.clone(), TUMOUR_COLOR))
             .collect();
+        extra.extend(self.surfaces.iter().cloned());
         if let Some(tool) = &plan.pending {
             if let Some(g) = tool_gizmo(tool, &self.bounds) {
                 extra.push((
@@ -548,12 +592,9 @@ pub fn default_head() -> Pose {
     Pose::new(eye, look_rotation(organ - eye, Vec3::Y))
 }
 
-/// The panel's default pose: in the lower left of the head's view, facing the head.
+/// The panel's default pose: docked in the lower left of the head's view, facing it.
 pub fn default_panel() -> Pose {
-    let head = default_head();
-    let at = head.transform_point(Vec3::new(-0.13, -0.12, -0.36));
-    // The panel's front (+Z) faces the head.
-    Pose::new(at, look_rotation(at - head.position, Vec3::Y))
+    crate::interact::desktop::docked_panel(&default_head())
 }
 
 /// Where the pen rests when not used: lower right of the head's view.
@@ -563,13 +604,7 @@ pub fn default_pen() -> Pose {
     Pose::new(at, look_rotation(at - head.position, Vec3::Y))
 }
 
-/// The rotation whose −Z points along `forward`, +Y as close to `up` as possible.
-pub fn look_rotation(forward: Vec3, up: Vec3) -> Quat {
-    let f = forward.normalize();
-    let r = f.cross(up).normalize();
-    let u = r.cross(f);
-    Quat::from_mat3(&glam::Mat3::from_cols(r, u, -f)).normalize()
-}
+pub use crate::interact::desktop::look_rotation;
 
 /// The pen's tool kinds as shown on the palette (re-exported for the mirror keys).
 pub const PALETTE: [ToolKind; 4] = ToolKind::ALL;

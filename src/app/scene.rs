@@ -53,7 +53,10 @@ pub fn region_color(i: usize) -> [f32; 4] {
     [c[0], c[1], c[2], 1.0]
 }
 
-/// Colour of tumours.
+/// Colour of vessel surfaces.
+pub const VESSEL_COLOR: [f32; 4] = [0.35, 0.45, 0.85, 1.0];
+
+/// Colour of tumour surfaces (opaque, inside the organ).
 pub const TUMOUR_COLOR: [f32; 4] = [0.95, 0.85, 0.20, 1.0];
 
 /// Colour of tool gizmos: alpha < 1, so they are ghosted (never occlude the organ and

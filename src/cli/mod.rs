@@ -2,6 +2,8 @@
 
 mod bench;
 #[cfg(feature = "gpu")]
+mod mirror;
+#[cfg(feature = "gpu")]
 mod render;
 #[cfg(feature = "gpu")]
 mod session;
@@ -36,9 +38,12 @@ enum Cmd {
     /// Render a still image of the partitioned organ (headless, Vulkan).
     #[cfg(feature = "gpu")]
     Render(render::RenderArgs),
-    /// Open the desktop mirror window: orbit with the mouse, toggle regions with keys.
+    /// Open the desktop mirror window: mouse and keys stand in for the pen and panel.
     #[cfg(feature = "gpu")]
-    Mirror(render::MirrorArgs),
+    Mirror(mirror::MirrorArgs),
+    /// The mirror, recording the emulated pen, panel and head to a pose file.
+    #[cfg(feature = "gpu")]
+    Record(mirror::RecordArgs),
     /// Replay a recorded pen-and-panel session headless and write frames and a report.
     #[cfg(feature = "gpu")]
     Replay(session::ReplayArgs),
@@ -150,7 +155,9 @@ fn run(cli: Cli) -> Result<ExitCode> {
         #[cfg(feature = "gpu")]
         Cmd::Render(a) => render::render_cmd(a),
         #[cfg(feature = "gpu")]
-        Cmd::Mirror(a) => render::mirror_cmd(a),
+        Cmd::Mirror(a) => mirror::mirror_cmd(a),
+        #[cfg(feature = "gpu")]
+        Cmd::Record(a) => mirror::record_cmd(a),
         #[cfg(feature = "gpu")]
         Cmd::Replay(a) => session::replay_cmd(a),
         #[cfg(feature = "gpu")]

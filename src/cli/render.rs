@@ -1,13 +1,13 @@
-//! `resect render` (a headless still) and `resect mirror` (the desktop window).
+//! `resect render` (a headless still) and the scene options it shares with `resect mirror`.
 
 use super::load_mesh;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use resect::app::scene::{build_scene, region_ids, View};
+use resect::app::scene::{build_scene, region_ids, View, VESSEL_COLOR};
 use resect::geom::{Tolerances, TriSurface};
 use resect::partition::region::{code_string, RegionSet};
 use resect::partition::{Partition, Tool};
-use resect::render::{self, Camera, RendererOptions, Scene, Validation};
+use resect::render::{self, Camera, RendererOptions, Validation};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -52,17 +52,7 @@ pub struct RenderArgs {
     pub size: String,
 }
 
-/// Arguments of `resect mirror`.
-#[derive(Args, Debug)]
-pub struct MirrorArgs {
-    #[command(flatten)]
-    pub scene: SceneArgs,
-    /// Close after this many frames (for scripted runs).
-    #[arg(long)]
-    pub frames: Option<u64>,
-}
-
-fn parse_set(patterns: &[String]) -> Result<RegionSet> {
+pub(super) fn parse_set(patterns: &[String]) -> Result<RegionSet> {
     let mut s = RegionSet::none();
     for p in patterns {
         s = s.union(&RegionSet::parse(p).map_err(anyhow::Error::msg)?);
@@ -99,23 +89,24 @@ fn parse_camera(s: &str, base: Camera) -> Result<Camera> {
 /// A partition, its view, extra surfaces with colours, and an optional camera.
 type Prepared = (Partition, View, Vec<(TriSurface, [f32; 4])>, Option<Camera>);
 
-/// Loads, partitions and builds the first scene.
-fn prepare(a: &SceneArgs) -> Result<Prepared> {
-    let (mesh, extras) = match &a.mesh {
+/// The unpartitioned mesh of `a` and, for the phantom, its vessel surfaces.
+pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurface>)> {
+    let (mesh, vessels) = match &a.mesh {
         Some(p) => (load_mesh(p)?, Vec::new()),
         None => {
             let ph = resect::mesh::phantom::generate(&resect::mesh::phantom::PhantomParams {
                 target_tets: a.phantom_tets,
             })?;
-            let vessels = ph
-                .vessels
-                .iter()
-                .map(|s| (s.clone(), [0.35f32, 0.45, 0.85, 1.0]))
-                .collect();
-            (ph.mesh, vessels)
+            (ph.mesh, ph.vessels)
         }
     };
-    let mut part = Partition::new(mesh, Tolerances::default())?;
+    Ok((Partition::new(mesh, Tolerances::default())?, vessels))
+}
+
+/// Loads, partitions and builds the first scene.
+fn prepare(a: &SceneArgs) -> Result<Prepared> {
+    let (mut part, vessels) = load_scene_base(a)?;
+    let extras = vessels.into_iter().map(|s| (s, VESSEL_COLOR)).collect();
     for s in &a.ops {
         part.apply(&Tool::parse(s)?)?;
     }
@@ -135,7 +126,7 @@ fn prepare(a: &SceneArgs) -> Result<Prepared> {
     Ok((part, view, extras, camera))
 }
 
-fn renderer_options(gpu: &Option<String>) -> RendererOptions {
+pub(super) fn renderer_options(gpu: &Option<String>) -> RendererOptions {
     RendererOptions {
         gpu_name: gpu.clone(),
         validation: Validation::FromEnv,
@@ -175,137 +166,5 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
             serde_json::to_string_pretty(&serde_json::Value::Object(counts))?,
         )?;
     }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Orbit camera and region toggles for the desktop mirror.
-struct Mirror {
-    part: Partition,
-    view: View,
-    extras: Vec<(TriSurface, [f32; 4])>,
-    scene: Scene,
-    dirty: bool,
-    yaw: f32,
-    pitch: f32,
-    dist_scale: f32,
-    drag: Option<(f64, f64)>,
-    cursor: (f64, f64),
-    frames: Option<u64>,
-}
-
-impl Mirror {
-    fn camera(&self) -> Camera {
-        let bb = self.part.mesh.bounds();
-        let f = |x: [f64; 3]| [x[0] as f32, x[1] as f32, x[2] as f32];
-        let dir = [
-            self.yaw.sin() * self.pitch.cos(),
-            self.pitch.sin(),
-            self.yaw.cos() * self.pitch.cos(),
-        ];
-        let mut c = Camera::fit_from(f(bb.min), f(bb.max), dir, [0.0, 1.0, 0.0]);
-        for k in 0..3 {
-            c.eye[k] = c.target[k] + (c.eye[k] - c.target[k]) * self.dist_scale;
-        }
-        c
-    }
-}
-
-impl render::SceneProvider for Mirror {
-    fn next_frame(&mut self, info: &render::FrameInfo<'_>) -> Option<&Scene> {
-        if self.frames.is_some_and(|n| info.index >= n) {
-            return None;
-        }
-        if self.dirty {
-            self.scene = build_scene(&self.part, &self.view, &self.extras, Some(self.camera()));
-            self.dirty = false;
-        }
-        self.scene.camera = self.camera();
-        Some(&self.scene)
-    }
-
-    fn window_event(&mut self, _w: &winit::window::Window, e: &winit::event::WindowEvent) {
-        use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
-        use winit::keyboard::{Key, NamedKey};
-        match e {
-            WindowEvent::CursorMoved { position, .. } => {
-                if let Some((x0, y0)) = self.drag {
-                    self.yaw -= ((position.x - x0) * 0.01) as f32;
-                    self.pitch = (self.pitch + ((position.y - y0) * 0.01) as f32).clamp(-1.5, 1.5);
-                    self.drag = Some((position.x, position.y));
-                }
-                self.cursor = (position.x, position.y);
-            }
-            WindowEvent::MouseInput {
-                state,
-                button: MouseButton::Left,
-                ..
-            } => {
-                self.drag = (*state == ElementState::Pressed).then_some(self.cursor);
-            }
-            WindowEvent::MouseWheel { delta, .. } => {
-                let d = match delta {
-                    MouseScrollDelta::LineDelta(_, y) => *y,
-                    MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
-                };
-                self.dist_scale = (self.dist_scale * (1.0 - 0.1 * d)).clamp(0.1, 10.0);
-            }
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
-                // Digits toggle ghosting of region k; with Shift they toggle hiding.
-                if let Key::Character(s) = &event.logical_key {
-                    let ids: Vec<u64> = region_ids(&self.part).keys().copied().collect();
-                    let shifted = "!@#$%^&*(".find(s.as_str());
-                    let digit = s
-                        .parse::<usize>()
-                        .ok()
-                        .filter(|d| (1..=9).contains(d))
-                        .map(|d| d - 1)
-                        .or(shifted);
-                    if let Some(k) = digit.filter(|&k| k < ids.len()) {
-                        let leaf = RegionSet::leaf(ids[k], self.part.ops.len());
-                        let target = if shifted.is_some() {
-                            &mut self.view.hidden
-                        } else {
-                            &mut self.view.ghosted
-                        };
-                        if target.contains(ids[k]) {
-                            target.terms.retain(|t| *t != leaf.terms[0]);
-                        } else {
-                            *target = target.clone().union(&leaf);
-                        }
-                        self.dirty = true;
-                    }
-                }
-                if event.logical_key == Key::Named(NamedKey::Escape) {
-                    self.frames = Some(0);
-                }
-            }
-            _ => {}
-        }
-    }
-}
-
-/// `resect mirror`.
-pub fn mirror_cmd(a: MirrorArgs) -> Result<ExitCode> {
-    let (part, view, extras, _camera) = prepare(&a.scene)?;
-    let mut m = Mirror {
-        scene: Scene::default(),
-        part,
-        view,
-        extras,
-        dirty: true,
-        yaw: 0.0,
-        pitch: 0.3,
-        dist_scale: 1.0,
-        drag: None,
-        cursor: (0.0, 0.0),
-        frames: a.frames,
-    };
-    let opts = render::WindowOptions {
-        title: "resect — mirror (drag: orbit, wheel: zoom, 1–9: ghost region, Shift+1–9: hide, Esc: quit)".into(),
-        renderer: renderer_options(&a.scene.gpu),
-        ..render::WindowOptions::default()
-    };
-    let stats = render::run_window(opts, &mut m)?;
-    println!("mirror: {} frames presented", stats.frames);
     Ok(ExitCode::SUCCESS)
 }

@@ -95,7 +95,24 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
             ..RendererOptions::default()
         })?)
     };
-    let mut client = Client::new(base, ClientOptions::default());
+    let seed = file
+        .header
+        .ops
+        .iter()
+        .map(|s| resect::partition::Tool::parse(s))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("{}: header ops", a.session.display()))?;
+    let plan = resect::plan::Plan {
+        ops: seed
+            .into_iter()
+            .map(|tool| resect::plan::PlanOp {
+                tool,
+                strategy: None,
+            })
+            .collect(),
+        ..Default::default()
+    };
+    let mut client = Client::with_plan(base, plan, ClientOptions::default());
     let mut source = PoseFileSource::new(file);
     let opts = ReplayOptions {
         fps: a.fps,

@@ -6,6 +6,7 @@
 //! (panel pointer events, the moved tool), so tests drive it without a window or GPU.
 #![forbid(unsafe_code)]
 
+pub mod desktop;
 #[cfg(feature = "ui")]
 pub mod panel;
 pub mod pose;

@@ -10,7 +10,8 @@
 //! `units` must be `"m"` and `space` `"world"` (metres, y up; see
 //! [`WorldFromMesh`](super::WorldFromMesh) for where the organ sits). `devices` lists
 //! the tracked devices the file has (any of head, pen, panel). `mesh` (optional) names
-//! the mesh the session was made for, in the CLI's form (`phantom:N` or a path).
+//! the mesh the session was made for, in the CLI's form (`phantom:N` or a path);
+//! `ops` (optional) the operations already in the plan when it starts (CLI forms).
 //! Every further line is one sample:
 //!
 //! ```json
@@ -88,6 +89,10 @@ pub struct Header {
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
+    /// Operations already in the plan when the session starts (CLI forms, e.g.
+    /// `plane:0,0,0,1,0,0`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ops: Vec<String>,
 }
 
 impl Header {
@@ -101,6 +106,7 @@ impl Header {
             devices: ["head", "pen", "panel"].map(String::from).to_vec(),
             mesh,
             note,
+            ops: Vec::new(),
         }
     }
 }

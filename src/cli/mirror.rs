@@ -1,0 +1,227 @@
+//! `resect mirror` (the desktop window: mouse and keys stand in for pen and panel)
+//! and `resect record` (the same, writing the emulated devices to a pose file).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use resect::app::client::{Client, ClientOptions};
+use resect::interact::desktop::{DesktopEmulation, MouseButton};
+use resect::interact::panel::Command;
+use resect::interact::pose_file::{Header, PoseWriter, Sample};
+use resect::interact::ToolKind;
+use resect::partition::region::RegionSet;
+use resect::plan::{Plan, PlanOp, Visibility};
+use resect::render::{self, Scene};
+
+use super::render::{load_scene_base, renderer_options, SceneArgs};
+
+/// Arguments of `resect mirror`.
+#[derive(Args, Debug)]
+pub struct MirrorArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Close after this many frames (for scripted runs).
+    #[arg(long)]
+    pub frames: Option<u64>,
+}
+
+/// Arguments of `resect record`.
+#[derive(Args, Debug)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    pub mirror: MirrorArgs,
+    /// The pose file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+const TITLE: &str = "resect — mirror (left: pen tip · right: scale · Shift/middle drag: orbit · wheel: pen depth · Ctrl+wheel: zoom · 1–4: tools · P: partition · Ctrl+Z/Y: undo/redo · Esc: quit)";
+
+struct Mirror {
+    client: Client,
+    emu: DesktopEmulation,
+    scene: Scene,
+    start: Instant,
+    frames: Option<u64>,
+    quit: bool,
+    writer: Option<PoseWriter>,
+    last_t: f64,
+    /// `--hide` / `--ghost` sets, applied once the first partition is in.
+    initial: Option<(RegionSet, RegionSet)>,
+    error: Option<std::io::Error>,
+}
+
+impl render::SceneProvider for Mirror {
+    fn next_frame(&mut self, info: &render::FrameInfo<'_>) -> Option<&Scene> {
+        if self.quit || self.frames.is_some_and(|n| info.index >= n) || self.error.is_some() {
+            return None;
+        }
+        self.emu.size = (info.width, info.height);
+        self.emu.set_focus(self.client.pending_focus());
+        let t = self.start.elapsed().as_secs_f64().max(self.last_t + 1e-6);
+        self.last_t = t;
+        let input = self.emu.frame(t);
+        if let Some(w) = &mut self.writer {
+            let s = Sample {
+                t,
+                head: input.head,
+                pen: input.pen,
+                panel: input.panel,
+                buttons: input.buttons,
+                sync: false,
+            };
+            if let Err(e) = w.push(&s) {
+                self.error = Some(e);
+            }
+        }
+        let out = self.client.frame(&input, true);
+        self.scene = out.scene;
+        if self.client.up_to_date() {
+            if let Some((hide, ghost)) = self.initial.take() {
+                self.client
+                    .set_visibility_where(|c| hide.contains(c), Visibility::Hidden);
+                self.client
+                    .set_visibility_where(|c| ghost.contains(c), Visibility::Ghosted);
+            }
+        }
+        Some(&self.scene)
+    }
+
+    fn window_event(&mut self, _w: &winit::window::Window, e: &winit::event::WindowEvent) {
+        use winit::event::{ElementState, MouseScrollDelta, WindowEvent};
+        use winit::keyboard::{Key, NamedKey};
+        match e {
+            WindowEvent::CursorMoved { position, .. } => {
+                self.emu.mouse_moved(position.x as f32, position.y as f32)
+            }
+            WindowEvent::ModifiersChanged(m) => {
+                self.emu.shift = m.state().shift_key();
+                self.emu.ctrl = m.state().control_key();
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                let b = match button {
+                    winit::event::MouseButton::Left => MouseButton::Left,
+                    winit::event::MouseButton::Right => MouseButton::Right,
+                    winit::event::MouseButton::Middle => MouseButton::Middle,
+                    _ => return,
+                };
+                self.emu.mouse_button(b, *state == ElementState::Pressed);
+            }
+            WindowEvent::MouseWheel { delta, .. } => self.emu.wheel(match delta {
+                MouseScrollDelta::LineDelta(_, y) => *y,
+                MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
+            }),
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                let cmd = match &event.logical_key {
+                    Key::Named(NamedKey::Escape) => {
+                        self.quit = true;
+                        None
+                    }
+                    Key::Named(NamedKey::Delete) => Some(Command::DiscardTool),
+                    Key::Character(s) => match (s.to_lowercase().as_str(), self.emu.ctrl) {
+                        ("z", true) => Some(Command::Undo),
+                        ("y", true) => Some(Command::Redo),
+                        ("p", _) => Some(Command::Partition),
+                        (d, false) => d
+                            .parse::<usize>()
+                            .ok()
+                            .and_then(|k| ToolKind::ALL.get(k.wrapping_sub(1)).copied())
+                            .map(Command::AddTool),
+                        _ => None,
+                    },
+                    _ => None,
+                };
+                if let Some(c) = cmd {
+                    self.client.command(c, None);
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
+    let (base, vessels) = load_scene_base(&a.scene)?;
+    let tools = a
+        .scene
+        .ops
+        .iter()
+        .map(|s| resect::partition::Tool::parse(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let plan = Plan {
+        ops: tools
+            .into_iter()
+            .map(|tool| PlanOp {
+                tool,
+                strategy: None,
+            })
+            .collect(),
+        ..Plan::default()
+    };
+    let mesh_spec = match &a.scene.mesh {
+        Some(p) => p.display().to_string(),
+        None => format!("phantom:{}", a.scene.phantom_tets),
+    };
+    let mut client = Client::with_plan(base, plan, ClientOptions::default());
+    for v in &vessels {
+        client.add_surface(v, resect::app::scene::VESSEL_COLOR);
+    }
+    let writer = match &record {
+        Some(p) => {
+            let mut h = Header::new(
+                Some(mesh_spec),
+                Some("recorded in the desktop mirror".into()),
+            );
+            h.ops = a.scene.ops.clone();
+            Some(PoseWriter::create(p, &h)?)
+        }
+        None => None,
+    };
+    let hide = super::render::parse_set(&a.scene.hide)?;
+    let ghost = super::render::parse_set(&a.scene.ghost)?;
+    let mut m = Mirror {
+        client,
+        emu: DesktopEmulation::default(),
+        scene: Scene::default(),
+        start: Instant::now(),
+        frames: a.frames,
+        quit: false,
+        writer,
+        last_t: -1.0,
+        initial: Some((hide, ghost)),
+        error: None,
+    };
+    let opts = render::WindowOptions {
+        title: TITLE.into(),
+        renderer: renderer_options(&a.scene.gpu),
+        ..render::WindowOptions::default()
+    };
+    let stats = render::run_window(opts, &mut m)?;
+    if let Some(e) = m.error.take() {
+        return Err(e).context("writing the pose file");
+    }
+    if let (Some(w), Some(p)) = (m.writer.take(), &record) {
+        w.finish().with_context(|| p.display().to_string())?;
+        println!("recorded {} frames to {}", stats.frames, p.display());
+    }
+    println!(
+        "mirror: {} frames presented, {} operations in the plan",
+        stats.frames,
+        m.client.plan().ops.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `resect mirror`.
+pub fn mirror_cmd(a: MirrorArgs) -> Result<ExitCode> {
+    run(a, None)
+}
+
+/// `resect record`.
+pub fn record_cmd(a: RecordArgs) -> Result<ExitCode> {
+    run(a.mirror, Some(a.out))
+}

@@ -1,0 +1,267 @@
+//! Desktop emulation of the tracked devices: mouse and keys stand in for the pen and
+//! the panel in the mirror window.
+//!
+//! - The head orbits the organ (middle drag, or Shift + left drag; Ctrl + wheel zooms).
+//! - The pen's tip sits on the mouse ray at a depth (by default the depth of the tool
+//!   being placed, so dragging moves it in the view plane; the wheel pushes it
+//!   deeper or pulls it nearer) and points along the ray, so pointing at the panel is
+//!   pointing with the mouse.
+//! - Left button = the pen's tip button, right button = secondary (scale while
+//!   dragging).
+//! - The panel is docked in the lower left of the view (it follows the head).
+//!
+//! No window types here: the mirror forwards its events as plain values.
+
+use glam::{Quat, Vec3};
+
+use super::pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, WorldFromMesh};
+
+/// Vertical field of view of the head's camera (degrees), shared with the client's
+/// camera so mouse rays match what is drawn.
+pub const HEAD_FOV_Y_DEG: f32 = 60.0;
+
+/// The panel docked in head space (metres, x right, y up, −z forward).
+pub const PANEL_IN_HEAD: Vec3 = Vec3::new(-0.13, -0.12, -0.36);
+
+/// The rotation whose −Z points along `forward`, +Y as close to `up` as possible.
+pub fn look_rotation(forward: Vec3, up: Vec3) -> Quat {
+    let f = forward.normalize();
+    let r = f.cross(up).normalize();
+    let u = r.cross(f);
+    Quat::from_mat3(&glam::Mat3::from_cols(r, u, -f)).normalize()
+}
+
+/// The panel's pose for a head pose: docked at [`PANEL_IN_HEAD`], facing the head.
+pub fn docked_panel(head: &Pose) -> Pose {
+    let at = head.transform_point(PANEL_IN_HEAD);
+    Pose::new(
+        at,
+        look_rotation(at - head.position, head.transform_vector(Vec3::Y)),
+    )
+}
+
+/// What the mouse buttons are used for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MouseButton {
+    /// The pen's tip button (or orbit with Shift).
+    Left,
+    /// The pen's secondary button.
+    Right,
+    /// Orbit.
+    Middle,
+}
+
+/// Mouse-and-keys state turned into device poses.
+#[derive(Clone, Debug)]
+pub struct DesktopEmulation {
+    /// Orbit angles (radians) and distance (metres) of the head around the organ.
+    pub yaw: f32,
+    /// See `yaw`.
+    pub pitch: f32,
+    /// See `yaw`.
+    pub distance: f32,
+    /// Cursor in window pixels.
+    pub cursor: (f32, f32),
+    /// Window size in pixels.
+    pub size: (u32, u32),
+    /// Metres added to the pen's depth by the wheel.
+    pub depth_offset: f32,
+    /// Shift held.
+    pub shift: bool,
+    /// Ctrl held.
+    pub ctrl: bool,
+    buttons: Buttons,
+    orbit_from: Option<(f32, f32)>,
+    edges: Vec<(Button, bool)>,
+    focus: Option<Vec3>,
+}
+
+impl Default for DesktopEmulation {
+    fn default() -> Self {
+        DesktopEmulation {
+            yaw: 0.0,
+            pitch: 0.63,
+            distance: 0.37,
+            cursor: (0.0, 0.0),
+            size: (1280, 800),
+            depth_offset: 0.0,
+            shift: false,
+            ctrl: false,
+            buttons: Buttons::default(),
+            orbit_from: None,
+            edges: Vec::new(),
+            focus: None,
+        }
+    }
+}
+
+impl DesktopEmulation {
+    /// The head: orbiting the organ's centre, looking at it.
+    pub fn head(&self) -> Pose {
+        let c = WorldFromMesh::ORGAN_CENTRE;
+        let dir = Vec3::new(
+            self.yaw.sin() * self.pitch.cos(),
+            self.pitch.sin(),
+            self.yaw.cos() * self.pitch.cos(),
+        );
+        let eye = c + dir * self.distance;
+        Pose::new(eye, look_rotation(c - eye, Vec3::Y))
+    }
+
+    /// The world direction of the mouse ray through the cursor.
+    pub fn ray(&self) -> Vec3 {
+        let head = self.head();
+        let (w, h) = (self.size.0.max(1) as f32, self.size.1.max(1) as f32);
+        let tan = (HEAD_FOV_Y_DEG.to_radians() * 0.5).tan();
+        let x = (2.0 * self.cursor.0 / w - 1.0) * tan * w / h;
+        let y = (1.0 - 2.0 * self.cursor.1 / h) * tan;
+        head.transform_vector(Vec3::new(x, y, -1.0).normalize())
+    }
+
+    /// The world point the pen's depth follows (the tool being placed); `None`: the
+    /// organ's centre.
+    pub fn set_focus(&mut self, focus: Option<Vec3>) {
+        self.focus = focus;
+    }
+
+    /// The pen: tip on the mouse ray at the focus depth, pointing along the ray.
+    pub fn pen(&self) -> Pose {
+        let head = self.head();
+        let d = self.ray();
+        let focus = self.focus.unwrap_or(WorldFromMesh::ORGAN_CENTRE);
+        let depth = ((focus - head.position).dot(d) + self.depth_offset).max(0.05);
+        Pose::new(
+            head.position + d * depth,
+            look_rotation(d, head.transform_vector(Vec3::Y)),
+        )
+    }
+
+    /// The cursor moved.
+    pub fn mouse_moved(&mut self, x: f32, y: f32) {
+        if let Some((x0, y0)) = self.orbit_from {
+            self.yaw -= (x - x0) * 0.01;
+            self.pitch = (self.pitch + (y - y0) * 0.01).clamp(-1.5, 1.5);
+            self.orbit_from = Some((x, y));
+        }
+        self.cursor = (x, y);
+    }
+
+    /// A mouse button changed.
+    pub fn mouse_button(&mut self, b: MouseButton, pressed: bool) {
+        match b {
+            MouseButton::Middle => self.orbit_from = pressed.then_some(self.cursor),
+            MouseButton::Left if self.shift || (!pressed && self.orbit_from.is_some()) => {
+                self.orbit_from = pressed.then_some(self.cursor)
+            }
+            MouseButton::Left => {
+                if self.buttons.tip != pressed {
+                    self.buttons.tip = pressed;
+                    self.edges.push((Button::Tip, pressed));
+                }
+            }
+            MouseButton::Right => {
+                if self.buttons.secondary != pressed {
+                    self.buttons.secondary = pressed;
+                    self.edges.push((Button::Secondary, pressed));
+                }
+            }
+        }
+    }
+
+    /// The wheel turned by `lines` (positive: away from the user).
+    pub fn wheel(&mut self, lines: f32) {
+        if self.ctrl {
+            self.distance = (self.distance * (1.0 - 0.1 * lines)).clamp(0.05, 3.0);
+        } else {
+            self.depth_offset += 0.01 * lines;
+        }
+    }
+
+    /// The input of a frame at time `t`: the button edges since the last frame (at
+    /// `t`, with the pen's pose now) and the poses.
+    pub fn frame(&mut self, t: f64) -> InputFrame {
+        let head = self.head();
+        let pen = self.pen();
+        let edges = self
+            .edges
+            .drain(..)
+            .map(|(button, pressed)| ButtonEdge {
+                t,
+                button,
+                pressed,
+                pen: Some(pen),
+            })
+            .collect();
+        InputFrame {
+            t,
+            head: Some(head),
+            pen: Some(pen),
+            panel: Some(docked_panel(&head)),
+            buttons: self.buttons,
+            edges,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interact::PanelGeometry;
+
+    #[test]
+    fn the_centre_pixel_points_at_the_organ() {
+        let mut e = DesktopEmulation {
+            size: (800, 600),
+            ..Default::default()
+        };
+        e.mouse_moved(400.0, 300.0);
+        let pen = e.pen();
+        assert!((pen.position - WorldFromMesh::ORGAN_CENTRE).length() < 1e-4);
+        // The pen points along the ray: its −Z is the ray direction.
+        assert!((pen.transform_vector(-Vec3::Z) - e.ray()).length() < 1e-5);
+    }
+
+    #[test]
+    fn clicking_where_the_panel_is_drawn_hits_the_panel() {
+        let mut e = DesktopEmulation {
+            size: (800, 600),
+            ..Default::default()
+        };
+        let head = e.head();
+        let g = PanelGeometry {
+            world_from_panel: docked_panel(&head),
+            pixels: (500, 360),
+        };
+        // Project the panel's centre into the window and put the cursor there.
+        let centre = g
+            .world_from_panel
+            .transform_point(Vec3::new(0.0, 0.0, 0.0075));
+        let v = head.inverse().transform_point(centre);
+        let tan = (HEAD_FOV_Y_DEG.to_radians() * 0.5).tan();
+        let x = (v.x / -v.z / (tan * 800.0 / 600.0) + 1.0) * 400.0;
+        let y = (1.0 - v.y / -v.z / tan) * 300.0;
+        e.mouse_moved(x, y);
+        e.mouse_button(MouseButton::Left, true);
+        let f = e.frame(1.0);
+        let hit = g
+            .hit(&f.edges[0].pen.unwrap())
+            .expect("the mouse ray hits the panel");
+        assert!(
+            (hit.0 - 250.0).abs() < 1.0 && (hit.1 - 180.0).abs() < 1.0,
+            "{hit:?}"
+        );
+        assert!(f.buttons.tip && f.edges[0].pressed);
+        assert!(e.frame(1.1).edges.is_empty());
+    }
+
+    #[test]
+    fn shift_drag_orbits_instead_of_pressing() {
+        let mut e = DesktopEmulation::default();
+        e.shift = true;
+        e.mouse_button(MouseButton::Left, true);
+        e.mouse_moved(50.0, 0.0);
+        e.mouse_button(MouseButton::Left, false);
+        assert!(e.yaw < 0.0);
+        assert!(e.frame(0.0).edges.is_empty());
+    }
+}
