@@ -256,8 +256,10 @@ mod tests {
 
     #[test]
     fn shift_drag_orbits_instead_of_pressing() {
-        let mut e = DesktopEmulation::default();
-        e.shift = true;
+        let mut e = DesktopEmulation {
+            shift: true,
+            ..Default::default()
+        };
         e.mouse_button(MouseButton::Left, true);
         e.mouse_moved(50.0, 0.0);
         e.mouse_button(MouseButton::Left, false);
