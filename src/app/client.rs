@@ -74,6 +74,8 @@ pub struct Client {
     textures_free: Vec<egui::TextureId>,
     hovered: bool,
     surfaces: Vec<(SurfaceMesh, [f32; 4])>,
+    /// Milliseconds each preview took on the preview thread.
+    pub preview_ms: Vec<f64>,
     /// What the client did, one line per command or job event (for reports and logs).
     pub log: Vec<String>,
 }
@@ -134,6 +136,7 @@ impl Client {
             textures_free: Vec::new(),
             hovered: false,
             surfaces: Vec::new(),
+            preview_ms: Vec::new(),
             log: Vec::new(),
         }
     }
@@ -287,7 +290,10 @@ impl Client {
                     });
                     newest = Some(snapshot);
                 }
-                Reply::Preview(p) => self.preview = Some(p),
+                Reply::Preview(p) => {
+                    self.preview_ms.push(p.ms);
+                    self.preview = Some(p);
+                }
             }
         }
         if let Some(s) = newest {

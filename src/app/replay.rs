@@ -121,6 +121,8 @@ pub struct ReplayOutcome {
     pub drawn: Vec<DrawnFrame>,
     /// Client frame times.
     pub frame_times_ms: FrameTimes,
+    /// Time each live preview took on the preview thread (ms).
+    pub preview_ms: Percentiles,
 }
 
 /// Replays `source` through `client`, drawing with `renderer` (none: the client runs
@@ -223,6 +225,7 @@ pub fn replay(
             idle: Percentiles::of(idle),
             busy: Percentiles::of(busy),
         },
+        preview_ms: Percentiles::of(client.preview_ms.clone()),
     })
 }
 

@@ -161,6 +161,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         "frames": outcome.frames,
         "hold_frames": outcome.hold_frames,
         "frame_times_ms": outcome.frame_times_ms,
+        "preview_ms": outcome.preview_ms,
         "log": client.log,
     });
     let report_path = a.out.join("report.json");
@@ -189,6 +190,11 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     println!(
         "client frame ms: idle p50 {:.2} p99 {:.2} ({} frames); during jobs p50 {:.2} p99 {:.2} ({} frames)",
         ft.idle.p50, ft.idle.p99, ft.idle.frames, ft.busy.p50, ft.busy.p99, ft.busy.frames
+    );
+    let pv = outcome.preview_ms;
+    println!(
+        "live previews: {} computed, p50 {:.1} ms, p99 {:.1} ms on the preview thread",
+        pv.frames, pv.p50, pv.p99
     );
     println!(
         "wrote {} and {}",
