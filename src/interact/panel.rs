@@ -414,6 +414,45 @@ mod tests {
     }
 
     #[test]
+    fn the_pens_tip_button_on_a_panel_widget_issues_its_command() {
+        use crate::interact::{Button, ButtonEdge, InputFrame, Interaction, PanelGeometry, Pose};
+        let plan = Plan::default();
+        let job = JobStatus::default();
+        let m = model(&plan, &[], &job);
+        let mut d = PanelDriver::default();
+        run(&mut d, 0.0, &[], &m);
+        let g = PanelGeometry {
+            world_from_panel: Pose::new(
+                glam::Vec3::new(0.1, 1.2, -0.3),
+                glam::Quat::from_rotation_y(-0.4),
+            ),
+            pixels: d.pixels(),
+        };
+        let (x, y) = d.widget("tool.sphere").unwrap();
+        let pen = g.pen_pointing_at(x, y, 0.02);
+        let mut i = Interaction::default();
+        let mut commands = Vec::new();
+        for (k, pressed) in [(1, true), (2, false)] {
+            let t = k as f64 * 0.1;
+            let input = InputFrame {
+                t,
+                pen: Some(pen),
+                panel: Some(g.world_from_panel),
+                edges: vec![ButtonEdge {
+                    t,
+                    button: Button::Tip,
+                    pressed,
+                    pen: Some(pen),
+                }],
+                ..InputFrame::default()
+            };
+            let u = i.update_inner(&input, None, Some(&g), &|v| v);
+            commands.extend(run(&mut d, t, &u.panel_events, &m));
+        }
+        assert_eq!(commands, vec![Command::AddTool(ToolKind::Sphere)]);
+    }
+
+    #[test]
     fn pen_on_a_panel_button_clicks_it() {
         let plan = Plan {
             pending: Some(Tool::Sphere {
