@@ -262,17 +262,21 @@ fn field(v: &Value, k: &str) -> String {
     v.get(k).map_or("missing".into(), |x| x.to_string())
 }
 
-fn finite3(v: &Value, what: &str) -> Result<[f64; 3], String> {
-    let a = v
+/// `N` finite numbers at key `key` of `v` (named `what.key` in errors).
+fn finite<const N: usize>(v: &Value, what: &str, key: &str) -> Result<[f64; N], String> {
+    let x = v
+        .get(key)
+        .ok_or_else(|| format!("{what}: missing \"{key}\""))?;
+    let a = x
         .as_array()
-        .filter(|a| a.len() == 3)
-        .ok_or_else(|| format!("{what}: expected an array of 3 numbers, found {v}"))?;
-    let mut out = [0.0; 3];
-    for (k, x) in a.iter().enumerate() {
-        out[k] = x
+        .filter(|a| a.len() == N)
+        .ok_or_else(|| format!("{what}.{key}: expected an array of {N} numbers, found {x}"))?;
+    let mut out = [0.0; N];
+    for (k, e) in a.iter().enumerate() {
+        out[k] = e
             .as_f64()
             .filter(|f| f.is_finite())
-            .ok_or_else(|| format!("{what}[{k}]: expected a finite number, found {x}"))?;
+            .ok_or_else(|| format!("{what}.{key}[{k}]: expected a finite number, found {e}"))?;
     }
     Ok(out)
 }
@@ -281,22 +285,8 @@ fn parse_pose(v: &Value, dev: &str) -> Result<Option<Pose>, String> {
     if v.is_null() {
         return Ok(None);
     }
-    let p = finite3(
-        v.get("p").ok_or_else(|| format!("{dev}: missing \"p\""))?,
-        &format!("{dev}.p"),
-    )?;
-    let qv = v.get("q").ok_or_else(|| format!("{dev}: missing \"q\""))?;
-    let qa = qv
-        .as_array()
-        .filter(|a| a.len() == 4)
-        .ok_or_else(|| format!("{dev}.q: expected [x, y, z, w], found {qv}"))?;
-    let mut q = [0.0f64; 4];
-    for (k, x) in qa.iter().enumerate() {
-        q[k] = x
-            .as_f64()
-            .filter(|f| f.is_finite())
-            .ok_or_else(|| format!("{dev}.q[{k}]: expected a finite number, found {x}"))?;
-    }
+    let p: [f64; 3] = finite(v, dev, "p")?;
+    let q: [f64; 4] = finite(v, dev, "q")?;
     let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
     if (n - 1.0).abs() > 1e-3 {
         return Err(format!(
