@@ -452,20 +452,23 @@ impl Client {
         let key = (self.snapshot.id, mask, vis);
         if self.organ.as_ref().is_none_or(|c| c.key != key) {
             let p = &self.snapshot.partition;
-            let ids: std::collections::HashMap<u64, u32> = regions
+            // Region index of each visible key (hidden: None), sorted by key.
+            let table: Vec<(u64, Option<u32>)> = regions
                 .iter()
                 .enumerate()
-                .map(|(i, r)| (r.key, i as u32))
+                .map(|(i, r)| {
+                    (
+                        r.key,
+                        (r.visibility != Visibility::Hidden).then_some(i as u32),
+                    )
+                })
                 .collect();
-            let hidden: std::collections::HashSet<u64> = regions
-                .iter()
-                .filter(|r| r.visibility == Visibility::Hidden)
-                .map(|r| r.key)
-                .collect();
-            let (tris, keys) = grouped_interface(p, mask, |k| !hidden.contains(&k));
-            let organ = compact(&p.mesh.positions, &tris, |i| {
-                ids.get(&keys[i]).copied().unwrap_or(0)
-            });
+            let region_of = |k: u64| match table.binary_search_by_key(&k, |e| e.0) {
+                Ok(i) => table[i].1,
+                Err(_) => None,
+            };
+            let (tris, ids) = grouped_interface(p, mask, region_of);
+            let organ = compact(&p.mesh.positions, &tris, |i| ids[i]);
             let styles = regions
                 .iter()
                 .enumerate()
@@ -556,37 +559,28 @@ impl Client {
 }
 
 /// The faces bounding each visible region of a grouped view: candidate faces whose
-/// tet's key (`code & mask`) is visible and whose neighbour has another key or is the
-/// organ boundary. Returns the triangles and each one's key.
+/// tet's key (`code & mask`) is visible (`region_of` gives its region index, `None`
+/// when hidden) and whose neighbour has another key or is the organ boundary.
+/// Returns the triangles and each one's region index.
 pub fn grouped_interface(
     p: &Partition,
     mask: u64,
-    visible: impl Fn(u64) -> bool + Sync,
-) -> (Vec<[u32; 3]>, Vec<u64>) {
+    region_of: impl Fn(u64) -> Option<u32> + Sync,
+) -> (Vec<[u32; 3]>, Vec<u32>) {
     use rayon::prelude::*;
-    let chosen: Vec<u32> = p
+    let chosen: Vec<([u32; 3], u32)> = p
         .candidates
         .par_iter()
-        .copied()
-        .filter(|&c| {
+        .filter_map(|&c| {
             let t = (c / 4) as usize;
             let k = p.codes[t] & mask;
-            if !visible(k) {
-                return false;
-            }
+            let id = region_of(k)?;
             let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            x == NONE || p.codes[(x / 4) as usize] & mask != k
+            (x == NONE || p.codes[(x / 4) as usize] & mask != k)
+                .then(|| (p.mesh.face(t, (c % 4) as usize), id))
         })
         .collect();
-    let tris = chosen
-        .iter()
-        .map(|&c| p.mesh.face((c / 4) as usize, (c % 4) as usize))
-        .collect();
-    let keys = chosen
-        .iter()
-        .map(|&c| p.codes[(c / 4) as usize] & mask)
-        .collect();
-    (tris, keys)
+    chosen.into_iter().unzip()
 }
 
 /// Where the client's default devices sit (metres, world): the head above and in
