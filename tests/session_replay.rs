@@ -159,7 +159,7 @@ fn panel_session_toggles_undoes_and_queues() {
     assert_frames_show_visibility(&out);
     assert_eq!(client.plan().ops.len(), 3);
     let log = client.log.join("\n");
-    for what in ["Undo", "Redo", "Ghosted", "DiscardTool"] {
+    for what in ["Undo", "Redo", "Ghosted", "DiscardTool", "EditLast"] {
         assert!(log.contains(what), "{what} missing from the log:\n{log}");
     }
     // The second partition was asked for without waiting for the first (no sync

@@ -236,6 +236,13 @@ impl Client {
                 p.new_strategy();
                 Ok(())
             }),
+            Command::EditLast => self.history.edit(|p| {
+                if p.edit_last() {
+                    Ok(())
+                } else {
+                    Err("no operation to edit".to_string())
+                }
+            }),
             Command::Undo => {
                 self.history.undo();
                 Ok(())

@@ -314,7 +314,7 @@ pub fn figure7(r: &mut Robot) {
 /// Session 3, panel-heavy: visibility toggles, ghosting, undo / redo, and a job
 /// started while another runs.
 pub fn panel_heavy(r: &mut Robot) {
-    let (t1, rad1) = tumours()[0];
+    let (t1, _) = tumours()[0];
     r.wait(0.3);
     r.click("tool.plane");
     r.click("partition");
@@ -338,9 +338,13 @@ pub fn panel_heavy(r: &mut Robot) {
     r.click_fast("undo", 0.15);
     r.click_fast("redo", 0.15);
     r.settle();
+    // Move the last operation's tool a little and partition again.
+    r.click("edit_last");
+    r.drag(t1, [t1[0] + 6.0, t1[1], t1[2] - 4.0]);
+    r.click("partition");
+    r.settle();
     r.click("region.011.ghost");
     r.click("region.000.hide");
-    let _ = rad1;
     r.wait(1.0);
 }
 
@@ -358,7 +362,7 @@ pub const SESSIONS: [(&str, &str, Script); 3] = [
     ),
     (
         "panel.poses",
-        "Panel-heavy: visibility toggles, ghosting, undo/redo, a job started while another runs",
+        "Panel-heavy: visibility toggles, ghosting, undo/redo, edit the last operation, a job started while another runs",
         panel_heavy,
     ),
 ];

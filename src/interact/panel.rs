@@ -42,6 +42,9 @@ pub enum Command {
     SetStrategy(Option<usize>),
     /// Start a new strategy (and switch to it).
     NewStrategy,
+    /// Take the last operation out of the plan and hand its tool back to the pen, to
+    /// move it and partition again.
+    EditLast,
     /// Undo the last change.
     Undo,
     /// Redo.
@@ -269,6 +272,18 @@ fn contents(
                 egui::Sense::hover()
             }),
             Command::Redo,
+            commands,
+            layout,
+        );
+        button(
+            ui,
+            "edit_last",
+            egui::Button::new("Edit last").sense(if m.plan.ops.is_empty() {
+                egui::Sense::hover()
+            } else {
+                egui::Sense::click()
+            }),
+            Command::EditLast,
             commands,
             layout,
         );

@@ -176,6 +176,21 @@ impl Plan {
         Ok(())
     }
 
+    /// Takes the last operation out and makes its tool the pending one (replacing any
+    /// pending tool); false when there is none.
+    pub fn edit_last(&mut self) -> bool {
+        match self.ops.pop() {
+            Some(op) => {
+                let bit = 1u64 << self.ops.len();
+                self.visibility.retain(|e| e.key & bit == 0);
+                self.active = op.strategy;
+                self.pending = Some(op.tool);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Adds a strategy, makes it active and returns its index.
     pub fn new_strategy(&mut self) -> usize {
         let i = self.strategies.len();
@@ -507,6 +522,16 @@ mod tests {
         assert!(h.redo());
         assert_eq!(h.plan().ops.len(), 1);
         assert!(!h.redo());
+        h.edit(|p| {
+            assert!(p.edit_last());
+            Ok::<_, PlanError>(())
+        })
+        .unwrap();
+        assert_eq!(
+            (h.plan().ops.len(), h.plan().pending.clone()),
+            (0, Some(sphere(1.0)))
+        );
+        assert!(h.undo());
         h.checkpoint();
         h.drop_empty_step();
         assert!(h.undo() && h.undo() && !h.undo());
