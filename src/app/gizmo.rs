@@ -1,10 +1,13 @@
-//! Models of what the user handles: tool gizmos (plane, sphere), the pen and the panel,
-//! as plain [`SurfaceMesh`]es for [`Scene::extra`](crate::render::Scene::extra).
+//! Models of what the user handles: tool gizmos (plane, sphere, ellipsoid, capped
+//! cylinder, deformable grid), the pen and the panel, as plain [`SurfaceMesh`]es for
+//! [`Scene::extra`](crate::render::Scene::extra).
 //!
 //! Invariant: every solid here is closed and consistently oriented (each edge used
 //! twice, in opposite directions; triangles counter-clockwise seen from outside). The
 //! plane's quad is a two-sided sheet (front and back triangles), which keeps the same
-//! edge rule. Meshes are flat shaded (no normals) and carry no region ids.
+//! edge rule. Solids are flat shaded (no normals) and carry no region ids. The grid
+//! gizmo ([`grid_gizmo`]) is the exception: a triangulated tool surface that the user
+//! deforms, open or closed as given, with smooth vertex normals.
 //!
 //! Units: gizmos take scene (mesh) units; the pen and panel have physical sizes in
 //! metres and a `units_per_metre` factor that converts them to mesh units.
@@ -142,6 +145,81 @@ pub fn sphere_gizmo(centre: Vec3, radius: f32) -> SurfaceMesh {
         })
         .collect();
     transformed(lathe(&profile, SEGMENTS), Mat4::from_translation(centre))
+}
+
+/// An ellipsoid gizmo: the sphere gizmo of radius 1 scaled by `radii` along its local
+/// axes, rotated by `rotation` and moved to `centre`
+/// (`world_from_unit = T(centre) · R · S(radii)`).
+pub fn ellipsoid_gizmo(centre: Vec3, radii: Vec3, rotation: glam::Quat) -> SurfaceMesh {
+    let world_from_unit =
+        Mat4::from_scale_rotation_translation(radii, rotation.normalize(), centre);
+    transformed(sphere_gizmo(Vec3::ZERO, 1.0), world_from_unit)
+}
+
+/// A capped cylinder gizmo of `radius` around the axis segment `a → b` (flat caps at
+/// `a` and `b`, 24 segments around).
+pub fn cylinder_gizmo(a: Vec3, b: Vec3, radius: f32) -> SurfaceMesh {
+    let length = (b - a).length();
+    let profile = [(0.0, 0.0), (radius, 0.0), (radius, length), (0.0, length)];
+    transformed(lathe(&profile, SEGMENTS), frame_along(a, b - a))
+}
+
+/// The gizmo of a triangulated (deformable) tool surface given as `positions` and
+/// `triangles`: the same vertices and triangles, with angle-weighted vertex normals
+/// (each triangle's unit normal weighted by its corner angle, Thürmer & Wüthrich
+/// 1998, which does not depend on how the surface is triangulated) so a bent grid
+/// shades smoothly. Vertices no triangle uses get a zero normal; the mesh may be open.
+pub fn grid_gizmo(positions: &[Vec3], triangles: &[[u32; 3]]) -> SurfaceMesh {
+    let mut normals = vec![Vec3::ZERO; positions.len()];
+    for t in triangles {
+        let p = t.map(|i| positions[i as usize]);
+        let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+        if n == Vec3::ZERO {
+            continue; // degenerate: no direction, and its angles are undefined
+        }
+        for k in 0..3 {
+            let (a, b) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+            normals[t[k] as usize] += n * a.angle_between(b);
+        }
+    }
+    SurfaceMesh {
+        positions: positions.iter().map(|&p| p.into()).collect(),
+        normals: normals
+            .into_iter()
+            .map(|n| n.normalize_or_zero().into())
+            .collect(),
+        indices: triangles.iter().flatten().copied().collect(),
+        tri_region: vec![],
+    }
+}
+
+/// A regular `nx` × `ny` grid of quads (two triangles each) spanning `origin` to
+/// `origin + u + v`, counter-clockwise seen from the side `u × v` points to: the
+/// starting shape of a deformable grid tool, for [`grid_gizmo`].
+pub fn grid_surface(
+    origin: Vec3,
+    u: Vec3,
+    v: Vec3,
+    nx: u32,
+    ny: u32,
+) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let (nx, ny) = (nx.max(1), ny.max(1));
+    let mut positions = Vec::with_capacity(((nx + 1) * (ny + 1)) as usize);
+    for j in 0..=ny {
+        for i in 0..=nx {
+            positions.push(origin + u * (i as f32 / nx as f32) + v * (j as f32 / ny as f32));
+        }
+    }
+    let at = |i: u32, j: u32| j * (nx + 1) + i;
+    let mut triangles = Vec::with_capacity((2 * nx * ny) as usize);
+    for j in 0..ny {
+        for i in 0..nx {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+    }
+    (positions, triangles)
 }
 
 /// The pen: a thin cylinder with a cone tip. In pen space the tip is at the origin and
@@ -320,6 +398,110 @@ mod tests {
         let front = world_from_panel.transform_vector3(Vec3::Z);
         assert!((b - a).cross(c - a).dot(front) > 0.0, "face looks along +Z");
         assert!((a.distance(b) - 250.0).abs() < 1e-2);
+    }
+
+    #[test]
+    fn cylinder_is_closed_outward_and_spans_its_axis_at_the_radius() {
+        let (a, b, r) = (Vec3::new(1.0, -2.0, 0.5), Vec3::new(-0.5, 1.0, 3.0), 0.7);
+        let m = cylinder_gizmo(a, b, r);
+        assert_closed(&m);
+        let axis = (b - a).normalize();
+        let length = (b - a).length();
+        for p in &m.positions {
+            let d = Vec3::from(*p) - a;
+            let along = d.dot(axis);
+            let off = (d - axis * along).length();
+            assert!(
+                along.abs() < 1e-5 || (along - length).abs() < 1e-5,
+                "vertex off the caps at {along}"
+            );
+            assert!(
+                off < 1e-5 || (off - r).abs() < 1e-5,
+                "vertex at radius {off}"
+            );
+        }
+        // Both caps are there: a vertex at each axis end.
+        assert!(m
+            .positions
+            .iter()
+            .any(|p| Vec3::from(*p).distance(a) < 1e-5));
+        assert!(m
+            .positions
+            .iter()
+            .any(|p| Vec3::from(*p).distance(b) < 1e-5));
+        // A 24-gon prism: volume ½·24·r²·sin(2π/24)·length, slightly below πr²·length.
+        let prism = 12.0 * r * r * (std::f32::consts::TAU / 24.0).sin() * length;
+        let v = volume(&m);
+        assert!((v - prism).abs() < 1e-3 * prism, "volume {v} vs {prism}");
+    }
+
+    #[test]
+    fn ellipsoid_vertices_lie_on_the_rotated_ellipsoid() {
+        let (c, radii) = (Vec3::new(0.5, -1.0, 2.0), Vec3::new(3.0, 1.0, 0.5));
+        let q = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.4, 1.2, -0.3);
+        let m = ellipsoid_gizmo(c, radii, q);
+        assert_closed(&m);
+        assert!(volume(&m) > 0.0, "outward after a non-uniform scale");
+        for p in &m.positions {
+            // Back to the unit sphere: S⁻¹ · R⁻¹ · (p − c).
+            let local = q.inverse() * (Vec3::from(*p) - c) / radii;
+            assert!((local.length() - 1.0).abs() < 1e-5, "{local}");
+        }
+        // The longest semi-axis is the rotated local X.
+        let far = m
+            .positions
+            .iter()
+            .map(|p| (Vec3::from(*p) - c).length())
+            .fold(0.0, f32::max);
+        assert!((far - 3.0).abs() < 0.05, "reach {far}");
+    }
+
+    #[test]
+    fn grid_gizmo_keeps_the_triangles_and_smooths_normals() {
+        let (positions, triangles) = grid_surface(
+            Vec3::ZERO,
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            4,
+            2,
+        );
+        assert_eq!(positions.len(), 15);
+        assert_eq!(triangles.len(), 16);
+        let flat = grid_gizmo(&positions, &triangles);
+        assert_eq!(flat.triangle_count(), 16);
+        assert_eq!(flat.normals.len(), flat.positions.len());
+        for n in &flat.normals {
+            assert!(
+                Vec3::from(*n).distance(Vec3::Z) < 1e-6,
+                "flat grid normal {n:?}"
+            );
+        }
+        // Every triangle faces +Z (counter-clockwise seen from u × v).
+        for t in flat.indices.chunks_exact(3) {
+            let [a, b, c] = [t[0], t[1], t[2]].map(|i| Vec3::from(flat.positions[i as usize]));
+            assert!((b - a).cross(c - a).z > 0.0);
+        }
+        // Bend it into a roof along x = 1: the ridge's normal is the average, +Z.
+        let bent: Vec<Vec3> = positions
+            .iter()
+            .map(|p| Vec3::new(p.x, p.y, 1.0 - (p.x - 1.0).abs()))
+            .collect();
+        let roof = grid_gizmo(&bent, &triangles);
+        for (p, n) in bent.iter().zip(&roof.normals) {
+            let n = Vec3::from(*n);
+            assert!((n.length() - 1.0).abs() < 1e-5);
+            if (p.x - 1.0).abs() < 1e-6 {
+                assert!(n.distance(Vec3::Z) < 1e-5, "ridge normal {n}");
+            } else {
+                let slope = Vec3::new((p.x - 1.0).signum(), 0.0, 1.0).normalize();
+                assert!(n.distance(slope) < 1e-5, "slope normal {n} at {p}");
+            }
+        }
+        // An unused vertex gets a zero normal, not NaN.
+        let mut extra = positions.clone();
+        extra.push(Vec3::splat(9.0));
+        let lone = grid_gizmo(&extra, &triangles);
+        assert_eq!(*lone.normals.last().unwrap(), [0.0; 3]);
     }
 
     #[test]

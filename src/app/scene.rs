@@ -60,51 +60,28 @@ pub const TUMOUR_COLOR: [f32; 4] = [0.95, 0.85, 0.20, 1.0];
 /// never write the id buffer).
 pub const GIZMO_COLOR: [f32; 4] = [0.55, 0.85, 1.0, 0.35];
 
-/// The gizmo meshes of the tools of `p`'s applied operations, in operation order.
+/// The gizmo meshes of the tools of `p`'s applied operations, in operation order: one
+/// per operation (the match is exhaustive, so a new tool kind needs its gizmo).
 pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
+    use super::gizmo::{cylinder_gizmo, ellipsoid_gizmo, plane_gizmo, sphere_gizmo};
     let bb = p.mesh.bounds();
     let v = |x: crate::geom::P3| glam::Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
     p.ops
         .iter()
-        .filter_map(|op| {
-            match &op.tool {
-                Tool::Plane { point, normal } => Some(super::gizmo::plane_gizmo(
-                    v(*point),
-                    v(*normal),
-                    v(bb.min),
-                    v(bb.max),
-                )),
-                Tool::Sphere { center, radius } => {
-                    Some(super::gizmo::sphere_gizmo(v(*center), *radius as f32))
-                }
-                Tool::Ellipsoid {
-                    center,
-                    radii,
-                    rotation,
-                } => {
-                    // The unit sphere scaled by the radii, then rotated and moved:
-                    // world_from_unit = T(center) · R · S(radii).
-                    let mut m = super::gizmo::sphere_gizmo(glam::Vec3::ZERO, 1.0);
-                    let q = glam::Quat::from_xyzw(
-                        rotation[0] as f32,
-                        rotation[1] as f32,
-                        rotation[2] as f32,
-                        rotation[3] as f32,
-                    )
-                    .normalize();
-                    let world_from_unit =
-                        glam::Mat4::from_scale_rotation_translation(v(*radii), q, v(*center));
-                    for p in &mut m.positions {
-                        *p = world_from_unit
-                            .transform_point3(glam::Vec3::from(*p))
-                            .into();
-                    }
-                    m.normals.clear(); // flat shading from the transformed triangles
-                    Some(m)
-                }
-                // Cylinders have no gizmo yet.
-                _ => None,
+        .map(|op| match &op.tool {
+            Tool::Plane { point, normal } => {
+                plane_gizmo(v(*point), v(*normal), v(bb.min), v(bb.max))
             }
+            Tool::Sphere { center, radius } => sphere_gizmo(v(*center), *radius as f32),
+            Tool::Ellipsoid {
+                center,
+                radii,
+                rotation,
+            } => {
+                let [x, y, z, w] = rotation.map(|c| c as f32);
+                ellipsoid_gizmo(v(*center), v(*radii), glam::Quat::from_xyzw(x, y, z, w))
+            }
+            Tool::Cylinder { a, b, radius } => cylinder_gizmo(v(*a), v(*b), *radius as f32),
         })
         .collect()
 }
@@ -282,5 +259,42 @@ mod tests {
             None,
         );
         assert_eq!(without.extra.len(), with.extra.len() - 1);
+    }
+
+    #[test]
+    fn cylinders_and_ellipsoids_get_gizmos_where_the_tool_is() {
+        let mut p = cut_box();
+        p.apply(&Tool::Cylinder {
+            a: [0.2, 0.5, 0.1],
+            b: [0.8, 0.5, 0.9],
+            radius: 0.15,
+        })
+        .unwrap();
+        p.apply(&Tool::Ellipsoid {
+            center: [0.5, 0.5, 0.5],
+            radii: [0.3, 0.2, 0.1],
+            rotation: [0.0, 0.0, 0.38268343, 0.92387953], // 45° about z
+        })
+        .unwrap();
+        let gizmos = tool_gizmos(&p);
+        assert_eq!(gizmos.len(), 3, "one gizmo per operation");
+        let (lo, hi) = gizmos[1].bounds().unwrap();
+        // The cylinder's axis runs in the y = 0.5 plane; its caps reach y = 0.5 ± r
+        // (within the 24-gon's inset, r·(1 − cos 7.5°) < 2e-3).
+        assert!((lo[1] - 0.35).abs() < 2e-3 && (hi[1] - 0.65).abs() < 2e-3);
+        assert!(lo[0] < 0.2 && hi[0] > 0.8 && lo[2] < 0.1 && hi[2] > 0.9);
+        // The ellipsoid's long axis is turned 45° into the xy diagonal.
+        let c = glam::Vec3::splat(0.5);
+        let far = gizmos[2]
+            .positions
+            .iter()
+            .map(|q| glam::Vec3::from(*q) - c)
+            .max_by(|a, b| a.length().total_cmp(&b.length()))
+            .unwrap();
+        assert!((far.length() - 0.3).abs() < 0.01, "{far}");
+        assert!(
+            (far.x.abs() - far.y.abs()).abs() < 0.02 && far.z.abs() < 1e-3,
+            "{far}"
+        );
     }
 }
