@@ -23,6 +23,7 @@
 
 mod buffers;
 mod device;
+mod external;
 mod panel;
 mod pipeline;
 mod scene;
@@ -38,9 +39,10 @@ use gpu_allocator::MemoryLocation;
 pub use device::{DeviceInfo, RendererOptions, Validation, ValidationReport};
 /// The egui version panels are drawn with (egui-ash-renderer pins it).
 pub use egui;
+pub use external::{ExternalTarget, ExternalTestImages};
 pub use scene::{
-    decode_region_id, encode_region_id, Camera, DrawMode, PanelQuad, PanelUi, RegionStyle, Scene,
-    SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, PANEL_BACKGROUND,
+    decode_region_id, encode_region_id, Camera, DrawMode, EyeView, PanelQuad, PanelUi, RegionStyle,
+    Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, PANEL_BACKGROUND,
 };
 pub use window::{
     run_window, screenshot_x11, FrameInfo, SceneProvider, WindowOptions, WindowStats,
@@ -52,7 +54,7 @@ use buffers::{as_bytes, GpuBuffer, MeshCache};
 use device::Gpu;
 use panel::{PanelPass, PanelPush};
 use pipeline::{Pipelines, PushConstants, StyleGpu, MODE_HIDDEN, PASS_GHOST, PASS_OPAQUE};
-use target::{subresource, Image, Target};
+use target::{layer_copy, subresource, Image, Target};
 
 /// Clear colour of the background (linear RGBA).
 pub const BACKGROUND_COLOR: [f32; 4] = [0.08, 0.09, 0.11, 1.0];
@@ -128,6 +130,12 @@ pub enum RenderError {
     #[error("UI panel: {detail}")]
     Panel {
         /// What failed.
+        detail: String,
+    },
+    /// Externally owned target images cannot be used as described.
+    #[error("external target: {detail}")]
+    External {
+        /// What is wrong.
         detail: String,
     },
     /// Reading or writing a PNG file failed.
@@ -291,6 +299,13 @@ pub(crate) enum Output {
     /// Blitted into a (swapchain) image, left in `PRESENT_SRC_KHR`.
     Present {
         image: vk::Image,
+        extent: vk::Extent2D,
+    },
+    /// Blitted into one array layer of an external image, left in
+    /// `COLOR_ATTACHMENT_OPTIMAL`.
+    Layer {
+        image: vk::Image,
+        layer: u32,
         extent: vk::Extent2D,
     },
 }
@@ -463,26 +478,120 @@ impl Renderer {
         width: u32,
         height: u32,
     ) -> Result<Frame, RenderError> {
-        let max = self.gpu.limits.max_image_dimension2_d;
-        if width == 0 || height == 0 || width > max || height > max {
-            return Err(RenderError::InvalidSize { width, height, max });
-        }
-        let plan = self.prepare_frame(scene, width, height)?;
-        if let Err(e) = self.record(&plan, &Output::Readback) {
-            self.abandon(plan);
-            return Err(e);
-        }
-        self.submit(&plan, None, None)?;
-        self.wait_slot(plan.slot_index)?;
-        Ok(self.read_back())
+        let view = scene.camera.eye_view(width as f32 / height as f32);
+        self.render_view_offscreen(scene, width, height, &view)
     }
 
-    /// Waits for the next slot, (re)creates the target, uploads meshes and styles.
-    fn prepare_frame(
+    /// [`Renderer::render_offscreen`] seen through `view`.
+    fn render_view_offscreen(
         &mut self,
         scene: &Scene,
         width: u32,
         height: u32,
+        view: &EyeView,
+    ) -> Result<Frame, RenderError> {
+        self.check_size(width, height)?;
+        let plan = self.prepare_frame_view(scene, width, height, view)?;
+        let slot_index = self.record_submit(plan, &Output::Readback)?;
+        self.wait_slot(slot_index)?;
+        Ok(self.read_back())
+    }
+
+    /// Records `plan` for `output` and submits it without semaphores; a plan that
+    /// fails to record is given up. Returns the frame's slot.
+    fn record_submit(&mut self, plan: FramePlan, output: &Output) -> Result<usize, RenderError> {
+        if let Err(e) = self.record(&plan, output) {
+            self.abandon(plan);
+            return Err(e);
+        }
+        self.submit(&plan, None, None)?;
+        Ok(plan.slot_index)
+    }
+
+    /// Draws `scene` once per eye (`views[0]` left, `views[1]` right; `scene.camera` is
+    /// not used) into `width`×`height` images and reads both back, ids included.
+    ///
+    /// Stereo is drawn as two passes through the single-view pipelines, one per eye,
+    /// exactly like two [`Renderer::render_offscreen`] calls with those views: the
+    /// frames are what [`Renderer::render_external`] puts into layers 0 and 1.
+    pub fn render_stereo_offscreen(
+        &mut self,
+        scene: &Scene,
+        views: [EyeView; 2],
+        width: u32,
+        height: u32,
+    ) -> Result<[Frame; 2], RenderError> {
+        Ok([
+            self.render_view_offscreen(scene, width, height, &views[0])?,
+            self.render_view_offscreen(scene, width, height, &views[1])?,
+        ])
+    }
+
+    /// Draws `scene` into image `image_index` of `target` (images the renderer did not
+    /// allocate, e.g. an OpenXR swapchain's), layer `k` seen through `views[k]`. One
+    /// view per array layer is required.
+    ///
+    /// Each layer is drawn in its own pass and blitted into its layer; the image is
+    /// left in `COLOR_ATTACHMENT_OPTIMAL` (what OpenXR expects at release) and the
+    /// previous contents of the drawn layers are discarded. The work is submitted to
+    /// the renderer's queue; this returns without waiting for it (a later submit on
+    /// that queue, such as the runtime's, is ordered after it). The renderer creates
+    /// no object from the images and never destroys them.
+    pub fn render_external(
+        &mut self,
+        scene: &Scene,
+        target: &ExternalTarget<'_>,
+        image_index: usize,
+        views: &[EyeView],
+    ) -> Result<(), RenderError> {
+        let image = *target
+            .images
+            .get(image_index)
+            .ok_or_else(|| RenderError::External {
+                detail: format!(
+                    "image {image_index} requested, the target has {}",
+                    target.images.len()
+                ),
+            })?;
+        if views.len() != target.layers as usize {
+            return Err(RenderError::External {
+                detail: format!(
+                    "{} views for {} array layers (give one view per layer)",
+                    views.len(),
+                    target.layers
+                ),
+            });
+        }
+        let (width, height) = (target.width, target.height);
+        self.check_size(width, height)?;
+        for (layer, view) in views.iter().enumerate() {
+            let plan = self.prepare_frame_view(scene, width, height, view)?;
+            let output = Output::Layer {
+                image,
+                layer: layer as u32,
+                extent: vk::Extent2D { width, height },
+            };
+            self.record_submit(plan, &output)?;
+        }
+        Ok(())
+    }
+
+    fn check_size(&self, width: u32, height: u32) -> Result<(), RenderError> {
+        let max = self.gpu.limits.max_image_dimension2_d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(RenderError::InvalidSize { width, height, max });
+        }
+        Ok(())
+    }
+
+    /// Waits for the next slot, (re)creates the target, uploads meshes and styles; the
+    /// frame is seen through `view` (not `scene.camera`).
+    fn prepare_frame_view(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        view: &EyeView,
     ) -> Result<FramePlan, RenderError> {
         let serial = self.serial + 1;
         let slot_index = (serial % FRAMES_IN_FLIGHT as u64) as usize;
@@ -509,13 +618,13 @@ impl Renderer {
             self.target = Some(target);
         }
 
-        let aspect = width as f32 / height as f32;
+        let clip_from_world = view.clip_from_world.to_cols_array_2d();
         let panel = match &scene.panel {
             Some(quad) => {
                 self.prepare_panel(quad)?;
                 let c = quad.corners;
                 let push = PanelPush {
-                    clip_from_world: scene.camera.clip_from_world(aspect).to_cols_array_2d(),
+                    clip_from_world,
                     corners: c.map(|p| [p[0], p[1], p[2], 1.0]),
                 };
                 Some((push, quad.ui.clone()))
@@ -525,13 +634,8 @@ impl Renderer {
         let (items, styles) = self.prepare_scene(scene, serial)?;
         self.write_styles(slot_index, &styles)?;
         let push = PushConstants {
-            clip_from_world: scene.camera.clip_from_world(aspect).to_cols_array_2d(),
-            eye: [
-                scene.camera.eye[0],
-                scene.camera.eye[1],
-                scene.camera.eye[2],
-                1.0,
-            ],
+            clip_from_world,
+            eye: view.eye.extend(1.0).into(),
             style_base: 0,
             pass_mode: PASS_OPAQUE,
             _pad: [0; 2],
@@ -1063,7 +1167,24 @@ impl Renderer {
 
             match output {
                 Output::Readback => self.record_readback(cmd, target),
-                Output::Present { image, extent } => self.record_blit(cmd, target, *image, *extent),
+                Output::Present { image, extent } => self.record_blit(
+                    cmd,
+                    target,
+                    (*image, 0),
+                    *extent,
+                    vk::ImageLayout::PRESENT_SRC_KHR,
+                ),
+                Output::Layer {
+                    image,
+                    layer,
+                    extent,
+                } => self.record_blit(
+                    cmd,
+                    target,
+                    (*image, *layer),
+                    *extent,
+                    vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+                ),
             }
             device.end_command_buffer(cmd).vk("vkEndCommandBuffer")?;
         }
@@ -1077,10 +1198,6 @@ impl Renderer {
     /// `COLOR_ATTACHMENT_OPTIMAL` with their last writes in colour-attachment output.
     unsafe fn record_readback(&self, cmd: vk::CommandBuffer, target: &Target) {
         let device = &self.gpu.device;
-        let extent = vk::Extent2D {
-            width: target.width,
-            height: target.height,
-        };
         // SAFETY: see the function's contract; the buffers and images are live until
         // this frame's fence.
         unsafe {
@@ -1114,23 +1231,7 @@ impl Renderer {
                 cmd,
                 &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
             );
-            let region = vk::BufferImageCopy {
-                buffer_offset: 0,
-                buffer_row_length: 0,
-                buffer_image_height: 0,
-                image_subresource: vk::ImageSubresourceLayers {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    mip_level: 0,
-                    base_array_layer: 0,
-                    layer_count: 1,
-                },
-                image_offset: vk::Offset3D { x: 0, y: 0, z: 0 },
-                image_extent: vk::Extent3D {
-                    width: extent.width,
-                    height: extent.height,
-                    depth: 1,
-                },
-            };
+            let region = layer_copy(target.width, target.height, 0);
             let readbacks = [
                 (&target.color, target.color_readback.as_ref()),
                 (&target.ids, target.id_readback.as_ref()),
@@ -1165,39 +1266,44 @@ impl Renderer {
         }
     }
 
-    /// Blits the final colour into `image` (a swapchain image) and leaves it ready to
-    /// present.
+    /// Blits the final colour into array layer `dst.1` of image `dst.0` (a swapchain
+    /// or external image) and leaves it in `final_layout` (`PRESENT_SRC_KHR` or
+    /// `COLOR_ATTACHMENT_OPTIMAL`). The layer's previous contents are discarded.
     ///
     /// # Safety
     /// `cmd` is recording; `target.color` is in `COLOR_ATTACHMENT_OPTIMAL` with its last
-    /// writes in colour-attachment output; `image` supports `TRANSFER_DST`, has `extent`
-    /// and is waited for (its acquire semaphore) at the `BLIT` stage.
+    /// writes in colour-attachment output; the image supports `TRANSFER_DST` and
+    /// blitting into its format, has `extent` and the layer, and is waited for (a
+    /// swapchain's acquire semaphore) at the `BLIT` stage or earlier.
     unsafe fn record_blit(
         &self,
         cmd: vk::CommandBuffer,
         target: &Target,
-        image: vk::Image,
+        dst: (vk::Image, u32),
         extent: vk::Extent2D,
+        final_layout: vk::ImageLayout,
     ) {
         let device = &self.gpu.device;
+        let (image, layer) = dst;
         let color = vk::ImageAspectFlags::COLOR;
         let blit_stage = vk::PipelineStageFlags2::BLIT;
+        let range = vk::ImageSubresourceRange {
+            base_array_layer: layer,
+            ..subresource(color)
+        };
         let swap_barrier = |src, dst, old, new| {
-            vk::ImageMemoryBarrier2::default()
-                .src_stage_mask(blit_stage)
-                .src_access_mask(src)
-                .dst_stage_mask(if new == vk::ImageLayout::PRESENT_SRC_KHR {
-                    vk::PipelineStageFlags2::NONE
-                } else {
-                    blit_stage
-                })
-                .dst_access_mask(dst)
-                .old_layout(old)
-                .new_layout(new)
-                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                .image(image)
-                .subresource_range(subresource(color))
+            let (src_stage, dst_stage) = if new == vk::ImageLayout::PRESENT_SRC_KHR {
+                (blit_stage, vk::PipelineStageFlags2::NONE)
+            } else if new == vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL {
+                // Handed back to its owner, whose next use we do not know.
+                (blit_stage, vk::PipelineStageFlags2::ALL_COMMANDS)
+            } else if old == vk::ImageLayout::UNDEFINED {
+                // Whatever used the image before (e.g. an earlier frame) comes first.
+                (vk::PipelineStageFlags2::ALL_COMMANDS, blit_stage)
+            } else {
+                (blit_stage, blit_stage)
+            };
+            raw_image_barrier(image, range, (src_stage, src), (dst_stage, dst), old, new)
         };
         let before = [
             image_barrier(
@@ -1219,11 +1325,15 @@ impl Renderer {
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
             ),
         ];
-        let layers = vk::ImageSubresourceLayers {
+        let src_layers = vk::ImageSubresourceLayers {
             aspect_mask: color,
             mip_level: 0,
             base_array_layer: 0,
             layer_count: 1,
+        };
+        let dst_layers = vk::ImageSubresourceLayers {
+            base_array_layer: layer,
+            ..src_layers
         };
         let corner = |w: u32, h: u32| vk::Offset3D {
             x: w as i32,
@@ -1231,16 +1341,20 @@ impl Renderer {
             z: 1,
         };
         let blit = vk::ImageBlit {
-            src_subresource: layers,
+            src_subresource: src_layers,
             src_offsets: [vk::Offset3D::default(), corner(target.width, target.height)],
-            dst_subresource: layers,
+            dst_subresource: dst_layers,
             dst_offsets: [vk::Offset3D::default(), corner(extent.width, extent.height)],
         };
         let after = [swap_barrier(
             vk::AccessFlags2::TRANSFER_WRITE,
-            vk::AccessFlags2::NONE,
+            if final_layout == vk::ImageLayout::PRESENT_SRC_KHR {
+                vk::AccessFlags2::NONE
+            } else {
+                vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE
+            },
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-            vk::ImageLayout::PRESENT_SRC_KHR,
+            final_layout,
         )];
         // SAFETY: see the function's contract.
         unsafe {
@@ -1357,6 +1471,18 @@ fn image_barrier<'a>(
     old: vk::ImageLayout,
     new: vk::ImageLayout,
 ) -> vk::ImageMemoryBarrier2<'a> {
+    raw_image_barrier(image.image, subresource(aspect), src, dst, old, new)
+}
+
+/// A layout transition of `range` of any image (also ones the renderer does not own).
+pub(crate) fn raw_image_barrier<'a>(
+    image: vk::Image,
+    range: vk::ImageSubresourceRange,
+    src: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    dst: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    old: vk::ImageLayout,
+    new: vk::ImageLayout,
+) -> vk::ImageMemoryBarrier2<'a> {
     vk::ImageMemoryBarrier2::default()
         .src_stage_mask(src.0)
         .src_access_mask(src.1)
@@ -1366,8 +1492,8 @@ fn image_barrier<'a>(
         .new_layout(new)
         .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
         .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        .image(image.image)
-        .subresource_range(subresource(aspect))
+        .image(image)
+        .subresource_range(range)
 }
 
 fn color_attachment<'a>(

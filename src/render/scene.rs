@@ -302,6 +302,45 @@ impl Camera {
     pub fn clip_from_world(&self, aspect: f32) -> Mat4 {
         self.clip_from_view(aspect) * self.view_from_world()
     }
+
+    /// This camera as an [`EyeView`] for images of width/height `aspect`.
+    pub fn eye_view(&self, aspect: f32) -> EyeView {
+        EyeView {
+            clip_from_world: self.clip_from_world(aspect),
+            eye: Vec3::from(self.eye),
+        }
+    }
+
+    /// The camera moved sideways by `offset` along its right axis (eye and target
+    /// together, so the view direction is kept): an eye of a parallel stereo pair,
+    /// `-ipd / 2` for the left eye and `+ipd / 2` for the right.
+    pub fn shifted_right(&self, offset: f32) -> Camera {
+        let view_from_world = self.view_from_world();
+        // Row 0 of the rotation is the camera's right axis in world space.
+        let right = view_from_world.row(0).truncate();
+        let d = right * offset;
+        Camera {
+            eye: (Vec3::from(self.eye) + d).into(),
+            target: (Vec3::from(self.target) + d).into(),
+            ..*self
+        }
+    }
+
+    /// Left and right eye views of a parallel stereo pair `ipd` apart, centred on this
+    /// camera.
+    pub fn stereo(&self, ipd: f32, aspect: f32) -> [EyeView; 2] {
+        [-0.5 * ipd, 0.5 * ipd].map(|o| self.shifted_right(o).eye_view(aspect))
+    }
+}
+
+/// How one eye (or a mono frame) sees the scene: any projection, e.g. an OpenXR
+/// view's pose and asymmetric field of view, not only a [`Camera`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeView {
+    /// Vulkan clip space (Y down, depth in [0, 1]) from world space.
+    pub clip_from_world: Mat4,
+    /// Eye position in world space (the headlight shading looks from here).
+    pub eye: Vec3,
 }
 
 #[cfg(test)]
@@ -344,6 +383,21 @@ mod tests {
             near.y < 0.0,
             "world +Y must be up on screen (negative clip Y)"
         );
+    }
+
+    #[test]
+    fn stereo_eyes_sit_left_and_right_of_the_camera() {
+        let cam = Camera::fit([-1.0; 3], [1.0; 3]); // looks down −Z, +X is right
+        let [left, right] = cam.stereo(0.2, 1.5);
+        assert!((left.eye - Vec3::from(cam.eye) - Vec3::new(-0.1, 0.0, 0.0)).length() < 1e-6);
+        assert!((right.eye - Vec3::from(cam.eye) - Vec3::new(0.1, 0.0, 0.0)).length() < 1e-6);
+        // A point straight ahead of the camera is right of centre for the left eye.
+        let p = |v: &EyeView| {
+            let c = v.clip_from_world * Vec4::new(0.0, 0.0, 0.0, 1.0);
+            c.x / c.w
+        };
+        assert!(p(&left) > 0.0 && p(&right) < 0.0 && (p(&left) + p(&right)).abs() < 1e-6);
+        assert_eq!(cam.shifted_right(0.0).eye_view(1.5), cam.eye_view(1.5));
     }
 
     #[test]

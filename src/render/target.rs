@@ -131,6 +131,27 @@ pub(crate) fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceR
     }
 }
 
+/// A whole-image copy of colour array layer `layer` to or from a tightly packed buffer.
+pub(crate) fn layer_copy(width: u32, height: u32, layer: u32) -> vk::BufferImageCopy {
+    vk::BufferImageCopy {
+        buffer_offset: 0,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: vk::ImageSubresourceLayers {
+            aspect_mask: vk::ImageAspectFlags::COLOR,
+            mip_level: 0,
+            base_array_layer: layer,
+            layer_count: 1,
+        },
+        image_offset: vk::Offset3D::default(),
+        image_extent: vk::Extent3D {
+            width,
+            height,
+            depth: 1,
+        },
+    }
+}
+
 /// All images of an offscreen frame of one size.
 pub(crate) struct Target {
     pub width: u32,

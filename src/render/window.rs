@@ -363,9 +363,12 @@ impl App<'_> {
             return Ok(false);
         };
         // Upload and validate first: once an image is acquired it must be presented.
+        let view = scene
+            .camera
+            .eye_view(extent.width as f32 / extent.height as f32);
         let plan = self
             .renderer
-            .prepare_frame(scene, extent.width, extent.height)?;
+            .prepare_frame_view(scene, extent.width, extent.height, &view)?;
         let acquired = state.acquired[plan.slot_index];
         // SAFETY: the slot's fence was waited in prepare_frame, so the previous submit
         // that waited on `acquired` is complete and the semaphore is unsignalled.
