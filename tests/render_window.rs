@@ -1,5 +1,10 @@
-//! Desktop window mode under Xvfb: frames present, the swapchain survives a resize, a
-//! screenshot of the X display shows the scene, and the validation layer stays quiet.
+//! Desktop window mode under Xvfb: frames present, the swapchain survives a resize and
+//! a minimise/restore request, a screenshot of the X display shows the scene, and the
+//! validation layer stays quiet.
+//!
+//! Xvfb has no window manager, so `set_minimized(true)` is only a request nobody
+//! grants: the window keeps its size and keeps presenting. The zero-extent path itself
+//! is covered by the unit test of `frame_action_inner` in `src/render/window.rs`.
 //!
 //! Needs `Xvfb`, `xwd` and `convert` (Debian: xvfb x11-apps imagemagick). Without them
 //! the test is skipped, unless `RESECT_REQUIRE_GPU=1`.
@@ -76,6 +81,8 @@ struct Provider {
     shot: PathBuf,
     sizes: Vec<(u64, u32, u32)>,
     shot_taken_at: Option<(u32, u32)>,
+    /// Redraws skipped while minimised (only with a window manager).
+    skipped: u32,
 }
 
 impl SceneProvider for Provider {
@@ -88,6 +95,9 @@ impl SceneProvider for Provider {
                     .window
                     .request_inner_size(resect::render::winit::dpi::PhysicalSize::new(400, 300));
             }
+            // Minimise, then restore (here or, with a window manager, from skipped_frame).
+            125 => info.window.set_minimized(true),
+            130 => info.window.set_minimized(false),
             // Screenshot while the window still presents (there is no compositor).
             150 if self.shot_taken_at.is_none() => {
                 screenshot_x11(&self.display, &self.shot).expect("screenshot");
@@ -110,6 +120,13 @@ impl SceneProvider for Provider {
         }
         (info.index < 160).then_some(&self.scene)
     }
+
+    fn skipped_frame(&mut self, window: &resect::render::winit::window::Window) {
+        self.skipped += 1;
+        if self.skipped == 3 {
+            window.set_minimized(false);
+        }
+    }
 }
 
 #[test]
@@ -129,6 +146,7 @@ fn window_presents_survives_resize_and_shows_the_scene() {
         shot: shot.clone(),
         sizes: Vec::new(),
         shot_taken_at: None,
+        skipped: 0,
     };
     let stats = run_window(
         WindowOptions {
@@ -145,6 +163,7 @@ fn window_presents_survives_resize_and_shows_the_scene() {
     .unwrap_or_else(|e| panic!("window mode on {}: {e}", xvfb.display));
     eprintln!("{stats:?}");
     assert_eq!(stats.frames, 160);
+    assert_eq!(stats.skipped, u64::from(provider.skipped));
     assert!(
         stats.swapchains_created >= 2,
         "resize recreated the swapchain: {stats:?}"

@@ -1,19 +1,29 @@
-//! Desktop window mode: winit 0.30 + a Vulkan swapchain (X11; Wayland is not enabled).
+//! Desktop window mode: winit 0.30 + a Vulkan swapchain, on X11 or Wayland.
+//!
+//! winit picks the backend at run time (Wayland when `WAYLAND_DISPLAY` is set, else
+//! X11; libwayland is dlopened, so there is no link dependency). The instance
+//! extensions come from the event loop's display handle ([`surface_extensions`]:
+//! `VK_KHR_surface` plus `VK_KHR_xlib_surface`, `_xcb_surface` or `_wayland_surface`),
+//! and ash-window creates the matching surface.
 //!
 //! Frames are rendered into the offscreen target as usual and blitted into the
 //! acquired swapchain image, so the window shows exactly what headless mode writes.
 //! Two frames are in flight: the renderer's frame slots each own an acquire semaphore,
 //! each swapchain image a "rendered" semaphore that its present waits on. The swapchain
 //! is recreated on `Resized`, `SUBOPTIMAL` and `OUT_OF_DATE` (after waiting for the
-//! GPU), so it survives resizes.
+//! GPU), so it survives resizes. A minimised window (or a surface of zero extent) gets
+//! no swapchain and no frames ([`frame_action_inner`]); the loop then polls its size
+//! every [`MINIMIZED_POLL`] and recreates the swapchain once it has an area again.
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use ash::vk;
 use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::application::ApplicationHandler;
+use winit::event::StartCause;
 use winit::event::WindowEvent;
-use winit::event_loop::{ActiveEventLoop, EventLoop};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Window, WindowId};
 
 use super::{Output, RenderError, Renderer, RendererOptions, Scene, ValidationReport, VkResultExt};
@@ -61,6 +71,10 @@ pub trait SceneProvider {
 
     /// Called for every window event before the renderer handles it (mouse, keys).
     fn window_event(&mut self, _window: &Window, _event: &WindowEvent) {}
+
+    /// Called instead of [`SceneProvider::next_frame`] while the window cannot be
+    /// drawn (minimised or zero area), about every [`MINIMIZED_POLL`].
+    fn skipped_frame(&mut self, _window: &Window) {}
 }
 
 /// Counters returned by [`run_window`].
@@ -68,6 +82,8 @@ pub trait SceneProvider {
 pub struct WindowStats {
     /// Frames presented.
     pub frames: u64,
+    /// Redraws skipped because the window was minimised or had zero area.
+    pub skipped: u64,
     /// Times the swapchain was (re)created, including the first.
     pub swapchains_created: u32,
     /// Size of the last swapchain.
@@ -83,6 +99,7 @@ pub fn run_window(
     options: WindowOptions,
     provider: &mut dyn SceneProvider,
 ) -> Result<WindowStats, RenderError> {
+    // X11's and Wayland's `with_any_thread` set the same flag; one call covers both.
     use winit::platform::x11::EventLoopBuilderExtX11;
     let event_loop = EventLoop::builder()
         .with_any_thread(true)
@@ -96,8 +113,7 @@ pub fn run_window(
             detail: format!("no display handle: {e}"),
         })?
         .as_raw();
-    let extensions = ash_window::enumerate_required_extensions(display)
-        .vk("ash_window::enumerate_required_extensions")?;
+    let extensions = surface_extensions(display)?;
     let renderer = Renderer::with_extensions(&options.renderer, extensions, true)?;
     let mut app = App {
         options,
@@ -109,6 +125,7 @@ pub fn run_window(
         error: None,
         stats: WindowStats::default(),
         resized: false,
+        skipping: false,
     };
     let run = event_loop.run_app(&mut app);
     app.destroy_surface();
@@ -131,7 +148,54 @@ struct App<'p> {
     surface: Option<SurfaceState>,
     error: Option<RenderError>,
     stats: WindowStats,
+    /// The swapchain is stale: a resize, `SUBOPTIMAL`, `OUT_OF_DATE` or a skipped frame.
     resized: bool,
+    /// The last redraw was skipped (minimised): poll slowly instead of spinning.
+    skipping: bool,
+}
+
+/// Instance extensions a surface on `display` needs: `VK_KHR_surface` and the
+/// platform's surface extension (Xlib, XCB or Wayland). Other platforms are an error
+/// that names the handle.
+pub(crate) fn surface_extensions(
+    display: raw_window_handle::RawDisplayHandle,
+) -> Result<&'static [*const std::ffi::c_char], RenderError> {
+    ash_window::enumerate_required_extensions(display).map_err(|e| RenderError::Window {
+        detail: format!("no Vulkan surface extension for the display {display:?}: {e}"),
+    })
+}
+
+/// How often a minimised window checks whether it can draw again.
+pub const MINIMIZED_POLL: Duration = Duration::from_millis(50);
+
+/// What the window loop does at a redraw.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum FrameAction {
+    /// Draw nothing: the window is minimised or has no area. No swapchain is created
+    /// (a zero extent is invalid for one).
+    Skip,
+    /// (Re)create the swapchain at `extent`, then draw.
+    Recreate,
+    /// Draw into the current swapchain.
+    Draw,
+}
+
+/// The decision behind [`FrameAction`], from plain values: the window's current
+/// `extent` (zero when minimised), whether it reports being `minimized`, whether a
+/// swapchain exists and whether it is `stale`.
+pub(crate) fn frame_action_inner(
+    extent: (u32, u32),
+    minimized: bool,
+    has_swapchain: bool,
+    stale: bool,
+) -> FrameAction {
+    if minimized || extent.0 == 0 || extent.1 == 0 {
+        FrameAction::Skip
+    } else if !has_swapchain || stale {
+        FrameAction::Recreate
+    } else {
+        FrameAction::Draw
+    }
 }
 
 /// The window's surface and swapchain with their synchronisation objects.
@@ -340,14 +404,41 @@ impl App<'_> {
         Ok(true)
     }
 
+    /// Notes a redraw that drew nothing; the swapchain is recreated before the next
+    /// frame that can draw (its extent may have changed meanwhile).
+    fn skip(&mut self) {
+        self.stats.skipped += 1;
+        self.resized = true;
+        self.skipping = true;
+        if let Some(window) = &self.window {
+            self.provider.skipped_frame(window);
+        }
+    }
+
     /// Draws and presents one frame. Returns false when the provider asked to stop.
     fn redraw(&mut self) -> Result<bool, RenderError> {
-        let needs_swapchain = self
-            .surface
-            .as_ref()
-            .is_some_and(|s| s.swapchain == vk::SwapchainKHR::null());
-        if (self.resized || needs_swapchain) && !self.recreate_swapchain()? {
+        let (Some(window), Some(state)) = (&self.window, &self.surface) else {
             return Ok(true);
+        };
+        let size = window.inner_size();
+        let action = frame_action_inner(
+            (size.width, size.height),
+            window.is_minimized() == Some(true),
+            state.swapchain != vk::SwapchainKHR::null(),
+            self.resized,
+        );
+        match action {
+            FrameAction::Skip => {
+                self.skip();
+                return Ok(true);
+            }
+            // The surface itself may still report a zero extent (minimised on some
+            // platforms): then nothing is created and the frame is skipped too.
+            FrameAction::Recreate if !self.recreate_swapchain()? => {
+                self.skip();
+                return Ok(true);
+            }
+            FrameAction::Recreate | FrameAction::Draw => self.skipping = false,
         }
         let (Some(window), Some(state)) = (&self.window, &self.surface) else {
             return Ok(true);
@@ -496,7 +587,12 @@ impl ApplicationHandler for App<'_> {
         }
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
-            WindowEvent::Resized(_) => self.resized = true,
+            WindowEvent::Resized(_) => {
+                self.resized = true;
+                if let Some(window) = &self.window {
+                    window.request_redraw();
+                }
+            }
             WindowEvent::RedrawRequested => match self.redraw() {
                 Ok(true) => {}
                 Ok(false) => event_loop.exit(),
@@ -506,8 +602,18 @@ impl ApplicationHandler for App<'_> {
         }
     }
 
-    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
-        if let Some(window) = &self.window {
+    fn new_events(&mut self, _event_loop: &ActiveEventLoop, cause: StartCause) {
+        // A minimised window's poll timer: look at its size again.
+        if let (StartCause::ResumeTimeReached { .. }, Some(window)) = (cause, &self.window) {
+            window.request_redraw();
+        }
+    }
+
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        if self.skipping {
+            event_loop.set_control_flow(ControlFlow::WaitUntil(Instant::now() + MINIMIZED_POLL));
+        } else if let Some(window) = &self.window {
+            event_loop.set_control_flow(ControlFlow::Wait);
             window.request_redraw();
         }
     }
@@ -552,4 +658,57 @@ pub fn screenshot_x11(display: &str, path: &std::path::Path) -> Result<(), Rende
         return Err(fail(format!("convert exited with {status}")));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use raw_window_handle::{
+        RawDisplayHandle, WaylandDisplayHandle, XcbDisplayHandle, XlibDisplayHandle,
+    };
+    use std::ffi::CStr;
+    use std::ptr::NonNull;
+
+    fn names(display: RawDisplayHandle) -> Vec<String> {
+        surface_extensions(display)
+            .unwrap()
+            .iter()
+            // SAFETY: ash-window returns pointers to its static, NUL-terminated names.
+            .map(|&p| unsafe { CStr::from_ptr(p) }.to_str().unwrap().to_owned())
+            .collect()
+    }
+
+    #[test]
+    fn each_display_asks_for_its_own_surface_extension() {
+        // The handles are only inspected for their kind, never dereferenced.
+        let dummy = NonNull::<std::ffi::c_void>::dangling();
+        let wayland = RawDisplayHandle::Wayland(WaylandDisplayHandle::new(dummy));
+        assert_eq!(names(wayland), ["VK_KHR_surface", "VK_KHR_wayland_surface"]);
+        let xlib = RawDisplayHandle::Xlib(XlibDisplayHandle::new(Some(dummy), 0));
+        assert_eq!(names(xlib), ["VK_KHR_surface", "VK_KHR_xlib_surface"]);
+        let xcb = RawDisplayHandle::Xcb(XcbDisplayHandle::new(Some(dummy), 0));
+        assert_eq!(names(xcb), ["VK_KHR_surface", "VK_KHR_xcb_surface"]);
+        let web = RawDisplayHandle::Web(raw_window_handle::WebDisplayHandle::new());
+        let err = surface_extensions(web).unwrap_err().to_string();
+        assert!(err.contains("Web"), "{err}");
+    }
+
+    #[test]
+    fn a_minimised_or_empty_window_gets_no_swapchain() {
+        use FrameAction::*;
+        // Minimised: skip whatever the swapchain's state, never create one.
+        assert_eq!(frame_action_inner((0, 0), false, true, false), Skip);
+        assert_eq!(frame_action_inner((0, 0), false, false, true), Skip);
+        assert_eq!(frame_action_inner((640, 0), false, true, true), Skip);
+        assert_eq!(frame_action_inner((0, 480), false, false, false), Skip);
+        assert_eq!(frame_action_inner((640, 480), true, true, false), Skip);
+        // Restored: a stale or missing swapchain is recreated, else draw.
+        assert_eq!(
+            frame_action_inner((640, 480), false, false, false),
+            Recreate
+        );
+        assert_eq!(frame_action_inner((640, 480), false, true, true), Recreate);
+        assert_eq!(frame_action_inner((640, 480), false, true, false), Draw);
+        assert_eq!(frame_action_inner((1, 1), false, true, false), Draw);
+    }
 }
