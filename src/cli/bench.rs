@@ -33,51 +33,86 @@ pub struct BenchArgs {
     /// mesh and plane, and report the ratio measured in this run.
     #[arg(long)]
     vtk: Option<PathBuf>,
-    /// Also time frames after the three cuts: scene building (interface extraction
-    /// and compaction, CPU) and whole offscreen frames at 1280×720 on the Vulkan
-    /// device (draw, MSAA resolve, read-back).
+    /// Also time frames after the three cuts at 1280×720: the frame thread's CPU time
+    /// when nothing changed (fingerprints, recording, submit) and after a visibility
+    /// change (extraction, scene build, upload), and whole offscreen frames on the
+    /// Vulkan device (draw, MSAA resolve, read-back) as frames per second.
     #[arg(long)]
     render: bool,
 }
 
+/// Scene building on a visibility change, and frames at 1280×720: CPU time of a frame
+/// whose scene did not change (mesh fingerprints, style table, recording, submit), of
+/// a frame after a visibility change (extraction and scene build, then the upload of
+/// the new organ mesh), and the whole offscreen frame on the device.
 #[cfg(feature = "gpu")]
 fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
     use resect::app::scene::{build_scene_with, snapshot_parts, View};
-    let view = View {
-        ghosted: RegionSet::side(0, true),
-        ..View::default()
-    };
-    let mut build = Vec::new();
-    let mut scene = None;
+    use resect::render::{FrameCpuTimes, Renderer, RendererOptions, Validation};
+    // Two visibilities to switch between: region 0 ghosted, or hidden.
+    let views = [
+        View {
+            ghosted: RegionSet::side(0, true),
+            ..View::default()
+        },
+        View {
+            hidden: RegionSet::side(0, true),
+            ..View::default()
+        },
+    ];
     let parts = snapshot_parts(p); // once per snapshot
-    for _ in 0..reps {
+    let mut build = Vec::new();
+    let mut scenes = [None, None];
+    for k in 0..reps.max(2) {
         build.push(time_ms(|| {
-            scene = Some(build_scene_with(p, &parts, &view, &[], None))
+            scenes[k % 2] = Some(build_scene_with(p, &parts, &views[k % 2], &[], None))
         }));
     }
-    let scene = scene.expect("reps >= 1");
-    let mut r = resect::render::Renderer::new(resect::render::RendererOptions {
-        validation: resect::render::Validation::Off,
+    let [Some(scene), Some(other)] = scenes else {
+        unreachable!("both scenes are built at least once")
+    };
+    let build_ms = median(build);
+    let mut r = Renderer::new(RendererOptions {
+        validation: Validation::Off,
         ..Default::default()
     })?;
+    let cpu = |t: FrameCpuTimes| t.prepare_ms + t.record_ms + t.submit_ms;
     r.render_offscreen(&scene, 1280, 720)?; // upload and warm-up
-    let mut frames = Vec::new();
+    let (mut frames, mut cached, mut prepare, mut record) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
         let t = Instant::now();
         r.render_offscreen(&scene, 1280, 720)?;
         frames.push(t.elapsed().as_secs_f64() * 1e3);
+        let c = r.last_frame_cpu();
+        cached.push(cpu(c));
+        prepare.push(c.prepare_ms);
+        record.push(c.record_ms + c.submit_ms);
     }
-    let (b, f) = (median(build), median(frames));
+    // Alternate the two scenes: every frame uploads a new organ mesh.
+    let mut upload = Vec::new();
+    for k in 0..reps {
+        r.render_offscreen(if k % 2 == 0 { &other } else { &scene }, 1280, 720)?;
+        upload.push(r.last_frame_cpu().prepare_ms);
+    }
+    let (f, c, u) = (median(frames), median(cached.clone()), median(upload));
+    let changed = build_ms + u;
     println!(
-        "  render: scene build on a visibility change (extract + compact, CPU) {b:.2} ms, offscreen frame 1280x720 {f:.1} ms = {:.1} fps on {} ({} triangles)",
+        "  render: frame CPU, nothing changed {c:.3} ms (prepare {:.3}, record + submit {:.3}); \
+         visibility change {changed:.2} ms (extract + build {build_ms:.2}, upload {u:.2}); \
+         offscreen frame 1280x720 {f:.1} ms = {:.1} fps on {} ({} triangles)",
+        median(prepare),
+        median(record),
         1e3 / f,
         r.device_info().name,
         scene.organ.indices.len() / 3
     );
-    Ok(
-        json!({"scene_build_ms_median": b, "frame_ms_median": f, "fps": 1e3 / f,
-              "device": r.device_info().name.clone(), "triangles": scene.organ.indices.len() / 3}),
-    )
+    Ok(json!({
+        "frame_cpu_cached_ms_median": c, "frame_cpu_cached_ms": cached,
+        "visibility_change_ms_median": changed, "scene_build_ms_median": build_ms,
+        "upload_ms_median": u, "frame_ms_median": f, "fps": 1e3 / f, "size": [1280, 720],
+        "device": r.device_info().name.clone(), "triangles": scene.organ.indices.len() / 3,
+    }))
 }
 
 #[cfg(not(feature = "gpu"))]
@@ -421,6 +456,25 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         }));
         drop(p3);
         drop(base);
+    }
+    if a.render {
+        println!(
+            "\n{:<28} {:>10} {:>14} {:>14} {:>10} {:>7}",
+            "frames 1280x720", "triangles", "cpu cached ms", "vis change ms", "frame ms", "fps"
+        );
+        for row in &rows {
+            let r = &row["render"];
+            let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:<28} {:>10} {:>14.3} {:>14.2} {:>10.1} {:>7.2}",
+                row["mesh"].as_str().unwrap_or("?"),
+                r["triangles"],
+                f("frame_cpu_cached_ms_median"),
+                f("visibility_change_ms_median"),
+                f("frame_ms_median"),
+                f("fps")
+            );
+        }
     }
     let out = json!({ "benchmark": "resect bench", "rows": rows });
     println!("{}", serde_json::to_string(&out)?);

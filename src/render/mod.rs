@@ -251,6 +251,24 @@ pub fn load_png_rgba(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<u8>), Rend
     Ok((info.width, info.height, data))
 }
 
+/// Where the CPU time of the last frame went, in milliseconds. Fence waits (the
+/// GPU's time, on lavapipe other CPU threads) are counted apart, so
+/// `prepare + record + submit` is the frame thread's own cost.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameCpuTimes {
+    /// Mesh fingerprints, uploads of new meshes (expansion, staging writes), the style
+    /// table and the panel's preparation; without fence waits.
+    pub prepare_ms: f64,
+    /// Command buffer recording.
+    pub record_ms: f64,
+    /// `vkQueueSubmit2`.
+    pub submit_ms: f64,
+    /// Waiting for fences (frame slots, or the frame itself before a read-back).
+    pub wait_ms: f64,
+    /// Copying the read-back buffers into the [`Frame`] (offscreen frames only).
+    pub readback_ms: f64,
+}
+
 /// GPU memory held by the renderer's allocator.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct MemoryReport {
@@ -288,6 +306,8 @@ pub struct Renderer {
     serial: u64,
     /// Highest serial known to be complete.
     completed: u64,
+    /// CPU time of the frame being made (reset by `prepare_frame_view`).
+    cpu: FrameCpuTimes,
     // Dropped last: everything above is destroyed in Renderer::drop first.
     gpu: Gpu,
 }
@@ -379,6 +399,7 @@ impl Renderer {
             panel: None,
             serial: 0,
             completed: 0,
+            cpu: FrameCpuTimes::default(),
             gpu,
         };
         // On error, Drop destroys whatever was made so far.
@@ -593,6 +614,20 @@ impl Renderer {
         height: u32,
         view: &EyeView,
     ) -> Result<FramePlan, RenderError> {
+        let start = std::time::Instant::now();
+        self.cpu = FrameCpuTimes::default();
+        let plan = self.prepare_frame_inner(scene, width, height, view);
+        self.cpu.prepare_ms = ms_since(start) - self.cpu.wait_ms;
+        plan
+    }
+
+    fn prepare_frame_inner(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        view: &EyeView,
+    ) -> Result<FramePlan, RenderError> {
         let serial = self.serial + 1;
         let slot_index = (serial % FRAMES_IN_FLIGHT as u64) as usize;
         self.wait_slot(slot_index)?;
@@ -679,6 +714,7 @@ impl Renderer {
     /// Waits for the slot's last frame and frees resources that frame released.
     fn wait_slot(&mut self, slot_index: usize) -> Result<(), RenderError> {
         let slot = &self.slots[slot_index];
+        let start = std::time::Instant::now();
         // SAFETY: the fence is live; waiting has no other requirement.
         unsafe {
             self.gpu
@@ -686,6 +722,7 @@ impl Renderer {
                 .wait_for_fences(&[slot.fence], true, u64::MAX)
         }
         .vk("vkWaitForFences")?;
+        self.cpu.wait_ms += ms_since(start);
         self.completed = self.completed.max(slot.serial);
         self.meshes
             .collect(&self.gpu.device, &mut self.gpu.allocator, self.completed);
@@ -818,6 +855,13 @@ impl Renderer {
     }
 
     fn record(&mut self, plan: &FramePlan, output: &Output) -> Result<(), RenderError> {
+        let start = std::time::Instant::now();
+        let result = self.record_inner(plan, output);
+        self.cpu.record_ms = ms_since(start);
+        result
+    }
+
+    fn record_inner(&mut self, plan: &FramePlan, output: &Output) -> Result<(), RenderError> {
         let FramePlan {
             slot_index,
             ref items,
@@ -1386,6 +1430,18 @@ impl Renderer {
         wait: Option<(vk::Semaphore, vk::PipelineStageFlags2)>,
         signal: Option<vk::Semaphore>,
     ) -> Result<(), RenderError> {
+        let start = std::time::Instant::now();
+        let result = self.submit_inner(plan, wait, signal);
+        self.cpu.submit_ms = ms_since(start);
+        result
+    }
+
+    fn submit_inner(
+        &mut self,
+        plan: &FramePlan,
+        wait: Option<(vk::Semaphore, vk::PipelineStageFlags2)>,
+        signal: Option<vk::Semaphore>,
+    ) -> Result<(), RenderError> {
         let (slot_index, serial) = (plan.slot_index, plan.serial);
         let device = &self.gpu.device;
         let slot = &mut self.slots[slot_index];
@@ -1423,7 +1479,19 @@ impl Renderer {
         Ok(())
     }
 
-    fn read_back(&self) -> Frame {
+    /// CPU time of the last frame (see [`FrameCpuTimes`]).
+    pub fn last_frame_cpu(&self) -> FrameCpuTimes {
+        self.cpu
+    }
+
+    fn read_back(&mut self) -> Frame {
+        let start = std::time::Instant::now();
+        let frame = self.read_back_inner();
+        self.cpu.readback_ms = ms_since(start);
+        frame
+    }
+
+    fn read_back_inner(&self) -> Frame {
         let target = self.target.as_ref().expect("target exists after a frame");
         let rgba = target
             .color_readback
@@ -1447,6 +1515,10 @@ impl Renderer {
             ids,
         }
     }
+}
+
+fn ms_since(start: std::time::Instant) -> f64 {
+    start.elapsed().as_secs_f64() * 1e3
 }
 
 fn style_gpu(color: [f32; 4], mode: DrawMode, id_value: u32) -> StyleGpu {
