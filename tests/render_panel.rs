@@ -15,7 +15,37 @@ const PIXELS: (u32, u32) = (250, 180);
 /// The button's fill (sRGB bytes, as egui paints them).
 const BUTTON: Color32 = Color32::from_rgb(230, 40, 30);
 
-fn ui_frame(ctx: &egui::Context) -> egui::FullOutput {
+/// A 1.0 × 0.72 panel (0.25 m × 4 units per metre) facing +Z at the origin, the
+/// camera that fits it, and an egui context without fade-in animations (the tests
+/// want the settled colours).
+fn panel_setup() -> ([[f32; 3]; 4], Camera, egui::Context) {
+    let corners = panel_face(glam::Mat4::IDENTITY, 4.0);
+    let camera = Camera::fit([-0.5, -0.36, 0.0], [0.5, 0.36, 0.05]);
+    let ctx = egui::Context::default();
+    ctx.global_style_mut(|style| style.animation_time = 0.0);
+    (corners, camera, ctx)
+}
+
+/// The next egui frame, the button filled with `fill`, as a scene showing the panel.
+fn panel_scene(
+    ctx: &egui::Context,
+    corners: [[f32; 3]; 4],
+    camera: Camera,
+    fill: Color32,
+) -> Scene {
+    let ui = PanelUi::from_output(ctx, ui_frame(ctx, fill));
+    Scene {
+        camera,
+        panel: Some(PanelQuad {
+            corners,
+            pixels: PIXELS,
+            ui: Arc::new(ui),
+        }),
+        ..Scene::default()
+    }
+}
+
+fn ui_frame(ctx: &egui::Context, fill: Color32) -> egui::FullOutput {
     let (w, h) = (PIXELS.0 as f32, PIXELS.1 as f32);
     let input = egui::RawInput {
         screen_rect: Some(egui::Rect::from_min_size(
@@ -31,7 +61,7 @@ fn ui_frame(ctx: &egui::Context) -> egui::FullOutput {
             .show(ui.ctx(), |ui| {
                 ui.add_sized(
                     [w - 40.0, h - 60.0],
-                    egui::Button::new(egui::RichText::new("CUT").size(32.0)).fill(BUTTON),
+                    egui::Button::new(egui::RichText::new("CUT").size(32.0)).fill(fill),
                 );
             });
     })
@@ -47,26 +77,12 @@ fn egui_panel_is_drawn_on_a_quad_facing_the_camera() {
     let Some(mut renderer) = support::renderer() else {
         return;
     };
-    // A 1.0 × 0.72 panel (0.25 m × 4 units per metre) facing +Z at the origin.
-    let corners = panel_face(glam::Mat4::IDENTITY, 4.0);
-    let camera = Camera::fit([-0.5, -0.36, 0.0], [0.5, 0.36, 0.05]);
+    let (corners, camera, ctx) = panel_setup();
     let (w, h) = (320u32, 240u32);
-    let ctx = egui::Context::default();
-    // Windows fade in over `animation_time`; the test wants the settled colours.
-    ctx.global_style_mut(|style| style.animation_time = 0.0);
     let background = BACKGROUND_COLOR.map(|c| (c * 255.0).round() as u8);
     let mut frame = None;
     for _ in 0..3 {
-        let ui = PanelUi::from_output(&ctx, ui_frame(&ctx));
-        let scene = Scene {
-            camera,
-            panel: Some(PanelQuad {
-                corners,
-                pixels: PIXELS,
-                ui: Arc::new(ui),
-            }),
-            ..Scene::default()
-        };
+        let scene = panel_scene(&ctx, corners, camera, BUTTON);
         frame = Some(renderer.render_offscreen(&scene, w, h).unwrap());
     }
     let frame = frame.expect("three frames rendered");
@@ -136,5 +152,57 @@ fn egui_panel_is_drawn_on_a_quad_facing_the_camera() {
         .filter(|&(x, y)| is_button_red(frame.pixel(x, y)))
         .count();
     assert_eq!(outside_red, 0, "nothing red outside the panel");
+    support::assert_validation_clean(&renderer);
+}
+
+/// Panel frames that follow each other without a CPU wait (render_external does not
+/// wait): each frame's egui buffers and panel image must still hold that frame's UI.
+/// Every frame goes to its own external image; each must equal an offscreen frame of
+/// the same scene, and only frames that change egui's textures wait for the GPU.
+#[test]
+fn panel_frames_in_flight_keep_their_own_ui() {
+    let Some(mut renderer) = support::renderer() else {
+        return;
+    };
+    let (corners, camera, ctx) = panel_setup();
+    // Large enough that the GPU is still drawing one frame when the next is recorded.
+    let (w, h) = (1280u32, 960u32);
+    let frames = 8;
+    let images = resect::render::ExternalTestImages::allocate(&renderer, frames, w, h, 1).unwrap();
+    let view = camera.eye_view(w as f32 / h as f32);
+    // The UIs first, so that frames are submitted back to back while the GPU is busy.
+    let scenes: Vec<Scene> = (0..frames)
+        .map(|k| {
+            let fill = Color32::from_rgb(230, 20 + 25 * k as u8, 30);
+            panel_scene(&ctx, corners, camera, fill)
+        })
+        .collect();
+    let mut waits_after_warm_up = 0;
+    {
+        let target = images.target(&renderer).unwrap();
+        for (k, scene) in scenes.iter().enumerate() {
+            renderer
+                .render_external(scene, &target, k, &[view])
+                .unwrap();
+            if k == 2 {
+                // egui's first frames bring the font atlas; later ones only recolour.
+                waits_after_warm_up = renderer.panel_waits();
+            }
+        }
+    }
+    assert_eq!(
+        renderer.panel_waits(),
+        waits_after_warm_up,
+        "recoloured panel frames do not wait for the GPU"
+    );
+    let mut distinct = std::collections::HashSet::new();
+    for (k, scene) in scenes.iter().enumerate().skip(2) {
+        let got = images.read_layer(&mut renderer, k, 0).unwrap();
+        let want = renderer.render_offscreen(scene, w, h).unwrap();
+        assert!(got == want.rgba, "frame {k} shows another frame's panel");
+        distinct.insert(got);
+    }
+    assert_eq!(distinct.len(), frames - 2, "every frame has its own colour");
+    images.destroy(&renderer);
     support::assert_validation_clean(&renderer);
 }

@@ -308,6 +308,8 @@ pub struct Renderer {
     completed: u64,
     /// CPU time of the frame being made (reset by `prepare_frame_view`).
     cpu: FrameCpuTimes,
+    /// Panel frames that had to wait for every frame in flight.
+    panel_waits: u64,
     // Dropped last: everything above is destroyed in Renderer::drop first.
     gpu: Gpu,
 }
@@ -400,6 +402,7 @@ impl Renderer {
             serial: 0,
             completed: 0,
             cpu: FrameCpuTimes::default(),
+            panel_waits: 0,
             gpu,
         };
         // On error, Drop destroys whatever was made so far.
@@ -483,6 +486,12 @@ impl Renderer {
     /// Meshes cached on the GPU and resources waiting for their last frame's fence.
     pub fn resident_meshes(&self) -> (usize, usize) {
         self.meshes.resident()
+    }
+
+    /// Panel frames so far that waited for every frame in flight (the first one, a new
+    /// panel size, egui texture changes); other panel frames do not wait.
+    pub fn panel_waits(&self) -> u64 {
+        self.panel_waits
     }
 
     /// Number of mesh uploads so far (a mesh already cached is not uploaded again).
@@ -687,18 +696,22 @@ impl Renderer {
         })
     }
 
-    /// Waits for every frame in flight (egui-ash-renderer updates its buffers and
-    /// textures in place), creates the panel pass on first use and prepares its image
-    /// and textures.
+    /// Creates the panel pass on first use and prepares its image and textures,
+    /// waiting for every frame in flight only when the image or egui's textures change
+    /// (`panel.rs` explains why the rest is double-buffered).
     fn prepare_panel(&mut self, quad: &PanelQuad) -> Result<(), RenderError> {
         let (width, height) = quad.pixels;
         let max = self.gpu.limits.max_image_dimension2_d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(RenderError::InvalidSize { width, height, max });
         }
-        self.wait_idle()?;
         if self.panel.is_none() {
             self.panel = Some(PanelPass::new(&self.gpu, self.pipelines.samples)?);
+        }
+        let pass = self.panel.as_ref().expect("created above");
+        if pass.needs_idle(quad.pixels, &quad.ui) {
+            self.wait_idle()?;
+            self.panel_waits += 1;
         }
         let pass = self.panel.as_mut().expect("created above");
         pass.prepare(&mut self.gpu, quad.pixels, &quad.ui)

@@ -1,11 +1,16 @@
 //! The UI panel: egui (through egui-ash-renderer) draws into a 2D RGBA8 UNORM image,
 //! which the opaque pass samples on a quad ([`PanelQuad`](super::PanelQuad)).
 //!
-//! egui-ash-renderer renders one view and rewrites its vertex buffers and textures in
-//! place, so a frame with a panel first waits for every frame in flight
-//! (`Renderer::prepare_panel`); with nothing pending, one set of egui buffers, one
-//! panel image and one descriptor set suffice. The pass is created on the first panel
-//! frame, so renderers that never show a panel pay nothing.
+//! egui-ash-renderer renders one view. It keeps one set of vertex/index buffers per
+//! frame in flight and takes them round-robin, one per panel frame: a panel frame's
+//! buffers were last used two panel frames earlier, which is at least two frames
+//! earlier and so complete once this frame's slot has been waited for. The panel
+//! image is written by each panel frame after the previous frame's reads in queue
+//! order (a barrier, no CPU wait), and the descriptor set always points at it. What
+//! egui rewrites in place — textures it sets or frees — and a new panel image need
+//! every frame in flight finished first: only those panel frames wait
+//! ([`PanelPass::needs_idle`], `Renderer::prepare_panel`). The pass is created on the
+//! first panel frame, so renderers that never show a panel pay nothing.
 //!
 //! Drop order: the egui renderer before its allocator (an `Arc<Mutex<_>>` of its own,
 //! next to the renderer's), both before the device; [`PanelPass::destroy`] does this.
@@ -198,8 +203,8 @@ impl PanelPass {
                 stencil_attachment_format: None,
             }),
             egui_ash_renderer::Options {
-                // Every panel frame waits for the previous ones (module docs).
-                in_flight_frames: 1,
+                // One buffer set per frame in flight (module docs).
+                in_flight_frames: super::FRAMES_IN_FLIGHT,
                 enable_depth_test: false,
                 enable_depth_write: false,
                 srgb_framebuffer: false,
@@ -210,12 +215,21 @@ impl PanelPass {
         Ok(())
     }
 
-    /// Prepares a frame's panel: (re)creates the image, frees the textures the previous
-    /// panel frame released, applies `ui`'s texture changes and points the descriptor
-    /// set at the image.
+    /// Whether preparing a panel of `pixels` for `ui` changes something a frame in
+    /// flight may still use: the image (first frame, new size) or egui's textures.
+    pub fn needs_idle(&self, pixels: (u32, u32), ui: &PanelUi) -> bool {
+        self.image.is_none()
+            || self.pixels != pixels
+            || !ui.textures_set.is_empty()
+            || !self.pending_free.is_empty()
+    }
+
+    /// Prepares a frame's panel: (re)creates the image and points the descriptor set at
+    /// it, frees the textures the previous panel frame released and applies `ui`'s
+    /// texture changes.
     ///
-    /// The caller has waited for every frame in flight (nothing pending uses the image,
-    /// the set, egui's buffers or its textures).
+    /// The caller has waited for this frame's slot and, when [`PanelPass::needs_idle`]
+    /// says so, for every frame in flight.
     pub fn prepare(
         &mut self,
         gpu: &mut Gpu,
@@ -236,6 +250,7 @@ impl PanelPass {
                 vk::SampleCountFlags::TYPE_1,
             )?);
             self.pixels = pixels;
+            self.write_set(gpu);
         }
         let egui = self.egui.as_mut().expect("created in new");
         for id in self.pending_free.drain(..) {
@@ -247,10 +262,14 @@ impl PanelPass {
                 .map_err(|e| egui_error("uploading a panel texture", e))?;
         }
         self.pending_free.extend(ui.textures_free.iter().copied());
+        Ok(())
+    }
 
+    /// Points the descriptor set at the panel image and the sampler.
+    fn write_set(&self, gpu: &Gpu) {
         let image_info = [vk::DescriptorImageInfo {
             sampler: vk::Sampler::null(),
-            image_view: self.image.as_ref().expect("created above").view,
+            image_view: self.image.as_ref().expect("image exists").view,
             image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
         }];
         let sampler_info = [vk::DescriptorImageInfo {
@@ -270,10 +289,9 @@ impl PanelPass {
                 .descriptor_type(vk::DescriptorType::SAMPLER)
                 .image_info(&sampler_info),
         ];
-        // SAFETY: nothing pending uses the set (see the contract); view and sampler
-        // are live.
+        // SAFETY: called right after the image was made, when nothing pending uses
+        // the set (prepare's contract with needs_idle); view and sampler are live.
         unsafe { gpu.device.update_descriptor_sets(&writes, &[]) };
-        Ok(())
     }
 
     /// Records the egui pass into the panel image and leaves the image ready to be
@@ -281,7 +299,9 @@ impl PanelPass {
     ///
     /// # Safety
     /// `cmd` is recording outside a rendering scope, [`PanelPass::prepare`] ran for this
-    /// frame with the same `ui`, and no pending work uses the panel image.
+    /// frame with the same `ui`, and pending work that uses the panel image was
+    /// submitted earlier to the same queue (the first barrier orders this pass after
+    /// it).
     pub unsafe fn record_ui(
         &mut self,
         device: &ash::Device,
@@ -332,7 +352,7 @@ impl PanelPass {
         )];
         let egui = self.egui.as_mut().expect("created in new");
         // SAFETY: see the function's contract; the image and egui's objects live until
-        // this frame's fence (later panel frames wait for it).
+        // this frame's fence (recreating or rewriting them waits for it: needs_idle).
         unsafe {
             device.cmd_pipeline_barrier2(
                 cmd,
