@@ -220,12 +220,24 @@ pub(crate) fn expand(
     Ok((vertices, regions))
 }
 
-/// A 64-bit fingerprint of a mesh's contents, used as its cache key. Hashing is a few
-/// GB/s, far cheaper than an upload; a collision (probability ~2⁻⁶⁴ per pair) would
-/// draw a stale mesh until the next change.
+/// A 64-bit fingerprint of a mesh's contents, used as its cache key. It runs every
+/// frame for every mesh, so it hashes four interleaved lanes (independent multiply
+/// chains the CPU overlaps, several GB/s) and folds them at the end; a collision
+/// (probability ~2⁻⁶⁴ per pair) would draw a stale mesh until the next change.
 pub(crate) fn fingerprint(mesh: &SurfaceMesh) -> u64 {
     fn mix(h: u64, x: u64) -> u64 {
         (h ^ x).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29)
+    }
+    fn lanes<T: Copy>(state: &mut [u64; 4], words: &[T], bits: impl Fn(T) -> u32) {
+        let mut chunks = words.chunks_exact(4);
+        for c in &mut chunks {
+            for k in 0..4 {
+                state[k] = mix(state[k], u64::from(bits(c[k])));
+            }
+        }
+        for (k, &w) in chunks.remainder().iter().enumerate() {
+            state[k] = mix(state[k], u64::from(bits(w)));
+        }
     }
     let mut h = 0x5EC7_u64;
     for (tag, len) in [
@@ -236,16 +248,17 @@ pub(crate) fn fingerprint(mesh: &SurfaceMesh) -> u64 {
     ] {
         h = mix(h, tag << 56 | len as u64);
     }
-    let words = mesh
-        .positions
-        .iter()
-        .chain(&mesh.normals)
-        .flat_map(|p| p.iter().map(|c| c.to_bits()))
-        .chain(mesh.indices.iter().copied())
-        .chain(mesh.tri_region.iter().copied());
-    for w in words {
-        h = mix(h, w as u64);
-    }
+    // Each field starts from its own lane state, so moving words between fields
+    // (same lengths) still changes the result.
+    let mut state = [h, h ^ 1, h ^ 2, h ^ 3];
+    lanes(&mut state, mesh.positions.as_flattened(), f32::to_bits);
+    state = state.map(|s| mix(s, 0xF1));
+    lanes(&mut state, mesh.normals.as_flattened(), f32::to_bits);
+    state = state.map(|s| mix(s, 0xF2));
+    lanes(&mut state, &mesh.indices, |i| i);
+    state = state.map(|s| mix(s, 0xF3));
+    lanes(&mut state, &mesh.tri_region, |r| r);
+    let h = state.iter().fold(h, |h, &s| mix(h, s));
     h ^ (h >> 31)
 }
 
@@ -473,6 +486,42 @@ mod tests {
         assert_ne!(fingerprint(&a), fingerprint(&b));
         assert_ne!(fingerprint(&a), fingerprint(&c));
         assert_eq!(fingerprint(&a), fingerprint(&a.clone()));
+    }
+
+    /// Every word of every field counts, in every lane and in the remainder, and so
+    /// does the order of words.
+    #[test]
+    fn fingerprint_sees_every_word_and_their_order() {
+        let mut a = two_triangles();
+        a.normals = vec![[0.0, 0.0, 1.0]; a.positions.len()];
+        let base = fingerprint(&a);
+        let mut seen = std::collections::HashSet::from([base]);
+        let mut changed = |m: SurfaceMesh| assert!(seen.insert(fingerprint(&m)), "{m:?}");
+        for i in 0..a.positions.len() * 3 {
+            let mut m = a.clone();
+            m.positions[i / 3][i % 3] += 0.5;
+            changed(m);
+            let mut m = a.clone();
+            m.normals[i / 3][i % 3] -= 0.25;
+            changed(m);
+        }
+        for i in 0..a.indices.len() {
+            let mut m = a.clone();
+            m.indices[i] ^= 1;
+            changed(m);
+        }
+        for i in 0..a.tri_region.len() {
+            let mut m = a.clone();
+            m.tri_region[i] += 7;
+            changed(m);
+        }
+        let mut m = a.clone();
+        m.indices.swap(0, 1);
+        changed(m);
+        let mut m = a.clone();
+        m.positions.swap(0, 1);
+        changed(m);
+        assert_eq!(fingerprint(&a.clone()), base);
     }
 
     #[test]
