@@ -78,8 +78,8 @@ fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
     })?;
     let cpu = |t: FrameCpuTimes| t.prepare_ms + t.record_ms + t.submit_ms;
     r.render_offscreen(&scene, 1280, 720)?; // upload and warm-up
-    let (mut frames, mut cached, mut prepare, mut record) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut frames, mut cached, mut prepare, mut record, mut thread) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
         let t = Instant::now();
         r.render_offscreen(&scene, 1280, 720)?;
@@ -88,6 +88,7 @@ fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
         cached.push(cpu(c));
         prepare.push(c.prepare_ms);
         record.push(c.record_ms + c.submit_ms);
+        thread.push(c.thread_cpu_ms);
     }
     // Alternate the two scenes: every frame uploads a new organ mesh.
     let mut upload = Vec::new();
@@ -95,10 +96,13 @@ fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
         r.render_offscreen(if k % 2 == 0 { &other } else { &scene }, 1280, 720)?;
         upload.push(r.last_frame_cpu().prepare_ms);
     }
+    // On a shared machine a frame is often preempted: the minimum is the undisturbed cost.
+    let c_min = cached.iter().cloned().fold(f64::INFINITY, f64::min);
     let (f, c, u) = (median(frames), median(cached.clone()), median(upload));
+    let c_thread = median(thread.clone());
     let changed = build_ms + u;
     println!(
-        "  render: frame CPU, nothing changed {c:.3} ms (prepare {:.3}, record + submit {:.3}); \
+        "  render: frame CPU, nothing changed {c:.3} ms (min {c_min:.3}, thread CPU clock {c_thread:.3}; prepare {:.3}, record + submit {:.3}); \
          visibility change {changed:.2} ms (extract + build {build_ms:.2}, upload {u:.2}); \
          offscreen frame 1280x720 {f:.1} ms = {:.1} fps on {} ({} triangles)",
         median(prepare),
@@ -108,7 +112,9 @@ fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
         scene.organ.indices.len() / 3
     );
     Ok(json!({
-        "frame_cpu_cached_ms_median": c, "frame_cpu_cached_ms": cached,
+        "frame_cpu_cached_ms_median": c, "frame_cpu_cached_ms_min": c_min,
+        "frame_cpu_cached_ms": cached, "frame_thread_cpu_cached_ms_median": c_thread,
+        "frame_thread_cpu_cached_ms": thread,
         "visibility_change_ms_median": changed, "scene_build_ms_median": build_ms,
         "upload_ms_median": u, "frame_ms_median": f, "fps": 1e3 / f, "size": [1280, 720],
         "device": r.device_info().name.clone(), "triangles": scene.organ.indices.len() / 3,
@@ -459,17 +465,26 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
     }
     if a.render {
         println!(
-            "\n{:<28} {:>10} {:>14} {:>14} {:>10} {:>7}",
-            "frames 1280x720", "triangles", "cpu cached ms", "vis change ms", "frame ms", "fps"
+            "\n{:<28} {:>10} {:>14} {:>10} {:>12} {:>14} {:>10} {:>7}",
+            "frames 1280x720",
+            "triangles",
+            "cpu cached ms",
+            "(min)",
+            "(thread cpu)",
+            "vis change ms",
+            "frame ms",
+            "fps"
         );
         for row in &rows {
             let r = &row["render"];
             let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
             println!(
-                "{:<28} {:>10} {:>14.3} {:>14.2} {:>10.1} {:>7.2}",
+                "{:<28} {:>10} {:>14.3} {:>10.3} {:>12.3} {:>14.2} {:>10.1} {:>7.2}",
                 row["mesh"].as_str().unwrap_or("?"),
                 r["triangles"],
                 f("frame_cpu_cached_ms_median"),
+                f("frame_cpu_cached_ms_min"),
+                f("frame_thread_cpu_cached_ms_median"),
                 f("visibility_change_ms_median"),
                 f("frame_ms_median"),
                 f("fps")

@@ -253,7 +253,9 @@ pub fn load_png_rgba(path: impl AsRef<Path>) -> Result<(u32, u32, Vec<u8>), Rend
 
 /// Where the CPU time of the last frame went, in milliseconds. Fence waits (the
 /// GPU's time, on lavapipe other CPU threads) are counted apart, so
-/// `prepare + record + submit` is the frame thread's own cost.
+/// `prepare + record + submit` is the frame thread's own cost in wall-clock time;
+/// `thread_cpu_ms` is the same span on the thread's CPU clock, which a busy machine's
+/// preemption does not inflate.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FrameCpuTimes {
     /// Mesh fingerprints, uploads of new meshes (expansion, staging writes), the style
@@ -267,6 +269,21 @@ pub struct FrameCpuTimes {
     pub wait_ms: f64,
     /// Copying the read-back buffers into the [`Frame`] (offscreen frames only).
     pub readback_ms: f64,
+    /// CPU time the frame thread used from the start of prepare to the end of submit
+    /// (`CLOCK_THREAD_CPUTIME_ID`; sleeping in fence waits does not count).
+    pub thread_cpu_ms: f64,
+}
+
+/// The calling thread's CPU time in milliseconds.
+fn thread_cpu_ms() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `t` is a valid, writable timespec; CLOCK_THREAD_CPUTIME_ID exists on
+    // every Linux and BSD kernel, and on failure `t` keeps its zeros.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 * 1e3 + t.tv_nsec as f64 * 1e-6
 }
 
 /// GPU memory held by the renderer's allocator.
@@ -308,6 +325,8 @@ pub struct Renderer {
     completed: u64,
     /// CPU time of the frame being made (reset by `prepare_frame_view`).
     cpu: FrameCpuTimes,
+    /// The thread's CPU clock when the frame being made started.
+    cpu_clock_start: f64,
     /// Panel frames that had to wait for every frame in flight.
     panel_waits: u64,
     // Dropped last: everything above is destroyed in Renderer::drop first.
@@ -402,6 +421,7 @@ impl Renderer {
             serial: 0,
             completed: 0,
             cpu: FrameCpuTimes::default(),
+            cpu_clock_start: 0.0,
             panel_waits: 0,
             gpu,
         };
@@ -625,6 +645,7 @@ impl Renderer {
     ) -> Result<FramePlan, RenderError> {
         let start = std::time::Instant::now();
         self.cpu = FrameCpuTimes::default();
+        self.cpu_clock_start = thread_cpu_ms();
         let plan = self.prepare_frame_inner(scene, width, height, view);
         self.cpu.prepare_ms = ms_since(start) - self.cpu.wait_ms;
         plan
@@ -1446,6 +1467,7 @@ impl Renderer {
         let start = std::time::Instant::now();
         let result = self.submit_inner(plan, wait, signal);
         self.cpu.submit_ms = ms_since(start);
+        self.cpu.thread_cpu_ms = thread_cpu_ms() - self.cpu_clock_start;
         result
     }
 
@@ -1657,5 +1679,28 @@ impl Drop for Renderer {
                 .destroy_descriptor_pool(self.descriptor_pool, None)
         };
         // self.gpu drops next: allocator, device, messenger, instance.
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thread_cpu_ms;
+
+    /// The thread clock advances with work and never runs ahead of the wall clock.
+    #[test]
+    fn thread_cpu_clock_counts_this_threads_work() {
+        let (wall, cpu) = (std::time::Instant::now(), thread_cpu_ms());
+        let mut x = 0u64;
+        while wall.elapsed().as_millis() < 30 {
+            x = std::hint::black_box(x.wrapping_mul(31).wrapping_add(7));
+        }
+        let used = thread_cpu_ms() - cpu;
+        let elapsed = wall.elapsed().as_secs_f64() * 1e3;
+        assert!(used > 1.0, "busy loop used {used} ms of CPU");
+        assert!(used <= elapsed + 1.0, "{used} ms CPU in {elapsed} ms");
+        // Sleeping uses (almost) none.
+        let before = thread_cpu_ms();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        assert!(thread_cpu_ms() - before < 5.0);
     }
 }
