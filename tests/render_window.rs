@@ -12,23 +12,13 @@
 mod support;
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 
-use resect::render::{
-    run_window, screenshot_x11, FrameInfo, RendererOptions, Scene, SceneProvider, Validation,
-    WindowOptions,
-};
+use resect::render::{run_window, screenshot_x11, FrameInfo, Scene, SceneProvider};
 
 struct Xvfb {
-    child: Child,
+    _server: support::Server,
     display: String,
-}
-
-impl Drop for Xvfb {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn start_xvfb() -> Option<Xvfb> {
@@ -68,7 +58,7 @@ fn start_xvfb() -> Option<Xvfb> {
         .parse()
         .unwrap_or_else(|_| panic!("Xvfb printed {line:?} instead of a display number"));
     Some(Xvfb {
-        child,
+        _server: support::Server(child),
         display: format!(":{number}"),
     })
 }
@@ -90,11 +80,7 @@ impl SceneProvider for Provider {
         self.sizes.push((info.index, info.width, info.height));
         match info.index {
             // Resize once the first frames are out; the swapchain must follow.
-            20 => {
-                let _ = info
-                    .window
-                    .request_inner_size(resect::render::winit::dpi::PhysicalSize::new(400, 300));
-            }
+            20 => support::request_size(info.window, 400, 300),
             // Minimise, then restore (here or, with a window manager, from skipped_frame).
             125 => info.window.set_minimized(true),
             130 => info.window.set_minimized(false),
@@ -148,33 +134,11 @@ fn window_presents_survives_resize_and_shows_the_scene() {
         shot_taken_at: None,
         skipped: 0,
     };
-    let stats = run_window(
-        WindowOptions {
-            title: "resect test".into(),
-            width: 320,
-            height: 240,
-            renderer: RendererOptions {
-                validation: Validation::Required,
-                ..Default::default()
-            },
-        },
-        &mut provider,
-    )
-    .unwrap_or_else(|e| panic!("window mode on {}: {e}", xvfb.display));
-    eprintln!("{stats:?}");
-    assert_eq!(stats.frames, 160);
+    let stats = run_window(support::test_window("resect test"), &mut provider)
+        .unwrap_or_else(|e| panic!("window mode on {}: {e}", xvfb.display));
+    assert_eq!(stats.platform, "xlib");
+    support::assert_window_run(&stats, 160, (400, 300));
     assert_eq!(stats.skipped, u64::from(provider.skipped));
-    assert!(
-        stats.swapchains_created >= 2,
-        "resize recreated the swapchain: {stats:?}"
-    );
-    assert_eq!(stats.last_size, (400, 300));
-    assert_eq!(
-        (stats.validation.errors, stats.validation.warnings),
-        (0, 0),
-        "{:#?}",
-        stats.validation.messages
-    );
     assert!(provider
         .sizes
         .first()

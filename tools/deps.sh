@@ -7,6 +7,7 @@ RESECT_APT_PACKAGES=(
   mesa-vulkan-drivers libvulkan1 vulkan-validationlayers   # Vulkan on the CPU (lavapipe) + validation
   libopenxr-loader1 openxr-layer-corevalidation libopenxr-utils  # OpenXR loader, layer, hello_xr
   xvfb x11-apps imagemagick                                # desktop window tests and screenshots
+  weston                                                   # headless Wayland compositor for the Wayland window test
   python3-venv                                             # the independent mesh checker's venv
 )
 

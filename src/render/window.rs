@@ -11,7 +11,9 @@
 //! Two frames are in flight: the renderer's frame slots each own an acquire semaphore,
 //! each swapchain image a "rendered" semaphore that its present waits on. The swapchain
 //! is recreated on `Resized`, `SUBOPTIMAL` and `OUT_OF_DATE` (after waiting for the
-//! GPU), so it survives resizes. A minimised window (or a surface of zero extent) gets
+//! GPU), so it survives resizes. On Wayland the swapchain uses MAILBOX where offered
+//! ([`present_mode_inner`]): FIFO would block the loop while the window is hidden. A
+//! minimised window (or a surface of zero extent) gets
 //! no swapchain and no frames ([`frame_action_inner`]); the loop then polls its size
 //! every [`MINIMIZED_POLL`] and recreates the swapchain once it has an area again.
 
@@ -88,6 +90,8 @@ pub struct WindowStats {
     pub swapchains_created: u32,
     /// Size of the last swapchain.
     pub last_size: (u32, u32),
+    /// The display kind winit chose: `"wayland"`, `"xlib"`, `"xcb"` or `"other"`.
+    pub platform: &'static str,
     /// Validation messages (all zero unless the layer is on).
     pub validation: ValidationReport,
 }
@@ -114,6 +118,12 @@ pub fn run_window(
         })?
         .as_raw();
     let extensions = surface_extensions(display)?;
+    let platform = match display {
+        raw_window_handle::RawDisplayHandle::Wayland(_) => "wayland",
+        raw_window_handle::RawDisplayHandle::Xlib(_) => "xlib",
+        raw_window_handle::RawDisplayHandle::Xcb(_) => "xcb",
+        _ => "other",
+    };
     let renderer = Renderer::with_extensions(&options.renderer, extensions, true)?;
     let mut app = App {
         options,
@@ -123,7 +133,10 @@ pub fn run_window(
         window: None,
         surface: None,
         error: None,
-        stats: WindowStats::default(),
+        stats: WindowStats {
+            platform,
+            ..WindowStats::default()
+        },
         resized: false,
         skipping: false,
     };
@@ -163,6 +176,22 @@ pub(crate) fn surface_extensions(
     ash_window::enumerate_required_extensions(display).map_err(|e| RenderError::Window {
         detail: format!("no Vulkan surface extension for the display {display:?}: {e}"),
     })
+}
+
+/// The present mode for a swapchain on `platform` given the surface's `modes`. FIFO
+/// (always offered) everywhere except Wayland, where a compositor sends no frame
+/// callbacks to a minimised (hidden) window and Mesa's FIFO then blocks the present,
+/// and with it the whole frame loop, until the window is shown again; MAILBOX never
+/// blocks, so there it is preferred when offered.
+pub(crate) fn present_mode_inner(
+    platform: &str,
+    modes: &[vk::PresentModeKHR],
+) -> vk::PresentModeKHR {
+    if platform == "wayland" && modes.contains(&vk::PresentModeKHR::MAILBOX) {
+        vk::PresentModeKHR::MAILBOX
+    } else {
+        vk::PresentModeKHR::FIFO
+    }
 }
 
 /// How often a minimised window checks whether it can draw again.
@@ -206,6 +235,10 @@ struct SurfaceState {
     swapchain: vk::SwapchainKHR,
     images: Vec<vk::Image>,
     extent: vk::Extent2D,
+    /// The window's inner size the swapchain was made for. Wayland lets the client pick
+    /// the extent and may apply `request_inner_size` without a `Resized` event, so a
+    /// different inner size makes the swapchain stale too.
+    made_for: (u32, u32),
     /// One per frame slot: signalled by acquire, waited by that slot's submit.
     acquired: Vec<vk::Semaphore>,
     /// One per swapchain image: signalled by the submit, waited by the present. Kept
@@ -244,6 +277,7 @@ impl App<'_> {
             swapchain: vk::SwapchainKHR::null(),
             images: Vec::new(),
             extent: vk::Extent2D::default(),
+            made_for: (0, 0),
             acquired: Vec::new(),
             rendered: Vec::new(),
         };
@@ -356,6 +390,14 @@ impl App<'_> {
         if extent.width == 0 || extent.height == 0 {
             return Ok(false);
         }
+        // SAFETY: as above.
+        let modes = unsafe {
+            state
+                .surface_loader
+                .get_physical_device_surface_present_modes(gpu.physical, state.surface)
+        }
+        .vk("vkGetPhysicalDeviceSurfacePresentModesKHR")?;
+        let present_mode = present_mode_inner(self.stats.platform, &modes);
         let mut image_count = caps.min_image_count + 1;
         if caps.max_image_count > 0 {
             image_count = image_count.min(caps.max_image_count);
@@ -371,7 +413,7 @@ impl App<'_> {
             .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
             .pre_transform(caps.current_transform)
             .composite_alpha(vk::CompositeAlphaFlagsKHR::OPAQUE)
-            .present_mode(vk::PresentModeKHR::FIFO)
+            .present_mode(present_mode)
             .clipped(true)
             .old_swapchain(state.swapchain);
         // SAFETY: the device is idle, so the old swapchain's images are not in use;
@@ -398,6 +440,7 @@ impl App<'_> {
             state.rendered.push(semaphore);
         }
         state.extent = extent;
+        state.made_for = (size.width, size.height);
         self.stats.swapchains_created += 1;
         self.stats.last_size = (extent.width, extent.height);
         self.resized = false;
@@ -425,7 +468,7 @@ impl App<'_> {
             (size.width, size.height),
             window.is_minimized() == Some(true),
             state.swapchain != vk::SwapchainKHR::null(),
-            self.resized,
+            self.resized || state.made_for != (size.width, size.height),
         );
         match action {
             FrameAction::Skip => {
@@ -691,6 +734,16 @@ mod tests {
         let web = RawDisplayHandle::Web(raw_window_handle::WebDisplayHandle::new());
         let err = surface_extensions(web).unwrap_err().to_string();
         assert!(err.contains("Web"), "{err}");
+    }
+
+    #[test]
+    fn wayland_prefers_a_present_mode_that_cannot_block() {
+        use vk::PresentModeKHR as M;
+        let both = [M::FIFO, M::MAILBOX];
+        assert_eq!(present_mode_inner("wayland", &both), M::MAILBOX);
+        assert_eq!(present_mode_inner("wayland", &[M::FIFO]), M::FIFO);
+        assert_eq!(present_mode_inner("xlib", &both), M::FIFO);
+        assert_eq!(present_mode_inner("xcb", &both), M::FIFO);
     }
 
     #[test]

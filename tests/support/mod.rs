@@ -40,6 +40,52 @@ pub fn assert_validation_clean(renderer: &Renderer) {
     );
 }
 
+/// A display server started by a test (Xvfb, Weston), killed when the test ends.
+pub struct Server(pub std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A 320×240 window with the validation layer required, as the window tests open it.
+pub fn test_window(title: &str) -> resect::render::WindowOptions {
+    resect::render::WindowOptions {
+        title: title.into(),
+        width: 320,
+        height: 240,
+        renderer: RendererOptions {
+            validation: Validation::Required,
+            ..Default::default()
+        },
+    }
+}
+
+/// Asks the window for a new inner size (the window tests resize at frame 20).
+pub fn request_size(window: &resect::render::winit::window::Window, width: u32, height: u32) {
+    let _ = window.request_inner_size(resect::render::winit::dpi::PhysicalSize::new(width, height));
+}
+
+/// Checks what both window tests expect of a run: `frames` presented, at least one
+/// swapchain recreation (the resize) ending at `last_size`, no validation message.
+pub fn assert_window_run(stats: &resect::render::WindowStats, frames: u64, last_size: (u32, u32)) {
+    eprintln!("{stats:?}");
+    assert_eq!(stats.frames, frames, "{stats:?}");
+    assert!(
+        stats.swapchains_created >= 2,
+        "resize recreated the swapchain: {stats:?}"
+    );
+    assert_eq!(stats.last_size, last_size, "{stats:?}");
+    assert_eq!(
+        (stats.validation.errors, stats.validation.warnings),
+        (0, 0),
+        "{:#?}",
+        stats.validation.messages
+    );
+}
+
 /// An axis-aligned box as 12 triangles of one region (flat shaded).
 pub fn cuboid(lo: [f32; 3], hi: [f32; 3], region: u32) -> SurfaceMesh {
     let corner = |i: usize| {
