@@ -25,6 +25,9 @@ use super::{raw_image_barrier, RenderError, Renderer, VkResultExt};
 /// or `UNDEFINED` layout whenever a frame is recorded into them (a layer's contents
 /// are discarded; the image is left in `COLOR_ATTACHMENT_OPTIMAL`). The lifetime ties
 /// the target to whatever keeps the images alive.
+///
+/// The renderer's colour is UNORM with display-ready values; a blit into an `_SRGB`
+/// format encodes it once more (too bright), so pick a UNORM swapchain format.
 #[derive(Clone, Debug)]
 pub struct ExternalTarget<'a> {
     pub(crate) images: Vec<vk::Image>,
