@@ -1,72 +1,22 @@
-//! Desktop window mode under Xvfb: frames present, the swapchain survives a resize, a
-//! screenshot of the X display shows the scene, and the validation layer stays quiet.
+//! Desktop window mode under Xvfb: frames present, the swapchain survives a resize and
+//! a minimise/restore request, a screenshot of the X display shows the scene, and the
+//! validation layer stays quiet.
+//!
+//! Xvfb has no window manager, so `set_minimized(true)` is only a request nobody
+//! grants: the window keeps its size and keeps presenting. The zero-extent path itself
+//! is covered by the unit test of `frame_action_inner` in `src/render/window.rs`.
 //!
 //! Needs `Xvfb`, `xwd` and `convert` (Debian: xvfb x11-apps imagemagick). Without them
 //! the test is skipped, unless `RESECT_REQUIRE_GPU=1`.
 
 mod support;
+#[path = "support/xvfb.rs"]
+mod xvfb;
 
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 
-use resect::render::{
-    run_window, screenshot_x11, FrameInfo, RendererOptions, Scene, SceneProvider, Validation,
-    WindowOptions,
-};
-
-struct Xvfb {
-    child: Child,
-    display: String,
-}
-
-impl Drop for Xvfb {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
-fn start_xvfb() -> Option<Xvfb> {
-    let require = std::env::var("RESECT_REQUIRE_GPU").is_ok_and(|v| v == "1");
-    // `-displayfd 1`: Xvfb picks a free display number itself and prints it on stdout
-    // once it accepts connections, so parallel runs on a shared machine never collide.
-    let child = Command::new("Xvfb")
-        .args([
-            "-displayfd",
-            "1",
-            "-screen",
-            "0",
-            "800x600x24",
-            "-nolisten",
-            "tcp",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn();
-    let mut child = match child {
-        Ok(c) => c,
-        Err(e) => {
-            assert!(
-                !require,
-                "RESECT_REQUIRE_GPU=1 but Xvfb cannot start: {e} (install xvfb)"
-            );
-            eprintln!("SKIPPED: cannot start Xvfb ({e}); install xvfb x11-apps imagemagick");
-            return None;
-        }
-    };
-    let mut line = String::new();
-    let stdout = child.stdout.take().expect("stdout was piped");
-    std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut line)
-        .expect("reading Xvfb's display number");
-    let number: u32 = line
-        .trim()
-        .parse()
-        .unwrap_or_else(|_| panic!("Xvfb printed {line:?} instead of a display number"));
-    Some(Xvfb {
-        child,
-        display: format!(":{number}"),
-    })
-}
+use resect::render::{run_window, screenshot_x11, FrameInfo, Scene, SceneProvider};
 
 struct Provider {
     scene: Scene,
@@ -76,6 +26,8 @@ struct Provider {
     shot: PathBuf,
     sizes: Vec<(u64, u32, u32)>,
     shot_taken_at: Option<(u32, u32)>,
+    /// Redraws skipped while minimised (only with a window manager).
+    skipped: u32,
 }
 
 impl SceneProvider for Provider {
@@ -83,11 +35,10 @@ impl SceneProvider for Provider {
         self.sizes.push((info.index, info.width, info.height));
         match info.index {
             // Resize once the first frames are out; the swapchain must follow.
-            20 => {
-                let _ = info
-                    .window
-                    .request_inner_size(resect::render::winit::dpi::PhysicalSize::new(400, 300));
-            }
+            20 => support::request_size(info.window, 400, 300),
+            // Minimise, then restore (here or, with a window manager, from skipped_frame).
+            125 => info.window.set_minimized(true),
+            130 => info.window.set_minimized(false),
             // Screenshot while the window still presents (there is no compositor).
             150 if self.shot_taken_at.is_none() => {
                 screenshot_x11(&self.display, &self.shot).expect("screenshot");
@@ -110,6 +61,13 @@ impl SceneProvider for Provider {
         }
         (info.index < 160).then_some(&self.scene)
     }
+
+    fn skipped_frame(&mut self, window: &resect::render::winit::window::Window) {
+        self.skipped += 1;
+        if self.skipped == 3 {
+            window.set_minimized(false);
+        }
+    }
 }
 
 #[test]
@@ -118,7 +76,9 @@ fn window_presents_survives_resize_and_shows_the_scene() {
         return;
     };
     drop(renderer);
-    let Some(xvfb) = start_xvfb() else { return };
+    let Some(xvfb) = xvfb::start_xvfb() else {
+        return;
+    };
     // winit reads the display from the environment; this is the only test in its binary.
     std::env::set_var("DISPLAY", &xvfb.display);
     let shot = std::env::temp_dir().join(format!("resect-window-{}.png", std::process::id()));
@@ -129,33 +89,13 @@ fn window_presents_survives_resize_and_shows_the_scene() {
         shot: shot.clone(),
         sizes: Vec::new(),
         shot_taken_at: None,
+        skipped: 0,
     };
-    let stats = run_window(
-        WindowOptions {
-            title: "resect test".into(),
-            width: 320,
-            height: 240,
-            renderer: RendererOptions {
-                validation: Validation::Required,
-                ..Default::default()
-            },
-        },
-        &mut provider,
-    )
-    .unwrap_or_else(|e| panic!("window mode on {}: {e}", xvfb.display));
-    eprintln!("{stats:?}");
-    assert_eq!(stats.frames, 160);
-    assert!(
-        stats.swapchains_created >= 2,
-        "resize recreated the swapchain: {stats:?}"
-    );
-    assert_eq!(stats.last_size, (400, 300));
-    assert_eq!(
-        (stats.validation.errors, stats.validation.warnings),
-        (0, 0),
-        "{:#?}",
-        stats.validation.messages
-    );
+    let stats = run_window(support::test_window("resect test"), &mut provider)
+        .unwrap_or_else(|e| panic!("window mode on {}: {e}", xvfb.display));
+    assert_eq!(stats.platform, "xlib");
+    support::assert_window_run(&stats, 160, (400, 300));
+    assert_eq!(stats.skipped, u64::from(provider.skipped));
     assert!(provider
         .sizes
         .first()

@@ -510,16 +510,12 @@ impl Client {
             .collect();
         extra.extend(self.surfaces.iter().cloned());
         if let Some(tool) = &plan.pending {
-            if let Some(g) = tool_gizmo(tool, &self.bounds) {
-                extra.push((
-                    g,
-                    if self.hovered {
-                        HOVER_COLOR
-                    } else {
-                        GIZMO_COLOR
-                    },
-                ));
-            }
+            let color = if self.hovered {
+                HOVER_COLOR
+            } else {
+                GIZMO_COLOR
+            };
+            extra.push((tool_gizmo(tool, &self.bounds), color));
         }
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
