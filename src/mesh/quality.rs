@@ -29,10 +29,12 @@ pub fn tet_quality(p: [P3; 4]) -> f64 {
     6.0 * std::f64::consts::SQRT_2 * v / (l * l * l)
 }
 
-/// The six interior dihedral angles of a tet in degrees, in `TET_EDGES` order.
-pub fn dihedral_angles_deg(p: [P3; 4]) -> [f64; 6] {
+/// Cosines of the six exterior angles between face normals, in `TET_EDGES`
+/// order: the interior dihedral angle at edge k is `180° − acos(c[k])`.
+fn normal_cosines(p: [P3; 4]) -> [f64; 6] {
     // Outward normal of each face.
     let n: [P3; 4] = TET_FACES.map(|f| cross(sub(p[f[1]], p[f[0]]), sub(p[f[2]], p[f[0]])));
+    let len = n.map(norm);
     let mut out = [0.0; 6];
     for (k, e) in TET_EDGES.iter().enumerate() {
         // The two faces containing edge (a, b) are the ones opposite the other two vertices.
@@ -41,16 +43,26 @@ pub fn dihedral_angles_deg(p: [P3; 4]) -> [f64; 6] {
             .find(|v| !e.contains(v))
             .expect("a tet edge leaves two vertices");
         let o1 = 6 - e[0] - e[1] - o0;
-        let (n1, n2) = (n[o0], n[o1]);
-        let d = norm(n1) * norm(n2);
-        let c = if d > 0.0 {
-            (dot(n1, n2) / d).clamp(-1.0, 1.0)
+        let d = len[o0] * len[o1];
+        out[k] = if d > 0.0 {
+            (dot(n[o0], n[o1]) / d).clamp(-1.0, 1.0)
         } else {
             1.0
         };
-        out[k] = 180.0 - c.acos().to_degrees();
     }
     out
+}
+
+/// The six interior dihedral angles of a tet in degrees, in `TET_EDGES` order.
+pub fn dihedral_angles_deg(p: [P3; 4]) -> [f64; 6] {
+    normal_cosines(p).map(|c| 180.0 - c.acos().to_degrees())
+}
+
+/// The smallest interior dihedral angle of a tet in degrees: one `acos` instead
+/// of six (the angle falls as the normals' cosine falls).
+pub fn min_dihedral_angle_deg(p: [P3; 4]) -> f64 {
+    let c = normal_cosines(p).into_iter().fold(f64::INFINITY, f64::min);
+    180.0 - c.acos().to_degrees()
 }
 
 /// Summary of a mesh's quality.
@@ -212,5 +224,25 @@ mod tests {
             (d[0] - 90.0).abs() < 1e-9 && (d[1] - 90.0).abs() < 1e-9 && (d[2] - 90.0).abs() < 1e-9
         );
         assert!(tet_quality(p) > 0.5 && tet_quality(p) < 1.0);
+    }
+
+    #[test]
+    fn min_dihedral_is_the_smallest_of_the_six() {
+        let tets = [
+            [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            [[0.0; 3], [3.0, 0.1, 0.0], [0.2, 1.0, 0.0], [0.5, 0.4, 0.05]],
+            [
+                [0.0; 3],
+                [1.0, 0.0, 0.0],
+                [0.5, 1e-3, 0.0],
+                [0.5, 0.0, 1e-3],
+            ],
+        ];
+        for p in tets {
+            let all = dihedral_angles_deg(p)
+                .into_iter()
+                .fold(f64::INFINITY, f64::min);
+            assert!((min_dihedral_angle_deg(p) - all).abs() < 1e-9, "{p:?}");
+        }
     }
 }
