@@ -171,7 +171,7 @@ fn rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// Bytes held by a partition's arrays.
+/// Bytes held by a partition's arrays (with the candidate index).
 pub fn partition_bytes(p: &Partition) -> usize {
     p.mesh.positions.capacity() * 24
         + p.mesh.tets.capacity() * 16
@@ -180,6 +180,7 @@ pub fn partition_bytes(p: &Partition) -> usize {
         + p.origin.capacity() * 4
         + p.adjacency.neighbours.capacity() * 16
         + p.candidates.capacity() * 4
+        + p.candidate_index().pair_of.capacity() * 4
 }
 
 /// Runs the benchmark.

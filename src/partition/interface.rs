@@ -4,13 +4,107 @@
 //! from the set, indexed into the mesh's vertex array, each tagged with the code
 //! of the region it bounds. They are taken from the partition's candidate list
 //! (boundary faces and faces between different codes), so the cost grows with the
-//! interface, not with the mesh.
+//! interface, not with the mesh. A per-snapshot [`CandidateIndex`] names the
+//! pair of regions each candidate separates, so a region set is tested once per
+//! pair instead of once per face.
 
 use super::region::RegionSet;
 use super::Partition;
 use crate::geom::{cross, norm, sub, KahanSum};
 use crate::mesh::adjacency::NONE;
 use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// The regions a candidate face separates: the code of its tet and the code of
+/// the neighbour across it (`None` on the organ boundary).
+pub type RegionPair = (u64, Option<u64>);
+
+/// Index of a partition's candidate list, built once per snapshot: the distinct
+/// region pairs (in order of first appearance along the list) and, per
+/// candidate, its pair. Built from fixed chunks merged in order, so it does not
+/// depend on the thread count.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CandidateIndex {
+    /// Distinct region pairs.
+    pub pairs: Vec<RegionPair>,
+    /// Per candidate (same order as `Partition::candidates`), its index in `pairs`.
+    pub pair_of: Vec<u32>,
+}
+
+impl CandidateIndex {
+    /// Builds the index of `p.candidates`.
+    pub fn build(p: &Partition) -> CandidateIndex {
+        let pair = |c: u32| -> RegionPair {
+            let t = (c / 4) as usize;
+            let x = p.adjacency.neighbours[t][(c % 4) as usize];
+            (p.codes[t], (x != NONE).then(|| p.codes[(x / 4) as usize]))
+        };
+        // Per chunk: its own pair ids, with the last pair remembered (neighbouring
+        // candidates mostly separate the same two regions).
+        let parts: Vec<(Vec<RegionPair>, Vec<u32>)> = p
+            .candidates
+            .par_chunks(crate::mesh::CHUNK)
+            .map(|chunk| {
+                let mut pairs: Vec<RegionPair> = Vec::new();
+                let mut ids: HashMap<RegionPair, u32> = HashMap::new();
+                let mut of = Vec::with_capacity(chunk.len());
+                let mut last: Option<(RegionPair, u32)> = None;
+                for &c in chunk {
+                    let k = pair(c);
+                    let id = match last {
+                        Some((lk, li)) if lk == k => li,
+                        _ => *ids.entry(k).or_insert_with(|| {
+                            pairs.push(k);
+                            pairs.len() as u32 - 1
+                        }),
+                    };
+                    last = Some((k, id));
+                    of.push(id);
+                }
+                (pairs, of)
+            })
+            .collect();
+        let mut pairs: Vec<RegionPair> = Vec::new();
+        let mut ids: HashMap<RegionPair, u32> = HashMap::new();
+        let remaps: Vec<Vec<u32>> = parts
+            .iter()
+            .map(|(local, _)| {
+                local
+                    .iter()
+                    .map(|&k| {
+                        *ids.entry(k).or_insert_with(|| {
+                            pairs.push(k);
+                            pairs.len() as u32 - 1
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let pair_of = parts
+            .par_iter()
+            .zip(&remaps)
+            .flat_map_iter(|((_, of), remap)| of.iter().map(|&i| remap[i as usize]))
+            .collect();
+        CandidateIndex { pairs, pair_of }
+    }
+
+    /// The candidates whose pair `take` accepts, in list order, with whether
+    /// each lies on the organ boundary.
+    fn select(&self, p: &Partition, take: impl Fn(RegionPair) -> bool) -> Interface {
+        let keep: Vec<bool> = self.pairs.iter().map(|&k| take(k)).collect();
+        let mut out = Interface::default();
+        for (&c, &k) in p.candidates.iter().zip(&self.pair_of) {
+            if keep[k as usize] {
+                let (code, nb) = self.pairs[k as usize];
+                out.triangles
+                    .push(p.mesh.face((c / 4) as usize, (c % 4) as usize));
+                out.region.push(code);
+                out.on_boundary.push(nb.is_none());
+            }
+        }
+        out
+    }
+}
 
 /// The extracted surface of a region set.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -23,43 +117,12 @@ pub struct Interface {
     pub on_boundary: Vec<bool>,
 }
 
-/// Extracts the interface of `set`.
+/// Extracts the interface of `set`: candidates whose tet is in the set and whose
+/// neighbour is not (or is the organ boundary).
 pub fn extract(p: &Partition, set: &RegionSet) -> Interface {
-    let chosen: Vec<(u32, bool)> = p
-        .candidates
-        .par_iter()
-        .filter_map(|&c| {
-            let t = (c / 4) as usize;
-            if !set.contains(p.codes[t]) {
-                return None;
-            }
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            if x == NONE {
-                Some((c, true))
-            } else if !set.contains(p.codes[(x / 4) as usize]) {
-                Some((c, false))
-            } else {
-                None
-            }
-        })
-        .collect();
-    collect_faces(p, chosen)
-}
-
-/// The interface made of the chosen candidate faces (`tet * 4 + face`, on boundary).
-fn collect_faces(p: &Partition, chosen: Vec<(u32, bool)>) -> Interface {
-    let mut out = Interface {
-        triangles: Vec::with_capacity(chosen.len()),
-        region: Vec::with_capacity(chosen.len()),
-        on_boundary: Vec::with_capacity(chosen.len()),
-    };
-    for (c, b) in chosen {
-        let t = (c / 4) as usize;
-        out.triangles.push(p.mesh.face(t, (c % 4) as usize));
-        out.region.push(p.codes[t]);
-        out.on_boundary.push(b);
-    }
-    out
+    p.candidate_index().select(p, |(c, nb)| {
+        set.contains(c) && nb.is_none_or(|n| !set.contains(n))
+    })
 }
 
 /// Area of the given triangles.
@@ -86,19 +149,10 @@ pub fn transection_area(p: &Partition, i: &Interface) -> f64 {
 
 /// Area of the faces separating the two sides of the operation with bit `bit`.
 pub fn cut_area(p: &Partition, bit: u64) -> f64 {
-    let tris: Vec<[u32; 3]> = p
-        .candidates
-        .iter()
-        .filter_map(|&c| {
-            let t = (c / 4) as usize;
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            if x == NONE || (p.codes[t] & bit) == 0 || (p.codes[(x / 4) as usize] & bit) != 0 {
-                return None;
-            }
-            Some(p.mesh.face(t, (c % 4) as usize))
-        })
-        .collect();
-    area(p, &tris)
+    let cut = p.candidate_index().select(p, |(c, nb)| {
+        c & bit != 0 && nb.is_some_and(|n| n & bit == 0)
+    });
+    area(p, &cut.triangles)
 }
 
 /// The candidate list recomputed from scratch (for checks).
@@ -158,19 +212,7 @@ pub fn extract_regions(p: &Partition, visible: &RegionSet) -> Interface {
 
 /// [`extract_regions`] for any predicate over codes (e.g. "not hidden").
 pub fn extract_regions_where(p: &Partition, visible: impl Fn(u64) -> bool + Sync) -> Interface {
-    let chosen: Vec<(u32, bool)> = p
-        .candidates
-        .par_iter()
-        .filter_map(|&c| {
-            let t = (c / 4) as usize;
-            if !visible(p.codes[t]) {
-                return None;
-            }
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            Some((c, x == NONE))
-        })
-        .collect();
-    collect_faces(p, chosen)
+    p.candidate_index().select(p, |(c, _)| visible(c))
 }
 
 /// Faces between tets of material `material` and tets of any other material or

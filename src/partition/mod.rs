@@ -134,6 +134,37 @@ pub struct Partition {
     pub original_tets: usize,
     /// Tolerances used by operations.
     pub tolerances: Tolerances,
+    /// Cached volume per chunk of tets, for the operations' figures.
+    volumes: region::ChunkVolumes,
+    /// Index of `candidates` by region pair, built on first use per snapshot.
+    index: std::sync::OnceLock<interface::CandidateIndex>,
+    /// An upper bound on every edge's squared length. Subdivision keeps it: a
+    /// child lies in its parent, whose longest edge is its diameter.
+    edge2_bound: f64,
+}
+
+/// The squared length of the longest edge of any tet, inflated by a relative
+/// 1e-6 in length so that rounding in later subdivisions stays below it.
+fn edge2_bound(mesh: &TetMesh) -> f64 {
+    let l2 = crate::mesh::chunk_ranges(mesh.tets.len())
+        .map(|r| {
+            r.map(|t| longest_edge2(&mesh.tet_points(t)))
+                .fold(0.0, f64::max)
+        })
+        .reduce(|| 0.0, f64::max);
+    l2 * (1.0 + 1e-6) * (1.0 + 1e-6)
+}
+
+/// Squared length of a tet's longest edge.
+#[inline]
+fn longest_edge2(p: &[P3; 4]) -> f64 {
+    TET_EDGES
+        .iter()
+        .map(|e| {
+            let d = crate::geom::sub(p[e[0]], p[e[1]]);
+            crate::geom::dot(d, d)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Copies a vector keeping room for growth, so that the next operation on the
@@ -170,6 +201,9 @@ impl Clone for Partition {
             original_volume: self.original_volume,
             original_tets: self.original_tets,
             tolerances: self.tolerances,
+            volumes: self.volumes.clone(),
+            edge2_bound: self.edge2_bound,
+            index: self.index.clone(),
         }
     }
 }
@@ -189,6 +223,8 @@ impl Partition {
         let candidates = adjacency.boundary_faces();
         let n = mesh.tets.len();
         let original_volume = mesh.volume();
+        let volumes = region::ChunkVolumes::of(&mesh);
+        let edge2_bound = edge2_bound(&mesh);
         let mut codes = Vec::with_capacity(n + n / 8);
         codes.resize(n, 0);
         let mut origin = Vec::with_capacity(n + n / 8);
@@ -210,6 +246,9 @@ impl Partition {
             tolerances,
             adjacency,
             mesh,
+            volumes,
+            edge2_bound,
+            index: std::sync::OnceLock::new(),
         })
     }
 
@@ -265,6 +304,7 @@ impl Partition {
     /// The core shared by every tool with at most one crossing per edge.
     pub fn apply_classifier(&mut self, tool: &dyn Classifier) -> Result<OpStats, PartitionError> {
         let bit = 1u64 << self.ops.len();
+        self.index = std::sync::OnceLock::new();
         let t_all = Instant::now();
         let mut timer = Timer::new();
         // 1. One exact value per vertex, shared by every tet around it.
@@ -280,7 +320,7 @@ impl Partition {
         //    Snapping below keeps these sides: an untouched tet's nonzero vertices
         //    share one sign, so two untouched tets can only disagree across a face
         //    that was already on the tool.
-        let (mut straddling, mut on_tool_tets) = self.assign_sides(tool, bit, &signs);
+        let (mut straddling, mut on_tool_tets, chunk_sides) = self.assign_sides(tool, bit, &signs);
         timer.lap("assign");
         let mesh = &self.mesh;
         let mut edges = crossed_edges(mesh, &signs, &straddling);
@@ -447,13 +487,6 @@ impl Partition {
                 .collect();
         };
         timer.lap("subdivide");
-        // Parents that were already degenerate (real meshes carry slivers): their
-        // children are counted apart, so the figure measures what cutting created.
-        let dq = self.tolerances.degenerate_quality;
-        let bad_parent: Vec<bool> = straddling
-            .par_iter()
-            .map(|&t| quality::tet_quality(self.mesh.tet_points(t as usize)) < dq)
-            .collect();
         let n_old = self.mesh.tets.len();
         // 5. Children: the first replaces its parent, the rest are appended.
         let vertices_created = new_points.len();
@@ -466,10 +499,13 @@ impl Partition {
         grow(&mut self.origin, extra);
         grow(&mut self.adjacency.neighbours, extra);
         let mut old_adj: Vec<[u32; 4]> = Vec::with_capacity(straddling.len());
+        let mut old_tets: Vec<[u32; 4]> = Vec::with_capacity(straddling.len());
         let mut created: Vec<u32> = Vec::with_capacity(children.len());
         for (i, &parent) in straddling.iter().enumerate() {
             let p = parent as usize;
+            self.volumes.touch(parent);
             old_adj.push(self.adjacency.neighbours[p]);
+            old_tets.push(self.mesh.tets[p]);
             let code = self.codes[p] & !bit;
             let (mat, org) = (self.mesh.materials[p], self.origin[p]);
             for (j, &(tet, side)) in children[offsets[i] as usize..offsets[i + 1] as usize]
@@ -491,6 +527,7 @@ impl Partition {
                 }
             }
         }
+        self.volumes.touch_from(n_old, self.mesh.tets.len());
         timer.lap("write");
         // 6. Adjacency among children and to untouched neighbours.
         self.relink(&straddling, &old_adj, &created, &offsets);
@@ -500,6 +537,13 @@ impl Partition {
         timer.lap("candidates");
         let partition_ms = t_all.elapsed().as_secs_f64() * 1e3;
         // 8. Figures (not part of the partition proper; timed separately).
+        // Parents that were already degenerate (real meshes carry slivers): their
+        // children are counted apart, so the figure measures what cutting created.
+        let dq = self.tolerances.degenerate_quality;
+        let bad_parent: Vec<bool> = old_tets
+            .par_iter()
+            .map(|tet| quality::tet_quality(tet.map(|v| self.mesh.positions[v as usize])) < dq)
+            .collect();
         let (min_q, min_d, degenerate, from_good) = (0..straddling.len())
             .into_par_iter()
             .map(|i| {
@@ -507,9 +551,7 @@ impl Partition {
                 for &t in &created[offsets[i] as usize..offsets[i + 1] as usize] {
                     let p = self.mesh.tet_points(t as usize);
                     let q = quality::tet_quality(p);
-                    let d = quality::dihedral_angles_deg(p)
-                        .into_iter()
-                        .fold(f64::INFINITY, f64::min);
+                    let d = quality::min_dihedral_angle_deg(p);
                     acc.0 = acc.0.min(q);
                     acc.1 = acc.1.min(d);
                     if q < dq {
@@ -529,7 +571,9 @@ impl Partition {
             .map(|i| (offsets[i + 1] - offsets[i]) as usize)
             .sum();
         let none = created.is_empty();
-        let (inside_volume, inside_tets) = region::volume_and_count_where(self, |c| c & bit != 0);
+        let (inside_volume, inside_tets) =
+            self.volumes
+                .inside((&self.mesh, &self.codes), bit, &chunk_sides);
         let cut_area = interface::cut_area(self, bit);
         timer.lap("figures");
         let mut timings = timer.laps;
@@ -572,21 +616,27 @@ impl Partition {
 
     /// Sets bit `bit` of every untouched tet inside the tool. Returns the straddling
     /// tets and the untouched tets with at least three vertices on the tool, both in
-    /// increasing order.
+    /// increasing order, and for each chunk of the volume cache whether its tets
+    /// all lie outside (`Some(false)`), all inside (`Some(true)`) or neither.
+    #[allow(clippy::type_complexity)]
     fn assign_sides(
         &mut self,
         tool: &dyn Classifier,
         bit: u64,
         signs: &[i8],
-    ) -> (Vec<u32>, Vec<u32>) {
+    ) -> (Vec<u32>, Vec<u32>, Vec<Option<bool>>) {
+        const SUB: usize = region::VOLUME_CHUNK;
+        const _: () = assert!(crate::mesh::CHUNK % SUB == 0);
         let mesh = &self.mesh;
-        let parts: Vec<(Vec<u32>, Vec<u32>)> = self
+        let parts: Vec<(Vec<u32>, Vec<u32>, Vec<Option<bool>>)> = self
             .codes
             .par_chunks_mut(crate::mesh::CHUNK)
             .enumerate()
             .map(|(ci, codes)| {
                 let mut on_tool = Vec::new();
                 let mut straddling = Vec::new();
+                // Per volume chunk: tets inside, and whether one straddles.
+                let mut inside = vec![(0usize, false); codes.len().div_ceil(SUB)];
                 let base = ci * crate::mesh::CHUNK;
                 for (i, code) in codes.iter_mut().enumerate() {
                     let t = base + i;
@@ -603,6 +653,7 @@ impl Partition {
                     );
                     let side = if lo < 0 && hi > 0 {
                         straddling.push(t as u32);
+                        inside[i / SUB].1 = true;
                         continue; // its children are written later
                     } else if lo < 0 {
                         -1
@@ -619,21 +670,32 @@ impl Partition {
                     };
                     if side < 0 {
                         *code |= bit;
+                        inside[i / SUB].0 += 1;
                     }
                     if s.iter().filter(|&&x| x == 0).count() >= 3 {
                         on_tool.push(t as u32);
                     }
                 }
-                (straddling, on_tool)
+                let sides = inside
+                    .iter()
+                    .enumerate()
+                    .map(|(j, &(k, cut))| {
+                        let len = SUB.min(codes.len() - j * SUB);
+                        (!cut && (k == 0 || k == len)).then_some(k > 0)
+                    })
+                    .collect();
+                (straddling, on_tool, sides)
             })
             .collect();
         let mut straddling = Vec::new();
         let mut on_tool = Vec::new();
-        for (a, b) in parts {
+        let mut sides = Vec::with_capacity(self.codes.len().div_ceil(SUB));
+        for (a, b, c) in parts {
             straddling.extend(a);
             on_tool.extend(b);
+            sides.extend(c);
         }
-        (straddling, on_tool)
+        (straddling, on_tool, sides)
     }
 
     /// Rebuilds adjacency around the children of the split tets, parent by parent:
@@ -733,17 +795,11 @@ impl Partition {
         let mesh = &self.mesh;
         let adj = &self.adjacency;
         let codes = &self.codes;
-        let is_split = |t: u32| (t as usize) < n_old && straddling.binary_search(&t).is_ok();
         let differs = |t: usize, f: usize| -> Option<u32> {
             let x = adj.neighbours[t][f];
             (x == NONE || codes[(x / 4) as usize] != codes[t]).then_some(x)
         };
-        let mut next: Vec<u32> = self
-            .candidates
-            .par_iter()
-            .copied()
-            .filter(|&c| !is_split(c / 4))
-            .collect();
+        let kept = faces_not_of(&self.candidates, straddling, n_old);
         // Faces of children, and the same faces seen from their neighbours.
         let push_face = |v: &mut Vec<u32>, t: usize, f: usize| {
             if let Some(x) = differs(t, f) {
@@ -773,11 +829,18 @@ impl Partition {
                 }
             }
         }
-        next.extend(from_children);
-        next.extend(on_tool);
-        next.par_sort_unstable();
-        next.dedup();
-        self.candidates = next;
+        let mut new = from_children;
+        new.extend(on_tool);
+        new.par_sort_unstable();
+        new.dedup();
+        self.candidates = merge_sorted_unique(&kept, &new);
+        self.index = std::sync::OnceLock::new();
+    }
+
+    /// The index of the candidate list by region pair (built on first use).
+    pub fn candidate_index(&self) -> &interface::CandidateIndex {
+        self.index
+            .get_or_init(|| interface::CandidateIndex::build(self))
     }
 
     /// Checks the partition's own bookkeeping (array lengths, adjacency links,
@@ -788,6 +851,14 @@ impl Partition {
             return Err("per-tet arrays have different lengths".into());
         }
         self.adjacency.sanity_check(&self.mesh)?;
+        self.volumes.check(&self.mesh)?;
+        let l2 = edge2_bound(&self.mesh) / ((1.0 + 1e-6) * (1.0 + 1e-6));
+        if l2 > self.edge2_bound {
+            return Err(format!(
+                "an edge is longer than the kept bound: {l2} > {} (squared)",
+                self.edge2_bound
+            ));
+        }
         let expect = interface::all_candidates(self);
         if expect != self.candidates {
             return Err(format!(
@@ -796,8 +867,51 @@ impl Partition {
                 expect.len()
             ));
         }
+        if let Some(i) = self.index.get() {
+            if *i != interface::CandidateIndex::build(self) {
+                return Err("candidate index is stale".into());
+            }
+        }
         Ok(())
     }
+}
+
+/// The sorted packed faces `faces` (`tet * 4 + face`) whose tet is not in the
+/// sorted list `tets` (all below `n`): a merge walk per fixed chunk, no search per face.
+fn faces_not_of(faces: &[u32], tets: &[u32], n: usize) -> Vec<u32> {
+    let parts: Vec<Vec<u32>> = faces
+        .par_chunks(crate::mesh::CHUNK)
+        .map(|chunk| {
+            let mut out = Vec::with_capacity(chunk.len());
+            let mut k = tets.partition_point(|&t| t < chunk[0] / 4);
+            for &c in chunk {
+                let t = c / 4;
+                while k < tets.len() && tets[k] < t {
+                    k += 1;
+                }
+                if (t as usize) >= n || k == tets.len() || tets[k] != t {
+                    out.push(c);
+                }
+            }
+            out
+        })
+        .collect();
+    parts.concat()
+}
+
+/// The union of two sorted lists without duplicates, each sorted and unique.
+fn merge_sorted_unique(a: &[u32], b: &[u32]) -> Vec<u32> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        let (x, y) = (a[i], b[j]);
+        out.push(x.min(y));
+        i += (x <= y) as usize;
+        j += (y <= x) as usize;
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
 }
 
 /// Case index of a tet from its vertices' signs.
@@ -877,4 +991,29 @@ fn crossed_edges(mesh: &TetMesh, signs: &[i8], straddling: &[u32]) -> Vec<(u32, 
     e.into_iter()
         .map(|k| ((k >> 32) as u32, k as u32))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidate_list_helpers_match_filter_and_sort() {
+        let faces: Vec<u32> = (0..40_000u32).filter(|c| c % 3 != 1).collect();
+        let tets: Vec<u32> = (0..10_000u32)
+            .filter(|t| t % 7 == 2 || *t > 9_990)
+            .collect();
+        let expect: Vec<u32> = faces
+            .iter()
+            .copied()
+            .filter(|c| tets.binary_search(&(c / 4)).is_err())
+            .collect();
+        assert_eq!(faces_not_of(&faces, &tets, 10_000), expect);
+        let b: Vec<u32> = (0..50_000u32).filter(|c| c % 5 == 0).collect();
+        let mut all = [expect.clone(), b.clone()].concat();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(merge_sorted_unique(&expect, &b), all);
+        assert_eq!(merge_sorted_unique(&[], &b), b);
+    }
 }

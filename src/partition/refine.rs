@@ -75,6 +75,7 @@ pub struct RefineStats {
 }
 
 /// Whether tet `t` must be refined before the single-crossing cut.
+#[allow(clippy::too_many_arguments)]
 fn flagged(
     mesh: &TetMesh,
     vals: &[(f64, f64)],
@@ -82,6 +83,7 @@ fn flagged(
     shape: &dyn Shape,
     tol: &Tolerances,
     diag: f64,
+    edge2_bound: f64,
 ) -> bool {
     let tet = mesh.tets[t];
     let vc = tet.map(|v| vals[v as usize]);
@@ -89,15 +91,14 @@ fn flagged(
     if s.iter().all(|&x| x <= 0.0) {
         return false; // inside a convex shape
     }
-    let p = mesh.tet_points(t);
-    let l2max = TET_EDGES
-        .iter()
-        .map(|e| {
-            let d = crate::geom::sub(p[e[0]], p[e[1]]);
-            crate::geom::dot(d, d)
-        })
-        .fold(0.0, f64::max);
     let outside = s.iter().all(|&x| x >= 0.0);
+    // Farther from the boundary than any edge is long: the test below would say
+    // so too, without reading the positions (most tets of a small shape).
+    if outside && vc.iter().any(|x| x.1 * x.1 > edge2_bound) {
+        return false;
+    }
+    let p = mesh.tet_points(t);
+    let l2max = super::longest_edge2(&p);
     if outside && vc.iter().any(|x| x.1 * x.1 > l2max) {
         return false; // the boundary cannot reach any point of the tet
     }
@@ -320,7 +321,8 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
     loop {
         let flags: Vec<u32> = {
             let (mesh, vals) = (&p.mesh, &vals);
-            let test = |t: u32| flagged(mesh, vals, t as usize, shape, &tol, diag);
+            let bound = p.edge2_bound;
+            let test = |t: u32| flagged(mesh, vals, t as usize, shape, &tol, diag, bound);
             match &pending {
                 None => (0..mesh.tets.len() as u32)
                     .into_par_iter()
@@ -497,6 +499,10 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
     if p.mesh.tets.len() > n_start {
         touched.par_sort_unstable();
         touched.dedup();
+        for &t in &touched {
+            p.volumes.touch(t);
+        }
+        p.volumes.touch_from(n_start, p.mesh.tets.len());
         let mut created = touched.clone();
         created.extend(n_start as u32..p.mesh.tets.len() as u32);
         p.update_candidates(&[], &touched, &created, &[], n_start);

@@ -241,6 +241,125 @@ pub fn volume_and_count_where(p: &Partition, pred: impl Fn(u64) -> bool + Sync) 
     (s.value(), n)
 }
 
+/// Tets per chunk of the volume cache: small, so that a tool divides few chunks.
+pub(crate) const VOLUME_CHUNK: usize = 1024;
+
+fn volume_chunk(c: usize, n: usize) -> std::ops::Range<usize> {
+    c * VOLUME_CHUNK..((c + 1) * VOLUME_CHUNK).min(n)
+}
+
+/// The compensated volume sum of each fixed chunk of [`VOLUME_CHUNK`] tet ids,
+/// in id order; `None` marks a chunk whose tets changed since it was summed.
+/// Operations touch only the chunks of the tets they split and the appended
+/// tail, so the inside volume of an operation re-sums only those chunks and the
+/// ones the tool divides; a chunk wholly on one side takes its cached sum. Sums
+/// merge in chunk order, so figures do not depend on the thread count.
+/// (Updating per-region sums by subtracting parents is not enough: every tet
+/// inside the tool changes region, split or not.)
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct ChunkVolumes {
+    sums: Vec<Option<KahanSum>>,
+}
+
+fn chunk_sum(mesh: &crate::mesh::TetMesh, r: std::ops::Range<usize>) -> KahanSum {
+    let mut s = KahanSum::default();
+    for t in r {
+        s.add(mesh.tet_volume(t));
+    }
+    s
+}
+
+impl ChunkVolumes {
+    /// Sums every chunk of `mesh`.
+    pub(crate) fn of(mesh: &crate::mesh::TetMesh) -> ChunkVolumes {
+        let n = mesh.tets.len();
+        ChunkVolumes {
+            sums: (0..n.div_ceil(VOLUME_CHUNK))
+                .into_par_iter()
+                .map(|c| Some(chunk_sum(mesh, volume_chunk(c, n))))
+                .collect(),
+        }
+    }
+
+    /// Marks the chunk holding tet `t` as changed.
+    pub(crate) fn touch(&mut self, t: u32) {
+        if let Some(x) = self.sums.get_mut(t as usize / VOLUME_CHUNK) {
+            *x = None;
+        }
+    }
+
+    /// Marks every chunk from the one holding tet `t` on as changed (tets
+    /// appended from `t`), for a mesh of `n` tets.
+    pub(crate) fn touch_from(&mut self, t: usize, n: usize) {
+        self.sums.resize(n.div_ceil(VOLUME_CHUNK), None);
+        for x in self.sums.iter_mut().skip(t / VOLUME_CHUNK) {
+            *x = None;
+        }
+    }
+
+    /// Volume and count of the tets with `bit` set; `sides[c]` says whether the
+    /// tets of chunk `c` are known to lie all outside (`Some(false)`), all
+    /// inside (`Some(true)`) or not known to lie on one side (`None`, also for
+    /// chunks beyond `sides`). Re-sums and caches stale chunks.
+    pub(crate) fn inside(
+        &mut self,
+        p: (&crate::mesh::TetMesh, &[u64]),
+        bit: u64,
+        sides: &[Option<bool>],
+    ) -> (f64, usize) {
+        let (mesh, codes) = p;
+        let n = mesh.tets.len();
+        self.sums.resize(n.div_ceil(VOLUME_CHUNK), None);
+        let parts: Vec<(KahanSum, usize, KahanSum)> = self
+            .sums
+            .par_iter()
+            .enumerate()
+            .map(|(c, cached)| {
+                let r = volume_chunk(c, n);
+                match (cached, sides.get(c).copied().flatten()) {
+                    (Some(s), Some(true)) => (*s, r.len(), *s),
+                    (Some(s), Some(false)) => (KahanSum::default(), 0, *s),
+                    _ => {
+                        let (mut all, mut ins, mut k) =
+                            (KahanSum::default(), KahanSum::default(), 0);
+                        for t in r {
+                            let v = mesh.tet_volume(t);
+                            all.add(v);
+                            if codes[t] & bit != 0 {
+                                ins.add(v);
+                                k += 1;
+                            }
+                        }
+                        (ins, k, all)
+                    }
+                }
+            })
+            .collect();
+        let mut s = KahanSum::default();
+        let mut k = 0;
+        for (x, (ins, count, all)) in self.sums.iter_mut().zip(parts) {
+            s.merge(ins);
+            k += count;
+            *x = Some(all);
+        }
+        (s.value(), k)
+    }
+
+    /// Checks every cached sum against a fresh one.
+    pub(crate) fn check(&self, mesh: &crate::mesh::TetMesh) -> Result<(), String> {
+        let n = mesh.tets.len();
+        for (c, x) in self.sums.iter().enumerate() {
+            let r = volume_chunk(c, n);
+            if let Some(s) = x {
+                if r.is_empty() || *s != chunk_sum(mesh, r) {
+                    return Err(format!("cached volume of tet chunk {c} is stale"));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Volume of a region set.
 pub fn set_volume(p: &Partition, set: &RegionSet) -> f64 {
     volume_where(p, |c| set.contains(c))

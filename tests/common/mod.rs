@@ -32,6 +32,17 @@ pub fn check_invariants(p: &Partition, input: &TetMesh) {
         rep.problems
     );
     p.sanity_check().expect("partition bookkeeping");
+    // The newest operation's inside volume (from cached chunk sums) is a fresh sum.
+    if let Some(last) = p.ops.last() {
+        let bit = 1u64 << (p.ops.len() - 1);
+        let fresh = resect::partition::region::volume_where(p, |c| c & bit != 0);
+        assert!(
+            (last.stats.inside_volume - fresh).abs() <= 1e-13 * p.original_volume,
+            "inside volume of op {}: {} vs a fresh sum {fresh}",
+            p.ops.len() - 1,
+            last.stats.inside_volume
+        );
+    }
     // Conserved.
     let total: f64 = region_stats(p).iter().map(|r| r.volume).sum();
     let rel = (total - p.original_volume).abs() / p.original_volume;
