@@ -618,6 +618,8 @@ impl Partition {
     /// tets and the untouched tets with at least three vertices on the tool, both in
     /// increasing order, and for each chunk of the volume cache whether its tets
     /// all lie outside (`Some(false)`), all inside (`Some(true)`) or neither.
+    /// A chunk whose cached vertex box the tool puts wholly on one side takes
+    /// that side without reading its tets: every vertex of it has that sign.
     #[allow(clippy::type_complexity)]
     fn assign_sides(
         &mut self,
@@ -628,6 +630,14 @@ impl Partition {
         const SUB: usize = region::VOLUME_CHUNK;
         const _: () = assert!(crate::mesh::CHUNK % SUB == 0);
         let mesh = &self.mesh;
+        let known: Vec<Option<Sign>> = self
+            .volumes
+            .boxes()
+            .take(self.codes.len().div_ceil(SUB))
+            .collect::<Vec<_>>()
+            .par_iter()
+            .map(|b| b.and_then(|(lo, hi)| tool.box_sign(lo, hi)))
+            .collect();
         let parts: Vec<(Vec<u32>, Vec<u32>, Vec<Option<bool>>)> = self
             .codes
             .par_chunks_mut(crate::mesh::CHUNK)
@@ -638,42 +648,55 @@ impl Partition {
                 // Per volume chunk: tets inside, and whether one straddles.
                 let mut inside = vec![(0usize, false); codes.len().div_ceil(SUB)];
                 let base = ci * crate::mesh::CHUNK;
-                for (i, code) in codes.iter_mut().enumerate() {
-                    let t = base + i;
-                    let v = mesh.tets[t];
-                    let s = [
-                        signs[v[0] as usize],
-                        signs[v[1] as usize],
-                        signs[v[2] as usize],
-                        signs[v[3] as usize],
-                    ];
-                    let (lo, hi) = (
-                        s[0].min(s[1]).min(s[2]).min(s[3]),
-                        s[0].max(s[1]).max(s[2]).max(s[3]),
-                    );
-                    let side = if lo < 0 && hi > 0 {
-                        straddling.push(t as u32);
-                        inside[i / SUB].1 = true;
-                        continue; // its children are written later
-                    } else if lo < 0 {
-                        -1
-                    } else if hi > 0 {
-                        1
-                    } else {
-                        let p = mesh.tet_points(t);
-                        let c = [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
-                        if tool.side_of_flat(c) == Sign::Positive {
+                for (j, sub) in codes.chunks_mut(SUB).enumerate() {
+                    match known.get(base / SUB + j).copied().flatten() {
+                        Some(Sign::Negative) => {
+                            sub.iter_mut().for_each(|c| *c |= bit);
+                            inside[j].0 = sub.len();
+                            continue;
+                        }
+                        Some(_) => continue,
+                        None => {}
+                    }
+                    for (k, code) in sub.iter_mut().enumerate() {
+                        let i = j * SUB + k;
+                        let t = base + i;
+                        let v = mesh.tets[t];
+                        let s = [
+                            signs[v[0] as usize],
+                            signs[v[1] as usize],
+                            signs[v[2] as usize],
+                            signs[v[3] as usize],
+                        ];
+                        let (lo, hi) = (
+                            s[0].min(s[1]).min(s[2]).min(s[3]),
+                            s[0].max(s[1]).max(s[2]).max(s[3]),
+                        );
+                        let side = if lo < 0 && hi > 0 {
+                            straddling.push(t as u32);
+                            inside[i / SUB].1 = true;
+                            continue; // its children are written later
+                        } else if lo < 0 {
+                            -1
+                        } else if hi > 0 {
                             1
                         } else {
-                            -1
+                            let p = mesh.tet_points(t);
+                            let c =
+                                [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
+                            if tool.side_of_flat(c) == Sign::Positive {
+                                1
+                            } else {
+                                -1
+                            }
+                        };
+                        if side < 0 {
+                            *code |= bit;
+                            inside[i / SUB].0 += 1;
                         }
-                    };
-                    if side < 0 {
-                        *code |= bit;
-                        inside[i / SUB].0 += 1;
-                    }
-                    if s.iter().filter(|&&x| x == 0).count() >= 3 {
-                        on_tool.push(t as u32);
+                        if s.iter().filter(|&&x| x == 0).count() >= 3 {
+                            on_tool.push(t as u32);
+                        }
                     }
                 }
                 let sides = inside

@@ -249,7 +249,9 @@ fn volume_chunk(c: usize, n: usize) -> std::ops::Range<usize> {
 }
 
 /// The compensated volume sum of each fixed chunk of [`VOLUME_CHUNK`] tet ids,
-/// in id order; `None` marks a chunk whose tets changed since it was summed.
+/// in id order, and the bounding box of the chunk's vertices; `None` marks a
+/// chunk whose tets changed since. The boxes let the side pass skip chunks that
+/// lie wholly on one side of a tool.
 /// Operations touch only the chunks of the tets they split and the appended
 /// tail, so the inside volume of an operation re-sums only those chunks and the
 /// ones the tool divides; a chunk wholly on one side takes its cached sum. Sums
@@ -258,15 +260,51 @@ fn volume_chunk(c: usize, n: usize) -> std::ops::Range<usize> {
 /// inside the tool changes region, split or not.)
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct ChunkVolumes {
-    sums: Vec<Option<KahanSum>>,
+    sums: Vec<Option<ChunkFigures>>,
 }
 
-fn chunk_sum(mesh: &crate::mesh::TetMesh, r: std::ops::Range<usize>) -> KahanSum {
-    let mut s = KahanSum::default();
+/// Cached figures of one chunk of tets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ChunkFigures {
+    volume: KahanSum,
+    lo: crate::geom::P3,
+    hi: crate::geom::P3,
+}
+
+/// Figures of one chunk, adding each tet's volume to `inside` when `pred(t)`;
+/// returns the figures and how many tets `pred` took.
+fn chunk_figures(
+    mesh: &crate::mesh::TetMesh,
+    r: std::ops::Range<usize>,
+    inside: &mut KahanSum,
+    pred: impl Fn(usize) -> bool,
+) -> (ChunkFigures, usize) {
+    let mut f = ChunkFigures {
+        volume: KahanSum::default(),
+        lo: [f64::INFINITY; 3],
+        hi: [f64::NEG_INFINITY; 3],
+    };
+    let mut k = 0;
     for t in r {
-        s.add(mesh.tet_volume(t));
+        let p = mesh.tet_points(t);
+        let v = crate::geom::tet_volume(p[0], p[1], p[2], p[3]);
+        f.volume.add(v);
+        for q in p {
+            for a in 0..3 {
+                f.lo[a] = f.lo[a].min(q[a]);
+                f.hi[a] = f.hi[a].max(q[a]);
+            }
+        }
+        if pred(t) {
+            inside.add(v);
+            k += 1;
+        }
     }
-    s
+    (f, k)
+}
+
+fn chunk_sum(mesh: &crate::mesh::TetMesh, r: std::ops::Range<usize>) -> ChunkFigures {
+    chunk_figures(mesh, r, &mut KahanSum::default(), |_| false).0
 }
 
 impl ChunkVolumes {
@@ -297,6 +335,13 @@ impl ChunkVolumes {
         }
     }
 
+    /// The bounding box `(lo, hi)` of each chunk's vertices, `None` when stale.
+    pub(crate) fn boxes(
+        &self,
+    ) -> impl Iterator<Item = Option<(crate::geom::P3, crate::geom::P3)>> + '_ {
+        self.sums.iter().map(|x| x.map(|f| (f.lo, f.hi)))
+    }
+
     /// Volume and count of the tets with `bit` set; `sides[c]` says whether the
     /// tets of chunk `c` are known to lie all outside (`Some(false)`), all
     /// inside (`Some(true)`) or not known to lie on one side (`None`, also for
@@ -310,26 +355,18 @@ impl ChunkVolumes {
         let (mesh, codes) = p;
         let n = mesh.tets.len();
         self.sums.resize(n.div_ceil(VOLUME_CHUNK), None);
-        let parts: Vec<(KahanSum, usize, KahanSum)> = self
+        let parts: Vec<(KahanSum, usize, ChunkFigures)> = self
             .sums
             .par_iter()
             .enumerate()
             .map(|(c, cached)| {
                 let r = volume_chunk(c, n);
                 match (cached, sides.get(c).copied().flatten()) {
-                    (Some(s), Some(true)) => (*s, r.len(), *s),
+                    (Some(s), Some(true)) => (s.volume, r.len(), *s),
                     (Some(s), Some(false)) => (KahanSum::default(), 0, *s),
                     _ => {
-                        let (mut all, mut ins, mut k) =
-                            (KahanSum::default(), KahanSum::default(), 0);
-                        for t in r {
-                            let v = mesh.tet_volume(t);
-                            all.add(v);
-                            if codes[t] & bit != 0 {
-                                ins.add(v);
-                                k += 1;
-                            }
-                        }
+                        let mut ins = KahanSum::default();
+                        let (all, k) = chunk_figures(mesh, r, &mut ins, |t| codes[t] & bit != 0);
                         (ins, k, all)
                     }
                 }

@@ -284,6 +284,11 @@ pub trait Classifier: Sync {
     fn may_snap(&self, _p: P3) -> bool {
         true
     }
+    /// `Some(s)` when [`Classifier::sign`] is certainly `s` (nonzero) at every
+    /// point of the box `lo..=hi`; `None` when unknown. Default: unknown.
+    fn box_sign(&self, _lo: P3, _hi: P3) -> Option<Sign> {
+        None
+    }
 }
 
 /// Classifier of an analytic shape: the sign of its value per vertex, and the
@@ -313,6 +318,18 @@ impl Classifier for ShapeClassifier<'_> {
     }
     fn may_snap(&self, p: P3) -> bool {
         self.shape.value(p).abs() <= self.max_deviation
+    }
+    /// A box whose circumscribed ball the boundary does not enter, with a margin
+    /// far above the rounding of `value`, lies on the side of its centre.
+    fn box_sign(&self, lo: P3, hi: P3) -> Option<Sign> {
+        let c = scale(add(lo, hi), 0.5);
+        let h = 0.5 * norm(sub(hi, lo));
+        let margin = 1e-3 * h + 1e-9 * (norm(c) + h);
+        // (NaN clearance: unknown.)
+        let clear = self.shape.clearance(c) > h + margin;
+        clear
+            .then(|| Sign::of(self.shape.value(c)))
+            .filter(|&s| s != Sign::Zero)
     }
 }
 
@@ -370,5 +387,12 @@ impl Classifier for PlaneClassifier {
 
     fn side_of_flat(&self, c: P3) -> Sign {
         Sign::of(dot(self.n, sub(c, self.point)))
+    }
+    /// Exact: `orient` is affine in the point, so over a box it takes its
+    /// extremes at the corners.
+    fn box_sign(&self, lo: P3, hi: P3) -> Option<Sign> {
+        let corner = |k: usize| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] });
+        let s = self.sign(corner(0));
+        ((1..8).all(|k| self.sign(corner(k)) == s) && s != Sign::Zero).then_some(s)
     }
 }
