@@ -233,6 +233,18 @@ fn cut_flagged(
     poked
 }
 
+/// Whether no tet with all vertices in the box `lo..=hi` can be flagged: the
+/// box lies inside the shape, or farther outside than `sqrt(edge2_bound)`, with
+/// a margin far above the rounding of `value` (so every vertex's value has the
+/// box centre's sign).
+fn box_unflagged(shape: &dyn Shape, lo: P3, hi: P3, edge2_bound: f64) -> bool {
+    let c = scale(crate::geom::add(lo, hi), 0.5);
+    let h = 0.5 * crate::geom::norm(crate::geom::sub(hi, lo));
+    let margin = 1e-3 * h + 1e-9 * (crate::geom::norm(c) + h);
+    let clear = shape.clearance(c);
+    clear > h + margin && (shape.value(c) < 0.0 || clear > h + margin + edge2_bound.sqrt())
+}
+
 /// The tets around edge `a b`, walking across faces from `start` (which holds
 /// the edge): one direction until back at `start` or at the boundary, then the
 /// other direction when the ring is open.
@@ -324,10 +336,30 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             let bound = p.edge2_bound;
             let test = |t: u32| flagged(mesh, vals, t as usize, shape, &tol, diag, bound);
             match &pending {
-                None => (0..mesh.tets.len() as u32)
-                    .into_par_iter()
-                    .filter(|&t| test(t))
-                    .collect(),
+                None => {
+                    // Chunks whose cached vertex box lies wholly inside, or
+                    // farther outside than any edge is long, hold no flagged tet.
+                    let n = mesh.tets.len();
+                    let sub = super::region::VOLUME_CHUNK;
+                    let skip: Vec<bool> = p
+                        .volumes
+                        .boxes()
+                        .collect::<Vec<_>>()
+                        .par_iter()
+                        .map(|b| b.is_some_and(|(lo, hi)| box_unflagged(shape, lo, hi, bound)))
+                        .collect();
+                    (0..n.div_ceil(sub))
+                        .into_par_iter()
+                        .flat_map_iter(|c| {
+                            let r = if skip.get(c).copied().unwrap_or(false) {
+                                0..0
+                            } else {
+                                c * sub..((c + 1) * sub).min(n)
+                            };
+                            r.map(|t| t as u32).filter(|&t| test(t))
+                        })
+                        .collect()
+                }
                 Some(v) => v.par_iter().copied().filter(|&t| test(t)).collect(),
             }
         };
