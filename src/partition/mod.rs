@@ -141,6 +141,26 @@ pub struct Partition {
     /// An upper bound on every edge's squared length. Subdivision keeps it: a
     /// child lies in its parent, whose longest edge is its diameter.
     edge2_bound: f64,
+    /// Bounding box of each full chunk of [`VERTEX_CHUNK`] vertices (vertices
+    /// never move, so a box never goes stale; new chunks are added as vertices
+    /// are appended).
+    vertex_boxes: Vec<(P3, P3)>,
+}
+
+/// Vertices per chunk of `Partition::vertex_boxes`.
+const VERTEX_CHUNK: usize = 1024;
+
+/// The bounding box of some points.
+fn points_box(pts: &[P3]) -> (P3, P3) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for q in pts {
+        for a in 0..3 {
+            lo[a] = lo[a].min(q[a]);
+            hi[a] = hi[a].max(q[a]);
+        }
+    }
+    (lo, hi)
 }
 
 /// The squared length of the longest edge of any tet, inflated by a relative
@@ -203,6 +223,7 @@ impl Clone for Partition {
             tolerances: self.tolerances,
             volumes: self.volumes.clone(),
             edge2_bound: self.edge2_bound,
+            vertex_boxes: self.vertex_boxes.clone(),
             index: self.index.clone(),
         }
     }
@@ -225,6 +246,11 @@ impl Partition {
         let original_volume = mesh.volume();
         let volumes = region::ChunkVolumes::of(&mesh);
         let edge2_bound = edge2_bound(&mesh);
+        let vertex_boxes = mesh
+            .positions
+            .par_chunks_exact(VERTEX_CHUNK)
+            .map(points_box)
+            .collect();
         let mut codes = Vec::with_capacity(n + n / 8);
         codes.resize(n, 0);
         let mut origin = Vec::with_capacity(n + n / 8);
@@ -248,6 +274,7 @@ impl Partition {
             mesh,
             volumes,
             edge2_bound,
+            vertex_boxes,
             index: std::sync::OnceLock::new(),
         })
     }
@@ -307,13 +334,33 @@ impl Partition {
         self.index = std::sync::OnceLock::new();
         let t_all = Instant::now();
         let mut timer = Timer::new();
-        // 1. One exact value per vertex, shared by every tet around it.
-        let mut signs: Vec<i8> = self
-            .mesh
-            .positions
-            .par_iter()
-            .map(|&p| tool.sign(p).as_i8())
+        // 1. One exact value per vertex, shared by every tet around it. A chunk
+        //    of vertices whose box lies wholly on one side takes that sign.
+        let positions = &self.mesh.positions;
+        let full = positions.len() / VERTEX_CHUNK;
+        let have = self.vertex_boxes.len().min(full);
+        let fresh: Vec<(P3, P3)> = positions[have * VERTEX_CHUNK..full * VERTEX_CHUNK]
+            .par_chunks(VERTEX_CHUNK)
+            .map(points_box)
             .collect();
+        self.vertex_boxes.truncate(have);
+        self.vertex_boxes.extend(fresh);
+        let boxes = &self.vertex_boxes;
+        let mut signs = vec![0i8; positions.len()];
+        signs
+            .par_chunks_mut(VERTEX_CHUNK)
+            .zip(positions.par_chunks(VERTEX_CHUNK))
+            .enumerate()
+            .for_each(|(c, (s, p))| {
+                match boxes.get(c).and_then(|&(lo, hi)| tool.box_sign(lo, hi)) {
+                    Some(b) => s.fill(b.as_i8()),
+                    None => {
+                        for (x, &q) in s.iter_mut().zip(p) {
+                            *x = tool.sign(q).as_i8();
+                        }
+                    }
+                }
+            });
         timer.lap("classify");
         // 2. One pass over all tets: the side of every untouched tet, the straddling
         //    tets, and the untouched tets with three or more vertices on the tool.
@@ -892,6 +939,15 @@ impl Partition {
         }
         self.adjacency.sanity_check(&self.mesh)?;
         self.volumes.check(&self.mesh)?;
+        for (c, b) in self.vertex_boxes.iter().enumerate() {
+            let pts = self
+                .mesh
+                .positions
+                .get(c * VERTEX_CHUNK..(c + 1) * VERTEX_CHUNK);
+            if pts.map(points_box) != Some(*b) {
+                return Err(format!("vertex chunk {c}: kept box is stale"));
+            }
+        }
         let l2 = edge2_bound(&self.mesh) / ((1.0 + 1e-6) * (1.0 + 1e-6));
         if l2 > self.edge2_bound {
             return Err(format!(
