@@ -780,33 +780,20 @@ impl Partition {
         offsets: &[u32],
     ) {
         let mesh = &self.mesh;
-        let krange = |i: usize| offsets[i] as usize * 4..offsets[i + 1] as usize * 4;
-        // Per parent, the face keys of its children sorted, each with its face
-        // `local child * 4 + face`, computed once (a parent's list is searched by
-        // itself and by up to four split neighbours). A face inside a parent is
-        // shared by two of its children: two equal neighbours in the list.
-        let keys: Vec<([u32; 3], u32)> = (0..straddling.len())
-            .into_par_iter()
-            .flat_map_iter(|i| {
-                let mut k = [([0u32; 3], 0u32); 24];
-                let kids = &created[offsets[i] as usize..offsets[i + 1] as usize];
-                for (ci, &t) in kids.iter().enumerate() {
-                    for f in 0..4 {
-                        k[ci * 4 + f] = (face_key(mesh.face(t as usize, f)), (ci * 4 + f) as u32);
-                    }
-                }
-                let n = kids.len() * 4;
-                k[..n].sort_unstable();
-                k.into_iter().take(n)
-            })
+        // Face keys of every child, computed once (a parent's children are looked
+        // at by itself and by up to four split neighbours).
+        let keys_all: Vec<[[u32; 3]; 4]> = created
+            .par_iter()
+            .map(|&t| [0, 1, 2, 3].map(|f| face_key(mesh.face(t as usize, f))))
             .collect();
+        let range = |i: usize| offsets[i] as usize..offsets[i + 1] as usize;
         let per_parent: Vec<ParentLinks> = (0..straddling.len())
             .into_par_iter()
             .map(|i| {
-                let mine = &keys[krange(i)];
-                let base = offsets[i] as usize;
-                let global =
-                    |base: usize, local: u32| created[base + local as usize / 4] * 4 + local % 4;
+                let mine = &created[range(i)];
+                let mkeys = &keys_all[range(i)];
+                let nk = mine.len() * 4;
+                let key_of = |ks: &[[[u32; 3]; 4]], a: usize| ks[a / 4][a % 4];
                 // Per old neighbour: its index among the split tets, or its face key.
                 let mut split_nb = [None; 4];
                 let mut whole_key = [[u32::MAX; 3]; 4];
@@ -825,32 +812,29 @@ impl Partition {
                 let mut rows = [[NONE; 4]; 6];
                 let mut back = [(NONE, NONE); 4];
                 let mut nback = 0;
-                let mut set =
-                    |local: u32, to: u32| rows[local as usize / 4][local as usize % 4] = to;
-                let mut a = 0;
-                while a < mine.len() {
-                    let (key, local) = mine[a];
-                    if a + 1 < mine.len() && mine[a + 1].0 == key {
-                        let other = mine[a + 1].1;
-                        set(local, global(base, other));
-                        set(other, global(base, local));
-                        a += 2;
+                for a in 0..nk {
+                    let key = key_of(mkeys, a);
+                    let (ci, f) = (a / 4, a % 4);
+                    if let Some(b) = (0..nk).find(|&b| b != a && key_of(mkeys, b) == key) {
+                        rows[ci][f] = mine[b / 4] * 4 + (b % 4) as u32;
                         continue;
                     }
-                    a += 1;
                     for (slot, &x) in old_adj[i].iter().enumerate() {
                         if x == NONE {
                             continue;
                         }
                         if let Some(j) = split_nb[slot] {
-                            let theirs = &keys[krange(j)];
-                            if let Ok(b) = theirs.binary_search_by(|e| e.0.cmp(&key)) {
-                                set(local, global(offsets[j] as usize, theirs[b].1));
+                            let theirs = &keys_all[range(j)];
+                            if let Some(b) =
+                                (0..theirs.len() * 4).find(|&b| key_of(theirs, b) == key)
+                            {
+                                rows[ci][f] =
+                                    created[offsets[j] as usize + b / 4] * 4 + (b % 4) as u32;
                                 break;
                             }
                         } else if whole_key[slot] == key {
-                            set(local, x);
-                            back[nback] = (x, global(base, local));
+                            rows[ci][f] = x;
+                            back[nback] = (x, mine[ci] * 4 + f as u32);
                             nback += 1;
                             break;
                         }
@@ -861,8 +845,7 @@ impl Partition {
             .collect();
         let nb = &mut self.adjacency.neighbours;
         for (i, (rows, back, nback)) in per_parent.into_iter().enumerate() {
-            let kids = &created[offsets[i] as usize..offsets[i + 1] as usize];
-            for (&c, row) in kids.iter().zip(rows) {
+            for (&c, row) in created[range(i)].iter().zip(rows) {
                 nb[c as usize] = row;
             }
             for &(x, c) in &back[..nback] {
