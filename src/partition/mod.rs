@@ -20,7 +20,7 @@ pub mod shape;
 pub mod tool;
 
 use crate::geom::predicates::{orient, Sign};
-use crate::geom::{lerp, Tolerances, P3};
+use crate::geom::{lerp, Aabb, Tolerances, P3};
 use crate::mesh::adjacency::{face_key, NONE};
 use crate::mesh::{quality, Adjacency, TetMesh, TET_EDGES, TET_FACES};
 
@@ -144,24 +144,11 @@ pub struct Partition {
     /// Bounding box of each full chunk of [`VERTEX_CHUNK`] vertices (vertices
     /// never move, so a box never goes stale; new chunks are added as vertices
     /// are appended).
-    vertex_boxes: Vec<(P3, P3)>,
+    vertex_boxes: Vec<Aabb>,
 }
 
 /// Vertices per chunk of `Partition::vertex_boxes`.
 const VERTEX_CHUNK: usize = 1024;
-
-/// The bounding box of some points.
-fn points_box(pts: &[P3]) -> (P3, P3) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for q in pts {
-        for a in 0..3 {
-            lo[a] = lo[a].min(q[a]);
-            hi[a] = hi[a].max(q[a]);
-        }
-    }
-    (lo, hi)
-}
 
 /// The squared length of the longest edge of any tet, inflated by a relative
 /// 1e-6 in length so that rounding in later subdivisions stays below it.
@@ -249,7 +236,7 @@ impl Partition {
         let vertex_boxes = mesh
             .positions
             .par_chunks_exact(VERTEX_CHUNK)
-            .map(points_box)
+            .map(Aabb::from_points)
             .collect();
         let mut codes = Vec::with_capacity(n + n / 8);
         codes.resize(n, 0);
@@ -339,9 +326,9 @@ impl Partition {
         let positions = &self.mesh.positions;
         let full = positions.len() / VERTEX_CHUNK;
         let have = self.vertex_boxes.len().min(full);
-        let fresh: Vec<(P3, P3)> = positions[have * VERTEX_CHUNK..full * VERTEX_CHUNK]
+        let fresh: Vec<Aabb> = positions[have * VERTEX_CHUNK..full * VERTEX_CHUNK]
             .par_chunks(VERTEX_CHUNK)
-            .map(points_box)
+            .map(Aabb::from_points)
             .collect();
         self.vertex_boxes.truncate(have);
         self.vertex_boxes.extend(fresh);
@@ -351,16 +338,16 @@ impl Partition {
             .par_chunks_mut(VERTEX_CHUNK)
             .zip(positions.par_chunks(VERTEX_CHUNK))
             .enumerate()
-            .for_each(|(c, (s, p))| {
-                match boxes.get(c).and_then(|&(lo, hi)| tool.box_sign(lo, hi)) {
+            .for_each(
+                |(c, (s, p))| match boxes.get(c).and_then(|b| tool.box_sign(b)) {
                     Some(b) => s.fill(b.as_i8()),
                     None => {
                         for (x, &q) in s.iter_mut().zip(p) {
                             *x = tool.sign(q).as_i8();
                         }
                     }
-                }
-            });
+                },
+            );
         timer.lap("classify");
         // 2. One pass over all tets: the side of every untouched tet, the straddling
         //    tets, and the untouched tets with three or more vertices on the tool.
@@ -683,7 +670,7 @@ impl Partition {
             .take(self.codes.len().div_ceil(SUB))
             .collect::<Vec<_>>()
             .par_iter()
-            .map(|b| b.and_then(|(lo, hi)| tool.box_sign(lo, hi)))
+            .map(|b| b.and_then(|b| tool.box_sign(&b)))
             .collect();
         let parts: Vec<(Vec<u32>, Vec<u32>, Vec<Option<bool>>)> = self
             .codes
@@ -927,7 +914,7 @@ impl Partition {
                 .mesh
                 .positions
                 .get(c * VERTEX_CHUNK..(c + 1) * VERTEX_CHUNK);
-            if pts.map(points_box) != Some(*b) {
+            if pts.map(Aabb::from_points) != Some(*b) {
                 return Err(format!("vertex chunk {c}: kept box is stale"));
             }
         }

@@ -233,16 +233,13 @@ fn cut_flagged(
     poked
 }
 
-/// Whether no tet with all vertices in the box `lo..=hi` can be flagged: the
+/// Whether no tet with all vertices in the box can be flagged: the
 /// box lies inside the shape, or farther outside than `sqrt(edge2_bound)`, with
 /// a margin far above the rounding of `value` (so every vertex's value has the
 /// box centre's sign).
-fn box_unflagged(shape: &dyn Shape, lo: P3, hi: P3, edge2_bound: f64) -> bool {
-    let c = scale(crate::geom::add(lo, hi), 0.5);
-    let h = 0.5 * crate::geom::norm(crate::geom::sub(hi, lo));
-    let margin = 1e-3 * h + 1e-9 * (crate::geom::norm(c) + h);
-    let clear = shape.clearance(c);
-    clear > h + margin && (shape.value(c) < 0.0 || clear > h + margin + edge2_bound.sqrt())
+fn box_unflagged(shape: &dyn Shape, b: &crate::geom::Aabb, edge2_bound: f64) -> bool {
+    super::shape::value_if_clear(shape, b, 0.0).is_some_and(|v| v < 0.0)
+        || super::shape::value_if_clear(shape, b, edge2_bound.sqrt()).is_some()
 }
 
 /// The tets around edge `a b`, walking across faces from `start` (which holds
@@ -346,7 +343,7 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
                         .boxes()
                         .collect::<Vec<_>>()
                         .par_iter()
-                        .map(|b| b.is_some_and(|(lo, hi)| box_unflagged(shape, lo, hi, bound)))
+                        .map(|b| b.is_some_and(|b| box_unflagged(shape, &b, bound)))
                         .collect();
                     (0..n.div_ceil(sub))
                         .into_par_iter()

@@ -267,8 +267,7 @@ pub(crate) struct ChunkVolumes {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ChunkFigures {
     volume: KahanSum,
-    lo: crate::geom::P3,
-    hi: crate::geom::P3,
+    bounds: crate::geom::Aabb,
 }
 
 /// Figures of one chunk, adding each tet's volume to `inside` when `pred(t)`;
@@ -281,8 +280,7 @@ fn chunk_figures(
 ) -> (ChunkFigures, usize) {
     let mut f = ChunkFigures {
         volume: KahanSum::default(),
-        lo: [f64::INFINITY; 3],
-        hi: [f64::NEG_INFINITY; 3],
+        bounds: crate::geom::Aabb::EMPTY,
     };
     let mut k = 0;
     for t in r {
@@ -290,10 +288,7 @@ fn chunk_figures(
         let v = crate::geom::tet_volume(p[0], p[1], p[2], p[3]);
         f.volume.add(v);
         for q in p {
-            for a in 0..3 {
-                f.lo[a] = f.lo[a].min(q[a]);
-                f.hi[a] = f.hi[a].max(q[a]);
-            }
+            f.bounds.grow(q);
         }
         if pred(t) {
             inside.add(v);
@@ -335,11 +330,9 @@ impl ChunkVolumes {
         }
     }
 
-    /// The bounding box `(lo, hi)` of each chunk's vertices, `None` when stale.
-    pub(crate) fn boxes(
-        &self,
-    ) -> impl Iterator<Item = Option<(crate::geom::P3, crate::geom::P3)>> + '_ {
-        self.sums.iter().map(|x| x.map(|f| (f.lo, f.hi)))
+    /// The bounding box of each chunk's vertices, `None` when stale.
+    pub(crate) fn boxes(&self) -> impl Iterator<Item = Option<crate::geom::Aabb>> + '_ {
+        self.sums.iter().map(|x| x.map(|f| f.bounds))
     }
 
     /// Volume and count of the tets with `bit` set; `sides[c]` says whether the

@@ -8,7 +8,7 @@
 use super::shape::{self, Shape};
 use super::PartitionError;
 use crate::geom::predicates::{self, orient, Sign};
-use crate::geom::{add, cross, dot, norm, scale, sub, P3};
+use crate::geom::{add, cross, dot, norm, scale, sub, Aabb, P3};
 use serde::{Deserialize, Serialize};
 
 /// A cutting tool as placed by the user.
@@ -285,8 +285,8 @@ pub trait Classifier: Sync {
         true
     }
     /// `Some(s)` when [`Classifier::sign`] is certainly `s` (nonzero) at every
-    /// point of the box `lo..=hi`; `None` when unknown. Default: unknown.
-    fn box_sign(&self, _lo: P3, _hi: P3) -> Option<Sign> {
+    /// point of the box; `None` when unknown. Default: unknown.
+    fn box_sign(&self, _b: &Aabb) -> Option<Sign> {
         None
     }
 }
@@ -319,16 +319,10 @@ impl Classifier for ShapeClassifier<'_> {
     fn may_snap(&self, p: P3) -> bool {
         self.shape.value(p).abs() <= self.max_deviation
     }
-    /// A box whose circumscribed ball the boundary does not enter, with a margin
-    /// far above the rounding of `value`, lies on the side of its centre.
-    fn box_sign(&self, lo: P3, hi: P3) -> Option<Sign> {
-        let c = scale(add(lo, hi), 0.5);
-        let h = 0.5 * norm(sub(hi, lo));
-        let margin = 1e-3 * h + 1e-9 * (norm(c) + h);
-        // (NaN clearance: unknown.)
-        let clear = self.shape.clearance(c) > h + margin;
-        clear
-            .then(|| Sign::of(self.shape.value(c)))
+    /// A box the boundary stays clear of lies on the side of its centre.
+    fn box_sign(&self, b: &Aabb) -> Option<Sign> {
+        shape::value_if_clear(self.shape, b, 0.0)
+            .map(Sign::of)
             .filter(|&s| s != Sign::Zero)
     }
 }
@@ -390,7 +384,8 @@ impl Classifier for PlaneClassifier {
     }
     /// Exact: `orient` is affine in the point, so over a box it takes its
     /// extremes at the corners.
-    fn box_sign(&self, lo: P3, hi: P3) -> Option<Sign> {
+    fn box_sign(&self, b: &Aabb) -> Option<Sign> {
+        let (lo, hi) = (b.min, b.max);
         let corner = |k: usize| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] });
         let s = self.sign(corner(0));
         ((1..8).all(|k| self.sign(corner(k)) == s) && s != Sign::Zero).then_some(s)
