@@ -8,7 +8,7 @@
 use super::shape::{self, Shape};
 use super::PartitionError;
 use crate::geom::predicates::{self, orient, Sign};
-use crate::geom::{add, cross, dot, norm, scale, sub, P3};
+use crate::geom::{add, cross, dot, norm, scale, sub, Aabb, P3};
 use serde::{Deserialize, Serialize};
 
 /// A cutting tool as placed by the user.
@@ -314,6 +314,11 @@ pub trait Classifier: Sync {
     fn may_snap(&self, _p: P3) -> bool {
         true
     }
+    /// `Some(s)` when [`Classifier::sign`] is certainly `s` (nonzero) at every
+    /// point of the box; `None` when unknown. Default: unknown.
+    fn box_sign(&self, _b: &Aabb) -> Option<Sign> {
+        None
+    }
 }
 
 /// Classifier of an analytic shape: the sign of its value per vertex, and the
@@ -343,6 +348,12 @@ impl Classifier for ShapeClassifier<'_> {
     }
     fn may_snap(&self, p: P3) -> bool {
         self.shape.value(p).abs() <= self.max_deviation
+    }
+    /// A box the boundary stays clear of lies on the side of its centre.
+    fn box_sign(&self, b: &Aabb) -> Option<Sign> {
+        shape::value_if_clear(self.shape, b, 0.0)
+            .map(Sign::of)
+            .filter(|&s| s != Sign::Zero)
     }
 }
 
@@ -400,5 +411,13 @@ impl Classifier for PlaneClassifier {
 
     fn side_of_flat(&self, c: P3) -> Sign {
         Sign::of(dot(self.n, sub(c, self.point)))
+    }
+    /// Exact: `orient` is affine in the point, so over a box it takes its
+    /// extremes at the corners.
+    fn box_sign(&self, b: &Aabb) -> Option<Sign> {
+        let (lo, hi) = (b.min, b.max);
+        let corner = |k: usize| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] });
+        let s = self.sign(corner(0));
+        ((1..8).all(|k| self.sign(corner(k)) == s) && s != Sign::Zero).then_some(s)
     }
 }
