@@ -16,7 +16,6 @@ use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR}
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{Interaction, PanelGeometry, Pose, ToolKind, WorldFromMesh};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
-use crate::mesh::adjacency::NONE;
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
 use crate::plan::{volumes, History, Plan, ViewRegion, Visibility, Volumes};
@@ -571,16 +570,26 @@ pub fn grouped_interface(
     region_of: impl Fn(u64) -> Option<u32> + Sync,
 ) -> (Vec<[u32; 3]>, Vec<u32>) {
     use rayon::prelude::*;
+    // Decided once per region pair (built on the worker with the snapshot).
+    let index = p.candidate_index();
+    let take: Vec<Option<u32>> = index
+        .pairs
+        .iter()
+        .map(|&(code, nb)| {
+            let k = code & mask;
+            let id = region_of(k)?;
+            match nb {
+                Some(n) if n & mask == k => None,
+                _ => Some(id),
+            }
+        })
+        .collect();
     let chosen: Vec<([u32; 3], u32)> = p
         .candidates
         .par_iter()
-        .filter_map(|&c| {
-            let t = (c / 4) as usize;
-            let k = p.codes[t] & mask;
-            let id = region_of(k)?;
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            (x == NONE || p.codes[(x / 4) as usize] & mask != k)
-                .then(|| (p.mesh.face(t, (c % 4) as usize), id))
+        .zip(index.pair_of.par_iter())
+        .filter_map(|(&c, &k)| {
+            take[k as usize].map(|id| (p.mesh.face((c / 4) as usize, (c % 4) as usize), id))
         })
         .collect();
     chosen.into_iter().unzip()

@@ -49,6 +49,8 @@ pub struct Snapshot {
 
 impl Snapshot {
     fn make(id: u64, request: u64, partition: Arc<Partition>, t0: Instant) -> Snapshot {
+        // Built here, on the worker, so the frame thread's first extraction is cheap.
+        partition.candidate_index();
         let regions = region_stats(&partition);
         let tumours = partition
             .mesh
