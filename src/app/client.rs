@@ -14,7 +14,7 @@ use glam::Vec3;
 use super::gizmo;
 use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR};
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
-use crate::interact::{Interaction, PanelGeometry, Pose, ToolKind, WorldFromMesh};
+use crate::interact::{Interaction, PanelGeometry, Pose, WorldFromMesh};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -599,9 +599,7 @@ pub fn grouped_interface(
 /// front of the organ looking at it, the panel held low on the left facing the head.
 /// Used by the desktop emulation and the session synthesiser.
 pub fn default_head() -> Pose {
-    let organ = WorldFromMesh::ORGAN_CENTRE;
-    let eye = organ + Vec3::new(0.0, 0.22, 0.3);
-    Pose::new(eye, look_rotation(organ - eye, Vec3::Y))
+    crate::interact::desktop::DesktopEmulation::default().head()
 }
 
 /// The panel's default pose: docked in the lower left of the head's view, facing it.
@@ -617,6 +615,3 @@ pub fn default_pen() -> Pose {
 }
 
 pub use crate::interact::desktop::look_rotation;
-
-/// The pen's tool kinds as shown on the palette (re-exported for the mirror keys).
-pub const PALETTE: [ToolKind; 4] = ToolKind::ALL;

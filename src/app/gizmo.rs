@@ -232,15 +232,14 @@ pub fn pen(world_from_pen: Mat4, units_per_metre: f32) -> SurfaceMesh {
     transformed(lathe(&profile, SEGMENTS), world_from_pen)
 }
 
-/// The panel: a flat box of [`PANEL_SIZE_M`] (times `units_per_metre`), centred on the
-/// origin of panel space, its face in the XY plane and its front facing +Z.
-pub fn panel(world_from_panel: Mat4, units_per_metre: f32) -> SurfaceMesh {
-    let h = Vec3::from(PANEL_SIZE_M) * (units_per_metre * 0.5);
+/// An axis-aligned box from `lo` to `hi` as 12 outward triangles (flat shaded, no
+/// region ids).
+pub fn cuboid(lo: Vec3, hi: Vec3) -> SurfaceMesh {
     let corner = |i: usize| {
         Vec3::new(
-            if i & 1 == 0 { -h.x } else { h.x },
-            if i & 2 == 0 { -h.y } else { h.y },
-            if i & 4 == 0 { -h.z } else { h.z },
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
         )
     };
     let quads = [
@@ -259,7 +258,14 @@ pub fn panel(world_from_panel: Mat4, units_per_metre: f32) -> SurfaceMesh {
         m.indices
             .extend_from_slice(&[q[0], q[1], q[2], q[0], q[2], q[3]]);
     }
-    transformed(m, world_from_panel)
+    m
+}
+
+/// The panel: a flat box of [`PANEL_SIZE_M`] (times `units_per_metre`), centred on the
+/// origin of panel space, its face in the XY plane and its front facing +Z.
+pub fn panel(world_from_panel: Mat4, units_per_metre: f32) -> SurfaceMesh {
+    let h = Vec3::from(PANEL_SIZE_M) * (units_per_metre * 0.5);
+    transformed(cuboid(-h, h), world_from_panel)
 }
 
 /// World positions of the panel's front face (bottom-left, bottom-right, top-right,

@@ -165,9 +165,6 @@ pub fn replay(
                 }
                 std::thread::sleep(Duration::from_millis(4));
             }
-            // The reply is swapped in by the next frame; let it land before the edge.
-            let input = source.frame(t_prev.max(t0));
-            client.frame(&input, false);
         }
         let draw = last || (opts.every > 0 && step % opts.every == 0);
         let busy_now = client.jobs_pending() > 0;

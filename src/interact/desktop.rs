@@ -80,8 +80,9 @@ impl Default for DesktopEmulation {
     fn default() -> Self {
         DesktopEmulation {
             yaw: 0.0,
-            pitch: 0.63,
-            distance: 0.37,
+            // The head 0.22 m above and 0.3 m in front of the organ.
+            pitch: 0.22f32.atan2(0.3),
+            distance: 0.22f32.hypot(0.3),
             cursor: (0.0, 0.0),
             size: (1280, 800),
             depth_offset: 0.0,

@@ -275,8 +275,6 @@ impl PrefixCache {
     /// The longest cached prefix of `tools`: (its length, snapshot).
     fn longest(&self, tools: &[Tool]) -> (usize, Arc<Snapshot>) {
         let base = self.slots[0].clone().expect("the base is always cached");
-        let ops = &base.partition.ops; // empty
-        debug_assert!(ops.is_empty());
         let mut best = (0, base);
         for (k, slot) in self.slots.iter().enumerate().skip(1) {
             let Some(s) = slot else { continue };
@@ -324,8 +322,7 @@ impl PrefixCache {
             });
             if k + 1 < total {
                 // Keep the intermediate prefix too: undo returns to it instantly.
-                let s = self.keep(k + 1, req.id, part.clone(), t0);
-                drop(s);
+                self.keep(k + 1, req.id, part.clone(), t0);
             }
         }
         let snapshot = self.keep(total, req.id, part, t0);

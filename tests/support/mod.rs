@@ -88,31 +88,9 @@ pub fn assert_window_run(stats: &resect::render::WindowStats, frames: u64, last_
 
 /// An axis-aligned box as 12 triangles of one region (flat shaded).
 pub fn cuboid(lo: [f32; 3], hi: [f32; 3], region: u32) -> SurfaceMesh {
-    let corner = |i: usize| {
-        [
-            if i & 1 == 0 { lo[0] } else { hi[0] },
-            if i & 2 == 0 { lo[1] } else { hi[1] },
-            if i & 4 == 0 { lo[2] } else { hi[2] },
-        ]
-    };
-    let quads = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    let mut indices = Vec::new();
-    for q in quads {
-        indices.extend_from_slice(&[q[0], q[1], q[2], q[0], q[2], q[3]]);
-    }
-    SurfaceMesh {
-        positions: (0..8).map(corner).collect(),
-        normals: vec![],
-        indices,
-        tri_region: vec![region; 12],
-    }
+    let mut m = resect::app::gizmo::cuboid(lo.into(), hi.into());
+    m.tri_region = vec![region; m.indices.len() / 3];
+    m
 }
 
 /// A UV sphere with smooth normals, of one region.
