@@ -167,6 +167,33 @@ fn run_vtk(
     Ok(serde_json::from_slice(&out.stdout)?)
 }
 
+/// The median of each named step over the repetitions (steps in the order of
+/// the first repetition).
+fn step_medians(reps: &[Vec<(String, f64)>]) -> Vec<(String, f64)> {
+    let Some(first) = reps.first() else {
+        return Vec::new();
+    };
+    first
+        .iter()
+        .map(|(name, _)| {
+            let v = reps
+                .iter()
+                .filter_map(|r| r.iter().find(|(n, _)| n == name).map(|x| x.1))
+                .collect();
+            (name.clone(), median(v))
+        })
+        .collect()
+}
+
+/// Steps as `name ms · name ms …`.
+fn show_steps(steps: &[(String, f64)]) -> String {
+    steps
+        .iter()
+        .map(|(n, ms)| format!("{n} {ms:.2}"))
+        .collect::<Vec<_>>()
+        .join(" · ")
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -285,6 +312,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let mut plane_t = Vec::new();
         let mut split = 0;
         let mut steps = Vec::new();
+        let mut all_steps = Vec::new();
         let mut total_t = Vec::new();
         for _ in 0..reps {
             let mut p = base.clone();
@@ -293,6 +321,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 split = st.tets_split;
                 steps = st.timings_ms.clone();
             }));
+            all_steps.push(steps.clone());
             // The partition proper: every step but the report figures.
             plane_t.push(
                 steps
@@ -301,7 +330,11 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                     .map_or(f64::NAN, |x| x.1),
             );
         }
-        tracing::info!("{spec}: plane steps (ms) {steps:?}");
+        let plane_steps = step_medians(&all_steps);
+        println!(
+            "{spec}: plane steps, median ms: {}",
+            show_steps(&plane_steps)
+        );
         // A sphere of radius 0.3 × the smallest extent, just off the centre
         // (radius 30 in a 100 mm box).
         let sphere = Tool::Sphere {
@@ -314,12 +347,15 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         };
         let mut sphere_t = Vec::new();
         let mut sphere_stats = None;
+        let mut sphere_all = Vec::new();
         for _ in 0..reps {
             let mut p = base.clone();
             sphere_t.push(time_ms(|| {
                 sphere_stats = Some(p.apply(&sphere).expect("sphere applies").clone());
             }));
+            sphere_all.push(sphere_stats.as_ref().expect("just set").timings_ms.clone());
         }
+        let sphere_steps = step_medians(&sphere_all);
         let sphere_stats = sphere_stats.expect("at least one rep");
         let sphere_r = 0.3 * e[0].min(e[1]).min(e[2]);
         let sphere_exact = 4.0 / 3.0 * std::f64::consts::PI * sphere_r.powi(3);
@@ -332,7 +368,10 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             sphere_stats.refine,
             sphere_err * 100.0
         );
-        tracing::info!("{spec}: sphere steps (ms) {:?}", sphere_stats.timings_ms);
+        println!(
+            "{spec}: sphere steps, median ms: {}",
+            show_steps(&sphere_steps)
+        );
         // Three cuts, then interface extraction of several region sets.
         let mut p3 = base.clone();
         let tools = [
@@ -456,10 +495,10 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "extract_ms_median": em, "extract_ms_max": ex_max, "extract_triangles_last": ntri,
             "three_cuts_ms": three, "tets_after_three_cuts": p3.mesh.tets.len(),
             "bytes_per_tet_arrays": bytes, "rss_growth_bytes_per_tet": rss_per,
-            "plane_steps_ms_last": steps, "reps": reps, "threads": rayon::current_num_threads(),
+            "plane_steps_ms_median": plane_steps, "reps": reps, "threads": rayon::current_num_threads(),
             "sphere_radius": sphere_r, "sphere_ms_median": sm, "sphere_ms": sphere_t,
             "sphere_volume_rel_error": sphere_err, "sphere_tets_split": sphere_stats.tets_split,
-            "sphere_refine": sphere_stats.refine, "sphere_steps_ms_last": sphere_stats.timings_ms,
+            "sphere_refine": sphere_stats.refine, "sphere_steps_ms_median": sphere_steps,
         }));
         drop(p3);
         drop(base);
