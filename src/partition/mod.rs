@@ -564,7 +564,17 @@ impl Partition {
         self.volumes.touch_from(n_old, self.mesh.tets.len());
         timer.lap("write");
         // 6. Adjacency among children and to untouched neighbours.
-        self.relink(&straddling, &old_adj, &created, &offsets);
+        self.relink(
+            &SplitParents {
+                parents: &straddling,
+                old_adj: &old_adj,
+                old_tets: &old_tets,
+                created: &created,
+                offsets: &offsets,
+            },
+            base_v,
+            &edges,
+        );
         timer.lap("adjacency");
         // 7. Interface candidates.
         self.update_candidates(&signs, &straddling, &created, &on_tool_tets, n_old);
@@ -755,75 +765,135 @@ impl Partition {
         (straddling, on_tool, sides)
     }
 
-    /// Rebuilds adjacency around the children of the split tets, parent by parent:
-    /// faces inside a parent pair among its own children; a face on a parent's face
-    /// pairs with the untouched neighbour's face or with a child of the split
-    /// neighbour (both sides split a shared face identically). No global sort.
-    fn relink(
+    /// Rebuilds adjacency around the children of the split tets, parent by parent.
+    ///
+    /// Every child vertex is a corner of its parent or a new vertex on one of
+    /// the parent's edges (`new_edges[v - base_v]` names that edge's ends), so
+    /// which parent face a child face lies on follows from its vertices alone: a
+    /// corner lies on the three faces not opposite it, an edge point on the two
+    /// faces holding the edge, and a child face on the parent face all three
+    /// share (none: it is inside the parent). Faces inside a parent pair among
+    /// its own children; a face on a parent's face pairs with the untouched
+    /// neighbour's face, or with the child of the split neighbour that lies on
+    /// the same face with the same vertices (both sides split a shared face
+    /// identically). No global sort, and each search is among a handful of faces.
+    pub(crate) fn relink(
         &mut self,
-        straddling: &[u32],
-        old_adj: &[[u32; 4]],
-        created: &[u32],
-        offsets: &[u32],
+        split: &SplitParents<'_>,
+        base_v: u32,
+        new_edges: &[(u32, u32)],
     ) {
+        let SplitParents {
+            parents: straddling,
+            old_adj,
+            old_tets,
+            created,
+            offsets,
+        } = *split;
         let mesh = &self.mesh;
-        // Face keys of every child, computed once (a parent's children are looked
-        // at by itself and by up to four split neighbours).
-        let keys_all: Vec<[[u32; 3]; 4]> = created
-            .par_iter()
-            .map(|&t| [0, 1, 2, 3].map(|f| face_key(mesh.face(t as usize, f))))
-            .collect();
         let range = |i: usize| offsets[i] as usize..offsets[i + 1] as usize;
+        // Per child face: its vertex key and the parent face it lies on
+        // (`INSIDE` when none), computed once per child.
+        const INSIDE: u8 = 4;
+        let mut parent_of = vec![0u32; created.len()];
+        for i in 0..straddling.len() {
+            parent_of[range(i)].fill(i as u32);
+        }
+        let faces: Vec<([[u32; 3]; 4], [u8; 4])> = created
+            .par_iter()
+            .zip(&parent_of)
+            .map(|(&t, &i)| {
+                let corners = old_tets[i as usize];
+                let corner_mask = |v: u32| -> u8 {
+                    let k = corners
+                        .iter()
+                        .position(|&c| c == v)
+                        .expect("a child vertex is a corner of its parent or on its edge");
+                    0b1111 & !(1u8 << k)
+                };
+                let mask = |v: u32| -> u8 {
+                    if v < base_v {
+                        corner_mask(v)
+                    } else {
+                        let (a, b) = new_edges[(v - base_v) as usize];
+                        corner_mask(a) & corner_mask(b)
+                    }
+                };
+                let v = mesh.tets[t as usize];
+                let m = v.map(mask);
+                let mut keys = [[0u32; 3]; 4];
+                let mut class = [INSIDE; 4];
+                for (f, l) in TET_FACES.iter().enumerate() {
+                    keys[f] = face_key([v[l[0]], v[l[1]], v[l[2]]]);
+                    let on = m[l[0]] & m[l[1]] & m[l[2]];
+                    if on != 0 {
+                        debug_assert_eq!(on.count_ones(), 1, "a child face on two parent faces");
+                        class[f] = on.trailing_zeros() as u8;
+                    }
+                }
+                (keys, class)
+            })
+            .collect();
         let per_parent: Vec<ParentLinks> = (0..straddling.len())
             .into_par_iter()
             .map(|i| {
                 let mine = &created[range(i)];
-                let mkeys = &keys_all[range(i)];
-                let nk = mine.len() * 4;
-                let key_of = |ks: &[[[u32; 3]; 4]], a: usize| ks[a / 4][a % 4];
-                // Per old neighbour: its index among the split tets, or its face key.
-                let mut split_nb = [None; 4];
-                let mut whole_key = [[u32::MAX; 3]; 4];
-                for (slot, &x) in old_adj[i].iter().enumerate() {
-                    if x == NONE {
-                        continue;
-                    }
-                    match straddling.binary_search(&(x / 4)) {
-                        Ok(j) => split_nb[slot] = Some(j),
-                        Err(_) => {
-                            whole_key[slot] =
-                                face_key(mesh.face((x / 4) as usize, (x % 4) as usize))
-                        }
-                    }
-                }
+                let mfaces = &faces[range(i)];
                 let mut rows = [[NONE; 4]; 6];
                 let mut back = [(NONE, NONE); 4];
                 let mut nback = 0;
-                for a in 0..nk {
-                    let key = key_of(mkeys, a);
-                    let (ci, f) = (a / 4, a % 4);
-                    if let Some(b) = (0..nk).find(|&b| b != a && key_of(mkeys, b) == key) {
-                        rows[ci][f] = mine[b / 4] * 4 + (b % 4) as u32;
-                        continue;
-                    }
-                    for (slot, &x) in old_adj[i].iter().enumerate() {
+                // The split neighbour behind each parent face, if any.
+                let split_nb = old_adj[i].map(|x| {
+                    (x != NONE)
+                        .then(|| straddling.binary_search(&(x / 4)).ok())
+                        .flatten()
+                });
+                let mut done = [[false; 4]; 6];
+                for (ci, (keys, class)) in mfaces.iter().enumerate() {
+                    for f in 0..4 {
+                        if done[ci][f] {
+                            continue;
+                        }
+                        let key = keys[f];
+                        let me = mine[ci] * 4 + f as u32;
+                        if class[f] == INSIDE {
+                            // Its twin is a later face of this parent's children.
+                            let twin = (ci..mine.len()).find_map(|cj| {
+                                (0..4).find_map(|g| {
+                                    let other = (cj, g) != (ci, f)
+                                        && mfaces[cj].1[g] == INSIDE
+                                        && mfaces[cj].0[g] == key;
+                                    other.then_some((cj, g))
+                                })
+                            });
+                            if let Some((cj, g)) = twin {
+                                rows[ci][f] = mine[cj] * 4 + g as u32;
+                                rows[cj][g] = me;
+                                done[cj][g] = true;
+                            }
+                            continue;
+                        }
+                        let pf = class[f] as usize;
+                        let x = old_adj[i][pf];
                         if x == NONE {
                             continue;
                         }
-                        if let Some(j) = split_nb[slot] {
-                            let theirs = &keys_all[range(j)];
-                            if let Some(b) =
-                                (0..theirs.len() * 4).find(|&b| key_of(theirs, b) == key)
-                            {
-                                rows[ci][f] =
-                                    created[offsets[j] as usize + b / 4] * 4 + (b % 4) as u32;
-                                break;
+                        match split_nb[pf] {
+                            Some(j) => {
+                                let nf = (x % 4) as u8;
+                                let theirs = &faces[range(j)];
+                                let hit = theirs.iter().enumerate().find_map(|(cj, (k, c))| {
+                                    (0..4).find(|&g| c[g] == nf && k[g] == key).map(|g| (cj, g))
+                                });
+                                if let Some((cj, g)) = hit {
+                                    rows[ci][f] = created[offsets[j] as usize + cj] * 4 + g as u32;
+                                }
                             }
-                        } else if whole_key[slot] == key {
-                            rows[ci][f] = x;
-                            back[nback] = (x, mine[ci] * 4 + f as u32);
-                            nback += 1;
-                            break;
+                            None => {
+                                rows[ci][f] = x;
+                                back[nback] = (x, me);
+                                nback += 1;
+                            }
                         }
                     }
                 }
@@ -990,6 +1060,19 @@ pub fn case_index(tet: &[u32; 4], signs: &[i8]) -> usize {
         p *= 3;
     }
     c
+}
+
+/// The tets one step split, for [`Partition::relink`]: the parents in
+/// increasing order with their adjacency rows and vertices from before the
+/// split, and their children (`created[offsets[i]..offsets[i + 1]]` are
+/// parent `i`'s, at most six, the first in the parent's own slot).
+#[derive(Clone, Copy)]
+pub(crate) struct SplitParents<'a> {
+    pub parents: &'a [u32],
+    pub old_adj: &'a [[u32; 4]],
+    pub old_tets: &'a [[u32; 4]],
+    pub created: &'a [u32],
+    pub offsets: &'a [u32],
 }
 
 /// Adjacency rows of a split tet's children (at most six), and up to four back

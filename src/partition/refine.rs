@@ -472,7 +472,10 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
         // Split: the first child replaces its parent, the second is appended.
         let mut split: Vec<u32> = Vec::new();
         let mut old_adj: Vec<[u32; 4]> = Vec::new();
+        let mut old_tets: Vec<[u32; 4]> = Vec::new();
         let mut created: Vec<u32> = Vec::new();
+        let round_base = p.mesh.positions.len() as u32;
+        let mut new_edges: Vec<(u32, u32)> = Vec::with_capacity(accepted.len());
         for &i in &accepted {
             let (a, b) = (u32::MAX - cand[i].0 .1, u32::MAX - cand[i].0 .2);
             let m = p.mesh.positions.len() as u32;
@@ -482,11 +485,13 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
                 0.5,
             );
             p.mesh.positions.push(mid);
+            new_edges.push((a, b));
             vals.push(at(mid));
             for &t in &cand[i].2 {
                 let tu = t as usize;
                 split.push(t);
                 old_adj.push(p.adjacency.neighbours[tu]);
+                old_tets.push(p.mesh.tets[tu]);
                 let [c1, c2] = halves(p.mesh.tets[tu], a, b, m);
                 p.mesh.tets[tu] = c1;
                 created.push(t);
@@ -511,13 +516,24 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
         let mut order: Vec<usize> = (0..split.len()).collect();
         order.sort_unstable_by_key(|&k| split[k]);
         let old_adj: Vec<[u32; 4]> = order.iter().map(|&k| old_adj[k]).collect();
+        let old_tets: Vec<[u32; 4]> = order.iter().map(|&k| old_tets[k]).collect();
         let kids: Vec<u32> = order
             .iter()
             .flat_map(|&k| [created[2 * k], created[2 * k + 1]])
             .collect();
         split = order.iter().map(|&k| split[k]).collect();
         let offsets: Vec<u32> = (0..=split.len() as u32).map(|i| 2 * i).collect();
-        p.relink(&split, &old_adj, &kids, &offsets);
+        p.relink(
+            &super::SplitParents {
+                parents: &split,
+                old_adj: &old_adj,
+                old_tets: &old_tets,
+                created: &kids,
+                offsets: &offsets,
+            },
+            round_base,
+            &new_edges,
+        );
         touched.extend(split.iter().copied().filter(|&t| (t as usize) < n_start));
         let mut next = created;
         next.extend_from_slice(&flags);
