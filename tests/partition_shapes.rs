@@ -74,6 +74,75 @@ fn sides_agree(p: &Partition, k: usize, tool: &Tool, tol: f64) {
     }
 }
 
+/// How far the shape of operation `k` reaches across the tets to the wrong side
+/// of their code, measured independently of the refinement's own bounds: the
+/// shape's value (a true signed distance for spheres and cylinders) at the
+/// points of a barycentric lattice in each tet. Returns the deepest wrong-side
+/// distance and its tet.
+fn deepest_wrong_side(p: &Partition, k: usize, tool: &Tool) -> (f64, usize) {
+    const N: usize = 6;
+    let shape = tool.shape().expect("a shape");
+    let mut worst = (0.0f64, usize::MAX);
+    for t in 0..p.mesh.tets.len() {
+        let q = p.mesh.tet_points(t);
+        let ins = p.codes[t] >> k & 1 == 1;
+        for i in 0..=N {
+            for j in 0..=N - i {
+                for l in 0..=N - i - j {
+                    let w = [i, j, l, N - i - j - l].map(|x| x as f64 / N as f64);
+                    let x = [0, 1, 2].map(|a| (0..4).map(|c| w[c] * q[c][a]).sum::<f64>());
+                    let v = shape.value(x);
+                    let wrong = if ins { v } else { -v };
+                    if wrong > worst.0 {
+                        worst = (wrong, t);
+                    }
+                }
+            }
+        }
+    }
+    worst
+}
+
+/// Every tet lies on the side of its code within `max_deviation`, for spheres
+/// and cylinders (thin discs included) placed so that crossings fall close to
+/// vertices, where node snapping acts.
+#[test]
+fn every_tet_within_max_deviation_of_its_side() {
+    let m = box_mesh([6, 6, 6], [0.0; 3], [4.0; 3]);
+    let tools = [
+        sphere([2.0, 2.0, 2.0], 1.34),
+        sphere([1.97, 2.05, 2.01], 1.333),
+        sphere([2.02, 1.31, 2.66], 0.71),
+        Tool::Cylinder {
+            a: [0.3, 0.35, 2.0],
+            b: [3.7, 3.62, 2.02],
+            radius: 0.68,
+        },
+        // A disc 0.06 thick, about five tolerances at the looser setting.
+        Tool::Cylinder {
+            a: [2.0, 2.0, 1.32],
+            b: [2.01, 2.0, 1.38],
+            radius: 1.3,
+        },
+    ];
+    for rel in [1e-2, 3e-3] {
+        for t in &tools {
+            let p = apply_all(&m, std::slice::from_ref(t), tol(rel), false);
+            let st = &p.ops[0].stats;
+            assert!(!st.refine.limit_hit, "{t:?}: {:?}", st.refine);
+            let d = p.tolerances.max_deviation(p.mesh.bounds().diagonal());
+            let (depth, tet) = deepest_wrong_side(&p, 0, t);
+            assert!(
+                depth <= d,
+                "{t:?} at max_deviation_rel {rel}: tet {tet} lies {depth:.3e} on the wrong side, \
+                 more than max_deviation {d:.3e} ({} snapped, {:?})",
+                st.vertices_snapped,
+                st.refine
+            );
+        }
+    }
+}
+
 #[test]
 fn sphere_inside_a_box_within_half_percent_and_converging() {
     let m = box_mesh([16, 16, 16], [0.0; 3], [10.0; 3]);
@@ -534,16 +603,13 @@ proptest! {
         for t in &tools {
             p.apply(t).unwrap();
             check_invariants(&p, &m);
-            // Sides at the centroid for spheres, within 1.5 δ: refinement bounds
-            // the poke into outside children by δ, and node snapping afterwards
-            // may put a vertex up to δ/2 inside onto the surface. Not for thin
-            // shapes here (the random ellipsoids and cylinders include discs 0.2
-            // thick): a disc passing by a snapped vertex pokes a child deeper (a
-            // known limit, see the README; the dedicated ellipsoid and cylinder
-            // tests check sides within δ).
+            // Every tet on its side within δ, sampled independently of the
+            // refinement's bounds (spheres and cylinders, whose values are true
+            // distances; the ellipsoid's is only first-order near the boundary).
             let d = p.tolerances.max_deviation(p.mesh.bounds().diagonal());
-            if matches!(t, Tool::Sphere { .. }) {
-                sides_agree(&p, p.ops.len() - 1, t, 1.5 * d);
+            if matches!(t, Tool::Sphere { .. } | Tool::Cylinder { .. }) {
+                let (depth, tet) = deepest_wrong_side(&p, p.ops.len() - 1, t);
+                prop_assert!(depth <= d, "{t:?}: tet {tet} lies {depth:e} on the wrong side (δ {d:e})");
             }
             prop_assert!(!p.ops.last().unwrap().stats.refine.limit_hit, "{:?}", p.ops.last().unwrap().stats.refine);
         }

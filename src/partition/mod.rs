@@ -74,6 +74,9 @@ pub struct OpStats {
     pub vertices_created: usize,
     /// Vertices snapped onto the tool (crossings within `snap_fraction` of them).
     pub vertices_snapped: usize,
+    /// Snaps declined because they would have taken a shape's cut beyond
+    /// `max_deviation` (always 0 for planes).
+    pub snaps_declined: usize,
     /// Rounds of extra snapping needed to keep every child positive.
     pub repair_rounds: usize,
     /// Created tets with quality below `Tolerances::degenerate_quality`.
@@ -301,8 +304,10 @@ impl Partition {
         let refine_ms = t.elapsed().as_secs_f64() * 1e3;
         let c = ShapeClassifier {
             shape,
-            // Half the tolerance for snapping, half for the shape between samples.
+            // Snapping within half the tolerance, and never beyond it (see
+            // `Classifier::snap_breaks`).
             max_deviation: 0.5 * self.tolerances.max_deviation(diag),
+            tolerance: self.tolerances.max_deviation(diag),
         };
         let mut st = self.apply_classifier(&c)?;
         st.refine = refine;
@@ -379,6 +384,39 @@ impl Partition {
                 }
             })
             .collect();
+        // A snap that would take the cut of a straddling tet around the vertex
+        // beyond the tool's tolerance is declined: every tet tests all subsets
+        // of its candidate vertices, and one that fails vetoes all of them, so
+        // whatever subset each tet keeps, it passed. (Snaps added below to
+        // keep children positive are not vetoed: those crossings lie within
+        // rounding of their vertex.)
+        to_snap.par_sort_unstable();
+        to_snap.dedup();
+        let vetoed = {
+            let mut cand = vec![false; mesh.positions.len()];
+            for &v in &to_snap {
+                cand[v as usize] = true;
+            }
+            let mut vetoed: Vec<u32> = straddling
+                .par_iter()
+                .flat_map_iter(|&t| {
+                    let tet = mesh.tets[t as usize];
+                    let picks = (0..4)
+                        .filter(|&i| cand[tet[i] as usize])
+                        .fold(0u8, |m, i| m | 1 << i);
+                    let bad =
+                        picks != 0 && tool.snap_breaks(tet, &mesh.tet_points(t as usize), picks);
+                    (0..4)
+                        .filter(move |&i| bad && picks >> i & 1 == 1)
+                        .map(move |i| tet[i])
+                })
+                .collect();
+            vetoed.par_sort_unstable();
+            vetoed.dedup();
+            vetoed
+        };
+        to_snap.retain(|v| vetoed.binary_search(v).is_err());
+        let snaps_declined = vetoed.len();
         let mut snapped = 0usize;
         let mut rounds = 0usize;
         let base_v = mesh.positions.len() as u32;
@@ -628,6 +666,7 @@ impl Partition {
             tets_created: created.len(),
             vertices_created,
             vertices_snapped: snapped,
+            snaps_declined,
             repair_rounds: rounds,
             degenerate_created: degenerate,
             degenerate_parents,

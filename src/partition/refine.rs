@@ -38,9 +38,11 @@
 //! the tets it touches. Rounds stop when nothing is flagged, or at [`MAX_REFINE_ROUNDS`] or a tet budget (then reported:
 //! the remaining flagged tets are cut approximately, as in the paper).
 //!
-//! Known limit: the cut's node snapping (a vertex within half the tolerance of
-//! the shape is put on it) is not anticipated, so a tet next to a snapped vertex
-//! may lie up to about 1.5 × the tolerance on the wrong side, more at thin discs.
+//! The cut's node snapping (a vertex within half the tolerance of the shape
+//! put on it) is not anticipated here; instead the cut declines any snap that
+//! would take one of the tets around the vertex beyond the tolerance (the same
+//! tests on the snapped values, see [`snapping_deviates`]), so the cut without
+//! snapping, which refinement has made keep to the tolerance, stays there.
 //!
 //! Refinement changes no code: children keep their parent's code, material and
 //! origin, so the partition's regions and volumes are unchanged.
@@ -115,6 +117,33 @@ fn flagged(
     // (The cut's node snapping, which may later put a vertex within half the
     // tolerance onto the shape, is not anticipated here; see the README.)
     cut_flagged(tet, &p, &s, shape, dev, tol, lmax)
+}
+
+/// Whether snapping any non-empty subset of the vertices `picks` (bit `i`:
+/// local vertex `i`) onto the shape would make the single cut of tet `tet`
+/// deviate from it by more than `dev` (the absolute tolerance; the same tests
+/// as [`cut_flagged`] on the snapped values).
+pub(crate) fn snapping_deviates(
+    shape: &dyn Shape,
+    tet: [u32; 4],
+    p: &[P3; 4],
+    picks: u8,
+    dev: f64,
+) -> bool {
+    let lmax = super::longest_edge2(p).sqrt();
+    if lmax <= dev {
+        return false; // within tolerance however it is cut
+    }
+    let s = p.map(|x| shape.value(x));
+    let mut sub = picks;
+    while sub != 0 {
+        let z: [f64; 4] = std::array::from_fn(|i| if sub >> i & 1 == 1 { 0.0 } else { s[i] });
+        if cut_flagged(tet, p, &z, shape, dev, dev, lmax) {
+            return true;
+        }
+        sub = (sub - 1) & picks;
+    }
+    false
 }
 
 /// Whether the single cut of a tet with corner values `s` (some > 0) leaves a

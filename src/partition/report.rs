@@ -43,6 +43,7 @@ pub fn build(p: &Partition, input: (usize, usize, f64), timings: &[(String, f64)
                 "tets_created": o.stats.tets_created,
                 "vertices_created": o.stats.vertices_created,
                 "vertices_snapped": o.stats.vertices_snapped,
+                "snaps_declined": o.stats.snaps_declined,
                 "repair_rounds": o.stats.repair_rounds,
                 "degenerate_created": o.stats.degenerate_created,
                 "degenerate_share": o.stats.degenerate_share,

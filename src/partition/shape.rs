@@ -41,6 +41,13 @@ pub trait Shape: Sync + Send {
     /// bound on the distance from `p` to the boundary).
     fn clearance(&self, p: P3) -> f64;
 
+    /// An upper bound on the distance from `p` to the boundary (node snapping
+    /// puts a vertex on the shape only when this is within tolerance). The
+    /// default, `|value|`, is exact for the true signed distances.
+    fn reach(&self, p: P3) -> f64 {
+        self.value(p).abs()
+    }
+
     /// How deep the shape enters the simplex spanned by `pts` (2, 3 or 4
     /// points): an upper bound on the largest distance from the boundary of any
     /// point of the simplex that lies inside the shape; `<= 0` when disjoint.
@@ -402,6 +409,15 @@ impl Shape for Ellipsoid {
     fn clearance(&self, p: P3) -> f64 {
         // world_from_unit stretches by at most r_max and at least r_min.
         (norm(self.unit_from_world(p)) - 1.0).abs() * self.r_min
+    }
+    fn reach(&self, p: P3) -> f64 {
+        // The distance to the boundary point on the ray from the centre
+        // through `p` (the value is only a first-order distance).
+        let l = norm(self.unit_from_world(p));
+        if l == 0.0 {
+            return self.r_min;
+        }
+        norm(sub(p, self.center)) * (1.0 - 1.0 / l).abs()
     }
     fn penetration(&self, pts: &[P3]) -> f64 {
         let mut u = [[0.0; 3]; 4];

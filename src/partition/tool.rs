@@ -319,6 +319,13 @@ pub trait Classifier: Sync {
     fn box_sign(&self, _b: &Aabb) -> Option<Sign> {
         None
     }
+    /// Whether snapping some of the vertices `picks` (bit `i`: local vertex
+    /// `i`) of the straddling tet `tet` with corners `p` would put the cut
+    /// farther from the tool than its tolerance; node snapping then leaves
+    /// those vertices alone. Default: never (a plane's cut is exact).
+    fn snap_breaks(&self, _tet: [u32; 4], _p: &[P3; 4], _picks: u8) -> bool {
+        false
+    }
 }
 
 /// Classifier of an analytic shape: the sign of its value per vertex, and the
@@ -328,6 +335,9 @@ pub struct ShapeClassifier<'a> {
     pub shape: &'a dyn Shape,
     /// Node snapping is allowed only for vertices within this distance.
     pub max_deviation: f64,
+    /// The deviation the cut must keep to (`Tolerances::max_deviation`);
+    /// refinement has made the cut without snapping keep to it.
+    pub tolerance: f64,
 }
 
 impl Classifier for ShapeClassifier<'_> {
@@ -347,13 +357,16 @@ impl Classifier for ShapeClassifier<'_> {
         }
     }
     fn may_snap(&self, p: P3) -> bool {
-        self.shape.value(p).abs() <= self.max_deviation
+        self.shape.reach(p) <= self.max_deviation
     }
     /// A box the boundary stays clear of lies on the side of its centre.
     fn box_sign(&self, b: &Aabb) -> Option<Sign> {
         shape::value_if_clear(self.shape, b, 0.0)
             .map(Sign::of)
             .filter(|&s| s != Sign::Zero)
+    }
+    fn snap_breaks(&self, tet: [u32; 4], p: &[P3; 4], picks: u8) -> bool {
+        super::refine::snapping_deviates(self.shape, tet, p, picks, self.tolerance)
     }
 }
 
