@@ -114,8 +114,7 @@ fn flagged(
         return false;
     }
     let tol = tol.max_deviation_local(diag, lmax);
-    // (The cut's node snapping, which may later put a vertex within half the
-    // tolerance onto the shape, is not anticipated here; see the README.)
+    // (The cut declines any node snap that would break this; see the module docs.)
     cut_flagged(tet, &p, &s, shape, dev, tol, lmax)
 }
 
