@@ -298,6 +298,38 @@ fn sphere_smaller_than_one_tet_is_captured() {
     );
 }
 
+/// A small sphere on a cube edge, with no vertex inside: the edge is crossed
+/// twice, and refinement splits it between its two crossings (the shared edge
+/// table's sorted bucket), putting a vertex at their midpoint inside the sphere.
+#[test]
+fn edge_crossed_twice_is_split_between_its_crossings() {
+    let m = box_mesh([2, 2, 2], [0.0; 3], [8.0; 3]);
+    let t = sphere([1.7, 0.0, 0.0], 0.3);
+    let p = apply_all(&m, std::slice::from_ref(&t), tol(1e-3), true);
+    let st = &p.ops[0].stats;
+    eprintln!("{:?}", st.refine);
+    assert!(st.refine.split_between_crossings >= 1, "{:?}", st.refine);
+    assert!(!st.refine.limit_hit, "{:?}", st.refine);
+    // Crossings at x = 1.4 and 2.0 on the edge (0,0,0)–(4,0,0).
+    assert!(
+        p.mesh
+            .positions
+            .iter()
+            .any(|q| resect::geom::dist(*q, [1.7, 0.0, 0.0]) < 1e-12),
+        "no vertex between the crossings"
+    );
+    let d = p.tolerances.max_deviation(p.mesh.bounds().diagonal());
+    let (depth, tet) = deepest_wrong_side(&p, 0, &t);
+    assert!(depth <= d, "tet {tet} lies {depth:e} on the wrong side");
+    // A quarter of the ball lies in the mesh (the edge is on two boundary faces).
+    let exact = PI * 0.3f64.powi(3) / 3.0;
+    assert!(
+        rel_err(inside(&p, 0), exact) < 0.05,
+        "{} vs {exact}",
+        inside(&p, 0)
+    );
+}
+
 #[test]
 fn sphere_larger_than_the_mesh_holds_everything() {
     let m = box_mesh([4, 4, 4], [0.0; 3], [4.0; 3]);

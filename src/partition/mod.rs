@@ -12,6 +12,7 @@ pub mod cut;
 #[rustfmt::skip]
 pub mod cut_table;
 pub mod cut_table_gen;
+pub mod edge_table;
 pub mod interface;
 pub mod refine;
 pub mod region;

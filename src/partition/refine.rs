@@ -26,9 +26,15 @@
 //! is at most the absolute tolerance: it meets the tolerance trivially, and
 //! this bounds refinement along creases such as a cylinder's rims.
 //!
-//! Flagged tets are refined by conforming longest-edge bisection. Per round each
-//! flagged tet proposes its longest edge, followed along the longest-edge
-//! propagation path to a terminal edge (Rivara); edges are taken greedily,
+//! Flagged tets are refined by conforming edge splits. Per round the edges of
+//! the flagged tets go into the shared edge table ([`EdgeCrossings`]: every
+//! crossing of an edge, sorted from its lower-id vertex). A flagged tet with an
+//! edge crossed twice proposes that edge, split between its two crossings (at
+//! their midpoint, which lies inside the shape, so each half is crossed once;
+//! bisected instead when that point is within [`CROSSING_SPLIT_MARGIN`] of an
+//! end). Any other flagged tet proposes its longest edge, followed along the
+//! longest-edge propagation path to a terminal edge (Rivara), bisected there.
+//! Edges are taken greedily,
 //! longest first (ties by vertex ids), when none of the tets around them is already taken, so
 //! no tet has two split edges in one round and the mesh stays conforming. Every
 //! child is checked with the exact `orient` predicate; an edge whose split would
@@ -47,6 +53,7 @@
 //! Refinement changes no code: children keep their parent's code, material and
 //! origin, so the partition's regions and volumes are unchanged.
 
+use super::edge_table::EdgeCrossings;
 use super::shape::{edge_crossing, Shape};
 use super::Partition;
 use crate::geom::predicates::{orient, Sign};
@@ -55,6 +62,11 @@ use crate::mesh::adjacency::NONE;
 use crate::mesh::{TetMesh, TET_EDGES};
 use rayon::prelude::*;
 use serde::Serialize;
+
+/// An edge crossed twice is split between its crossings only when that point
+/// is at least this share of the edge from either end (else bisected), so the
+/// children keep their shape.
+pub const CROSSING_SPLIT_MARGIN: f64 = 0.2;
 
 /// Most refinement rounds per operation.
 pub const MAX_REFINE_ROUNDS: usize = 2000;
@@ -74,6 +86,9 @@ pub struct RefineStats {
     pub limit_hit: bool,
     /// Edges not split because a child would not have been positive.
     pub edges_rejected: usize,
+    /// Of `edges_split`, edges crossed twice and split between their two
+    /// crossings (the rest were bisected).
+    pub split_between_crossings: usize,
 }
 
 /// Whether tet `t` must be refined before the single-crossing cut.
@@ -418,10 +433,44 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
                 .max()
                 .expect("six edges")
         };
+        // The shared edge table of the flagged tets' edges: every crossing,
+        // sorted from the edge's lower-id vertex. An edge crossed twice is
+        // split between its two crossings (at their midpoint, a point inside
+        // the shape), unless that point lies within `CROSSING_SPLIT_MARGIN` of
+        // an end; every other edge at its midpoint.
+        let table = EdgeCrossings::build(
+            EdgeCrossings::edges_of(mesh, &flags),
+            &mesh.positions,
+            shape,
+        );
+        let split_at = |a: u32, b: u32| -> Option<f64> {
+            let c = table.get(a, b)?;
+            let t = 0.5 * (c.first()? + c.get(1)?);
+            (CROSSING_SPLIT_MARGIN..=1.0 - CROSSING_SPLIT_MARGIN)
+                .contains(&t)
+                .then_some(t)
+        };
+        let rank = |a: u32, b: u32| -> Rank {
+            let (a, b) = (a.min(b), a.max(b));
+            let d = crate::geom::sub(mesh.positions[a as usize], mesh.positions[b as usize]);
+            (crate::geom::dot(d, d).to_bits(), u32::MAX - a, u32::MAX - b)
+        };
         let base_v = mesh.positions.len() as u32;
         let mut cand: Vec<(Rank, u32, Vec<u32>)> = flags
             .par_iter()
             .filter_map(|&t0| {
+                // A flagged tet with an edge crossed twice proposes it (the
+                // longest such); the others follow the longest-edge path.
+                let v = mesh.tets[t0 as usize];
+                let twice = TET_EDGES
+                    .iter()
+                    .filter(|e| split_at(v[e[0]], v[e[1]]).is_some())
+                    .map(|e| rank(v[e[0]], v[e[1]]))
+                    .max();
+                if let Some(e) = twice {
+                    let ring = edge_ring(p, u32::MAX - e.1, u32::MAX - e.2, t0);
+                    return Some((e, t0, ring));
+                }
                 let (mut e, mut t) = (longest(t0), t0);
                 for _ in 0..256 {
                     let (a, b) = (u32::MAX - e.1, u32::MAX - e.2);
@@ -452,12 +501,19 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             break;
         }
         st.rounds += 1;
+        // Where each edge is split (from its lower-id end `a`).
+        let between: Vec<Option<f64>> = cand
+            .iter()
+            .map(|(e, _, _)| split_at(u32::MAX - e.1, u32::MAX - e.2))
+            .collect();
+        let at_t: Vec<f64> = between.iter().map(|s| s.unwrap_or(0.5)).collect();
         // Positivity of the children, in parallel.
         let rings: Vec<Option<&Vec<u32>>> = cand
             .par_iter()
-            .map(|(e, _, ring)| {
+            .zip(&at_t)
+            .map(|((e, _, ring), &s)| {
                 let (a, b) = (u32::MAX - e.1, u32::MAX - e.2);
-                let m = lerp(mesh.positions[a as usize], mesh.positions[b as usize], 0.5);
+                let m = lerp(mesh.positions[a as usize], mesh.positions[b as usize], s);
                 let pt = |v: u32| {
                     if v == base_v {
                         m
@@ -510,8 +566,9 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             let mid = lerp(
                 p.mesh.positions[a as usize],
                 p.mesh.positions[b as usize],
-                0.5,
+                at_t[i],
             );
+            st.split_between_crossings += between[i].is_some() as usize;
             p.mesh.positions.push(mid);
             new_edges.push((a, b));
             vals.push(at(mid));
