@@ -393,7 +393,9 @@ impl Partition {
         // rounding of their vertex.)
         to_snap.par_sort_unstable();
         to_snap.dedup();
-        let vetoed = {
+        let vetoed = if !tool.may_break_on_snap() || to_snap.is_empty() {
+            Vec::new()
+        } else {
             let mut cand = vec![false; mesh.positions.len()];
             for &v in &to_snap {
                 cand[v as usize] = true;

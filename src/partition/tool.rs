@@ -326,6 +326,11 @@ pub trait Classifier: Sync {
     fn snap_breaks(&self, _tet: [u32; 4], _p: &[P3; 4], _picks: u8) -> bool {
         false
     }
+    /// Whether [`Classifier::snap_breaks`] can ever be true (else the cut
+    /// skips the test).
+    fn may_break_on_snap(&self) -> bool {
+        false
+    }
 }
 
 /// Classifier of an analytic shape: the sign of its value per vertex, and the
@@ -367,6 +372,9 @@ impl Classifier for ShapeClassifier<'_> {
     }
     fn snap_breaks(&self, tet: [u32; 4], p: &[P3; 4], picks: u8) -> bool {
         super::refine::snapping_deviates(self.shape, tet, p, picks, self.tolerance)
+    }
+    fn may_break_on_snap(&self) -> bool {
+        true
     }
 }
 
