@@ -314,13 +314,27 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         };
         let mut sphere_t = Vec::new();
         let mut sphere_stats = None;
+        let mut sphere_steps: Vec<Vec<(String, f64)>> = Vec::new();
         for _ in 0..reps {
             let mut p = base.clone();
             sphere_t.push(time_ms(|| {
                 sphere_stats = Some(p.apply(&sphere).expect("sphere applies").clone());
             }));
+            if let Some(st) = &sphere_stats {
+                sphere_steps.push(st.timings_ms.clone());
+            }
         }
         let sphere_stats = sphere_stats.expect("at least one rep");
+        // Per step, the median over the repetitions (one run's laps are noisy).
+        let sphere_step_medians: Vec<(String, f64)> = sphere_stats
+            .timings_ms
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| {
+                let v = sphere_steps.iter().filter_map(|s| s.get(k).map(|x| x.1));
+                (name.clone(), median(v.collect()))
+            })
+            .collect();
         let sphere_r = 0.3 * e[0].min(e[1]).min(e[2]);
         let sphere_exact = 4.0 / 3.0 * std::f64::consts::PI * sphere_r.powi(3);
         let sphere_err = (sphere_stats.inside_volume - sphere_exact) / sphere_exact;
@@ -333,6 +347,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             sphere_err * 100.0
         );
         tracing::info!("{spec}: sphere steps (ms) {:?}", sphere_stats.timings_ms);
+        tracing::info!("{spec}: sphere step medians (ms) {sphere_step_medians:?}");
         // Three cuts, then interface extraction of several region sets.
         let mut p3 = base.clone();
         let tools = [
@@ -460,6 +475,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "sphere_radius": sphere_r, "sphere_ms_median": sm, "sphere_ms": sphere_t,
             "sphere_volume_rel_error": sphere_err, "sphere_tets_split": sphere_stats.tets_split,
             "sphere_refine": sphere_stats.refine, "sphere_steps_ms_last": sphere_stats.timings_ms,
+            "sphere_steps_ms_median": sphere_step_medians,
         }));
         drop(p3);
         drop(base);
