@@ -315,14 +315,8 @@ impl Partition {
         Ok(st)
     }
 
-    /// The core shared by every tool with at most one crossing per edge.
-    pub fn apply_classifier(&mut self, tool: &dyn Classifier) -> Result<OpStats, PartitionError> {
-        let bit = 1u64 << self.ops.len();
-        self.index = std::sync::OnceLock::new();
-        let t_all = Instant::now();
-        let mut timer = Timer::new();
-        // 1. One exact value per vertex, shared by every tet around it. A chunk
-        //    of vertices whose box lies wholly on one side takes that sign.
+    /// Adds the boxes of the full vertex chunks appended since the last call.
+    fn refresh_vertex_boxes(&mut self) {
         let positions = &self.mesh.positions;
         let full = positions.len() / VERTEX_CHUNK;
         let have = self.vertex_boxes.len().min(full);
@@ -332,6 +326,18 @@ impl Partition {
             .collect();
         self.vertex_boxes.truncate(have);
         self.vertex_boxes.extend(fresh);
+    }
+
+    /// The core shared by every tool with at most one crossing per edge.
+    pub fn apply_classifier(&mut self, tool: &dyn Classifier) -> Result<OpStats, PartitionError> {
+        let bit = 1u64 << self.ops.len();
+        self.index = std::sync::OnceLock::new();
+        let t_all = Instant::now();
+        let mut timer = Timer::new();
+        // 1. One exact value per vertex, shared by every tet around it. A chunk
+        //    of vertices whose box lies wholly on one side takes that sign.
+        self.refresh_vertex_boxes();
+        let positions = &self.mesh.positions;
         let boxes = &self.vertex_boxes;
         let mut signs = vec![0i8; positions.len()];
         signs
@@ -652,8 +658,9 @@ impl Partition {
     /// tets and the untouched tets with at least three vertices on the tool, both in
     /// increasing order, and for each chunk of the volume cache whether its tets
     /// all lie outside (`Some(false)`), all inside (`Some(true)`) or neither.
-    /// A chunk whose cached vertex box the tool puts wholly on one side takes
-    /// that side without reading its tets: every vertex of it has that sign.
+    /// A chunk (or run of `region::BOX_SUB` tets) whose cached vertex box the
+    /// tool puts wholly on one side takes that side without reading its tets:
+    /// every vertex of it has that sign.
     #[allow(clippy::type_complexity)]
     fn assign_sides(
         &mut self,
@@ -664,13 +671,20 @@ impl Partition {
         const SUB: usize = region::VOLUME_CHUNK;
         const _: () = assert!(crate::mesh::CHUNK % SUB == 0);
         let mesh = &self.mesh;
-        let known: Vec<Option<Sign>> = self
+        // Per chunk, the sign the tool gives each of its sub-chunks' boxes.
+        let known: Vec<[Option<Sign>; region::SUBS]> = self
             .volumes
             .boxes()
             .take(self.codes.len().div_ceil(SUB))
             .collect::<Vec<_>>()
             .par_iter()
-            .map(|b| b.and_then(|b| tool.box_sign(&b)))
+            .map(|b| match b {
+                None => [None; region::SUBS],
+                Some(b) => match tool.box_sign(&b.all) {
+                    Some(s) => [Some(s); region::SUBS],
+                    None => b.sub.map(|x| tool.box_sign(&x)),
+                },
+            })
             .collect();
         let parts: Vec<(Vec<u32>, Vec<u32>, Vec<Option<bool>>)> = self
             .codes
@@ -683,53 +697,56 @@ impl Partition {
                 let mut inside = vec![(0usize, false); codes.len().div_ceil(SUB)];
                 let base = ci * crate::mesh::CHUNK;
                 for (j, sub) in codes.chunks_mut(SUB).enumerate() {
-                    match known.get(base / SUB + j).copied().flatten() {
-                        Some(Sign::Negative) => {
-                            sub.iter_mut().for_each(|c| *c |= bit);
-                            inside[j].0 = sub.len();
-                            continue;
+                    let kn = known.get(base / SUB + j).copied();
+                    for (r, run) in sub.chunks_mut(region::BOX_SUB).enumerate() {
+                        match kn.and_then(|k| k[r]) {
+                            Some(Sign::Negative) => {
+                                run.iter_mut().for_each(|c| *c |= bit);
+                                inside[j].0 += run.len();
+                                continue;
+                            }
+                            Some(_) => continue,
+                            None => {}
                         }
-                        Some(_) => continue,
-                        None => {}
-                    }
-                    for (k, code) in sub.iter_mut().enumerate() {
-                        let i = j * SUB + k;
-                        let t = base + i;
-                        let v = mesh.tets[t];
-                        let s = [
-                            signs[v[0] as usize],
-                            signs[v[1] as usize],
-                            signs[v[2] as usize],
-                            signs[v[3] as usize],
-                        ];
-                        let (lo, hi) = (
-                            s[0].min(s[1]).min(s[2]).min(s[3]),
-                            s[0].max(s[1]).max(s[2]).max(s[3]),
-                        );
-                        let side = if lo < 0 && hi > 0 {
-                            straddling.push(t as u32);
-                            inside[i / SUB].1 = true;
-                            continue; // its children are written later
-                        } else if lo < 0 {
-                            -1
-                        } else if hi > 0 {
-                            1
-                        } else {
-                            let p = mesh.tet_points(t);
-                            let c =
-                                [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
-                            if tool.side_of_flat(c) == Sign::Positive {
+                        for (k, code) in run.iter_mut().enumerate() {
+                            let i = j * SUB + r * region::BOX_SUB + k;
+                            let t = base + i;
+                            let v = mesh.tets[t];
+                            let s = [
+                                signs[v[0] as usize],
+                                signs[v[1] as usize],
+                                signs[v[2] as usize],
+                                signs[v[3] as usize],
+                            ];
+                            let (lo, hi) = (
+                                s[0].min(s[1]).min(s[2]).min(s[3]),
+                                s[0].max(s[1]).max(s[2]).max(s[3]),
+                            );
+                            let side = if lo < 0 && hi > 0 {
+                                straddling.push(t as u32);
+                                inside[i / SUB].1 = true;
+                                continue; // its children are written later
+                            } else if lo < 0 {
+                                -1
+                            } else if hi > 0 {
                                 1
                             } else {
-                                -1
+                                let p = mesh.tet_points(t);
+                                let c = [0, 1, 2]
+                                    .map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
+                                if tool.side_of_flat(c) == Sign::Positive {
+                                    1
+                                } else {
+                                    -1
+                                }
+                            };
+                            if side < 0 {
+                                *code |= bit;
+                                inside[i / SUB].0 += 1;
                             }
-                        };
-                        if side < 0 {
-                            *code |= bit;
-                            inside[i / SUB].0 += 1;
-                        }
-                        if s.iter().filter(|&&x| x == 0).count() >= 3 {
-                            on_tool.push(t as u32);
+                            if s.iter().filter(|&&x| x == 0).count() >= 3 {
+                                on_tool.push(t as u32);
+                            }
                         }
                     }
                 }
@@ -1062,6 +1079,68 @@ fn crossed_edges(mesh: &TetMesh, signs: &[i8], straddling: &[u32]) -> Vec<(u32, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The chunk boxes only skip work: a partition that forgets its tet chunk
+    /// boxes before every operation (so refinement, the side pass and the
+    /// inside volume read every tet) ends with the same mesh, codes and figures.
+    #[test]
+    fn chunk_box_skips_change_no_result() {
+        let mut m = crate::mesh::grid::box_mesh([24, 24, 24], [0.0; 3], [24.0; 3]);
+        crate::mesh::order::reorder(&mut m);
+        let tools = [
+            Tool::Sphere {
+                center: [12.3, 11.8, 12.1],
+                radius: 7.7,
+            },
+            Tool::Sphere {
+                center: [5.3, 6.1, 5.7],
+                radius: 0.45,
+            },
+            Tool::Plane {
+                point: [12.0, 11.0, 13.0],
+                normal: [0.3, 1.0, 0.2],
+            },
+            Tool::Cylinder {
+                a: [3.1, 4.2, 2.5],
+                b: [20.3, 18.7, 21.1],
+                radius: 3.3,
+            },
+            Tool::Sphere {
+                center: [12.3, 11.8, 12.1],
+                radius: 7.7,
+            },
+        ];
+        let mut a = Partition::new(m, Tolerances::default()).unwrap();
+        let mut b = a.clone();
+        let mut sub_only = 0;
+        for t in &tools {
+            if let Some(s) = t.shape() {
+                let c = ShapeClassifier {
+                    shape: &*s,
+                    max_deviation: 0.0,
+                };
+                sub_only += a
+                    .volumes
+                    .boxes()
+                    .flatten()
+                    .filter(|x| c.box_sign(&x.all).is_none())
+                    .map(|x| x.sub.iter().filter(|y| c.box_sign(y).is_some()).count())
+                    .sum::<usize>();
+            }
+            let mut sa = a.apply(t).unwrap().clone();
+            b.volumes.touch_from(0, b.mesh.tets.len());
+            let mut sb = b.apply(t).unwrap().clone();
+            sa.timings_ms.clear();
+            sb.timings_ms.clear();
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"), "{t:?}");
+        }
+        assert!(sub_only > 0, "no sub-chunk box decided a side on its own");
+        assert_eq!(a.mesh.tets, b.mesh.tets);
+        assert_eq!(a.mesh.positions, b.mesh.positions);
+        assert_eq!(a.codes, b.codes);
+        assert_eq!(a.candidates, b.candidates);
+        a.sanity_check().unwrap();
+    }
 
     #[test]
     fn candidate_list_helpers_match_filter_and_sort() {

@@ -35,7 +35,12 @@
 //! make a non-positive tet is never proposed again. Only tets created in a round
 //! (and flagged tets not yet split) are re-tested in the next one, and interface
 //! candidates are updated once at the end, so a round costs in proportion to
-//! the tets it touches. Rounds stop when nothing is flagged, or at [`MAX_REFINE_ROUNDS`] or a tet budget (then reported:
+//! the tets it touches. The first round reads only the tets whose chunk (and
+//! run of `region::BOX_SUB` tets) has a cached box within reach of the
+//! boundary, and computes values only for vertex chunks within reach: a box
+//! the boundary stays clear of gives every vertex in it the side of its centre
+//! (see `vertex_values`), the same contract the cut's classification uses.
+//! Rounds stop when nothing is flagged, or at [`MAX_REFINE_ROUNDS`] or a tet budget (then reported:
 //! the remaining flagged tets are cut approximately, as in the paper).
 //!
 //! Known limit: the cut's node snapping (a vertex within half the tolerance of
@@ -242,6 +247,42 @@ fn box_unflagged(shape: &dyn Shape, b: &crate::geom::Aabb, edge2_bound: f64) -> 
         || super::shape::value_if_clear(shape, b, edge2_bound.sqrt()).is_some()
 }
 
+/// Value and clearance of every vertex, as `flagged` reads them. A chunk of
+/// vertices whose box the boundary stays clear of gives every vertex the
+/// value at the box centre, of the same sign as each vertex's own value (which
+/// is all `flagged` reads of a value), and a clearance that says as much as the
+/// vertex's own would: infinite when the box lies outside farther than any edge
+/// is long (no tet with the vertex can be reached by the boundary), zero inside
+/// (never read: a tet with a vertex inside is not wholly outside). Other
+/// vertices get their own value and clearance.
+fn vertex_values(p: &Partition, shape: &dyn Shape) -> Vec<(f64, f64)> {
+    let reach = p.edge2_bound.sqrt();
+    let mut vals = vec![(0.0, 0.0); p.mesh.positions.len()];
+    vals.par_chunks_mut(super::VERTEX_CHUNK)
+        .zip(p.mesh.positions.par_chunks(super::VERTEX_CHUNK))
+        .enumerate()
+        .for_each(|(c, (out, pts))| {
+            let clear = p.vertex_boxes.get(c).and_then(|b| {
+                let far = super::shape::value_if_clear(shape, b, reach);
+                match far {
+                    Some(v) if v > 0.0 => Some((v, f64::INFINITY)),
+                    _ => super::shape::value_if_clear(shape, b, 0.0)
+                        .filter(|&v| v < 0.0)
+                        .map(|v| (v, 0.0)),
+                }
+            });
+            match clear {
+                Some(x) => out.fill(x),
+                None => {
+                    for (o, &x) in out.iter_mut().zip(pts) {
+                        *o = (shape.value(x), shape.clearance(x));
+                    }
+                }
+            }
+        });
+    vals
+}
+
 /// The tets around edge `a b`, walking across faces from `start` (which holds
 /// the edge): one direction until back at `start` or at the boundary, then the
 /// other direction when the ring is open.
@@ -312,7 +353,8 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
     let mut st = RefineStats::default();
     // Value and clearance per vertex, computed once.
     let at = |x: P3| (shape.value(x), shape.clearance(x));
-    let mut vals: Vec<(f64, f64)> = p.mesh.positions.par_iter().map(|&x| at(x)).collect();
+    p.refresh_vertex_boxes();
+    let mut vals = vertex_values(p, shape);
     let budget = p
         .mesh
         .tets
@@ -334,26 +376,32 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             let test = |t: u32| flagged(mesh, vals, t as usize, shape, &tol, diag, bound);
             match &pending {
                 None => {
-                    // Chunks whose cached vertex box lies wholly inside, or
-                    // farther outside than any edge is long, hold no flagged tet.
+                    // Chunks and sub-chunks whose cached vertex box lies wholly
+                    // inside, or farther outside than any edge is long, hold no
+                    // flagged tet.
                     let n = mesh.tets.len();
                     let sub = super::region::VOLUME_CHUNK;
-                    let skip: Vec<bool> = p
-                        .volumes
-                        .boxes()
-                        .collect::<Vec<_>>()
-                        .par_iter()
-                        .map(|b| b.is_some_and(|b| box_unflagged(shape, &b, bound)))
-                        .collect();
+                    let boxes: Vec<_> = p.volumes.boxes().collect();
                     (0..n.div_ceil(sub))
                         .into_par_iter()
                         .flat_map_iter(|c| {
-                            let r = if skip.get(c).copied().unwrap_or(false) {
-                                0..0
-                            } else {
-                                c * sub..((c + 1) * sub).min(n)
+                            let r = c * sub..((c + 1) * sub).min(n);
+                            let b = boxes.get(c).copied().flatten();
+                            let runs: Vec<std::ops::Range<usize>> = match b {
+                                None => vec![r],
+                                Some(b) if box_unflagged(shape, &b.all, bound) => Vec::new(),
+                                Some(b) => r
+                                    .clone()
+                                    .step_by(super::region::BOX_SUB)
+                                    .zip(&b.sub)
+                                    .filter(|(_, x)| !box_unflagged(shape, x, bound))
+                                    .map(|(s, _)| s..(s + super::region::BOX_SUB).min(r.end))
+                                    .collect(),
                             };
-                            r.map(|t| t as u32).filter(|&t| test(t))
+                            runs.into_iter()
+                                .flatten()
+                                .map(|t| t as u32)
+                                .filter(|&t| test(t))
                         })
                         .collect()
                 }
@@ -562,6 +610,60 @@ mod tests {
                     .collect();
                 assert_eq!(ring, expect, "edge {a}-{b} from tet {t}");
             }
+        }
+    }
+
+    /// Vertex chunks clear of the boundary take their box centre's value: every
+    /// tet is flagged exactly as with each vertex's own value and clearance.
+    #[test]
+    fn clear_vertex_chunks_flag_the_same_tets() {
+        use crate::partition::shape::{Cylinder, Sphere};
+        // 32 vertices a side: Morton chunks of 1024 vertices are compact boxes.
+        let mut m = box_mesh([31, 31, 31], [0.0; 3], [31.0; 3]);
+        crate::mesh::order::reorder(&mut m);
+        let mut p = Partition::new(m, Tolerances::default()).unwrap();
+        p.refresh_vertex_boxes();
+        let diag = p.mesh.bounds().diagonal();
+        let shapes: [Box<dyn Shape>; 4] = [
+            // Smaller than a tet: pokes, flagged.
+            Box::new(Sphere {
+                center: [5.3, 6.1, 5.7],
+                radius: 0.45,
+            }),
+            Box::new(Sphere {
+                center: [9.3, 8.8, 9.1],
+                radius: 6.2,
+            }),
+            Box::new(Cylinder::new([3.1, 4.2, 2.5], [12.3, 11.7, 4.1], 2.3)),
+            // Holds whole chunks inside.
+            Box::new(Sphere {
+                center: [15.6, 15.4, 15.7],
+                radius: 19.0,
+            }),
+        ];
+        for (k, shape) in shapes.iter().enumerate() {
+            let shape = &**shape;
+            let fast = vertex_values(&p, shape);
+            let exact: Vec<(f64, f64)> = p
+                .mesh
+                .positions
+                .iter()
+                .map(|&x| (shape.value(x), shape.clearance(x)))
+                .collect();
+            let taken = fast.iter().zip(&exact).filter(|(a, b)| a != b).count();
+            let inside = fast.iter().filter(|x| x.0 < 0.0 && x.1 == 0.0).count();
+            assert!(
+                taken >= super::super::VERTEX_CHUNK && (k != 3 || inside > 0),
+                "shape {k}: only {taken} vertices ({inside} inside) took a box value"
+            );
+            let (mut n, tol, bound) = (0, p.tolerances, p.edge2_bound);
+            for t in 0..p.mesh.tets.len() {
+                let a = flagged(&p.mesh, &fast, t, shape, &tol, diag, bound);
+                let b = flagged(&p.mesh, &exact, t, shape, &tol, diag, bound);
+                assert_eq!(a, b, "shape {k}, tet {t}");
+                n += b as usize;
+            }
+            assert!(k != 0 || n > 0, "the small sphere flags tets");
         }
     }
 

@@ -248,10 +248,21 @@ fn volume_chunk(c: usize, n: usize) -> std::ops::Range<usize> {
     c * VOLUME_CHUNK..((c + 1) * VOLUME_CHUNK).min(n)
 }
 
+/// Tets per sub-chunk box: each chunk also keeps the box of every run of
+/// [`BOX_SUB`] tets, since a chunk's Morton range of tets can span a box several
+/// times wider than its tets (half-diagonals of about five tet edges at the
+/// median on the phantoms), and a tool's surface passes through many such boxes.
+pub(crate) const BOX_SUB: usize = 128;
+
+/// Sub-chunk boxes per chunk.
+pub(crate) const SUBS: usize = VOLUME_CHUNK / BOX_SUB;
+const _: () = assert!(VOLUME_CHUNK % BOX_SUB == 0);
+
 /// The compensated volume sum of each fixed chunk of [`VOLUME_CHUNK`] tet ids,
-/// in id order, and the bounding box of the chunk's vertices; `None` marks a
-/// chunk whose tets changed since. The boxes let the side pass skip chunks that
-/// lie wholly on one side of a tool.
+/// in id order, and the bounding boxes of the chunk's vertices (of the whole
+/// chunk and of each run of [`BOX_SUB`] tets); `None` marks a chunk whose tets
+/// changed since. The boxes let the side pass and refinement skip chunks and
+/// sub-chunks that lie wholly on one side of a tool.
 /// Operations touch only the chunks of the tets they split and the appended
 /// tail, so the inside volume of an operation re-sums only those chunks and the
 /// ones the tool divides; a chunk wholly on one side takes its cached sum. Sums
@@ -267,7 +278,17 @@ pub(crate) struct ChunkVolumes {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ChunkFigures {
     volume: KahanSum,
-    bounds: crate::geom::Aabb,
+    boxes: ChunkBoxes,
+}
+
+/// Bounding boxes of the vertices of one chunk's tets: of the whole chunk, and
+/// of each run of [`BOX_SUB`] tets (empty past the last tet).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ChunkBoxes {
+    /// The whole chunk.
+    pub(crate) all: crate::geom::Aabb,
+    /// Sub-chunk `k` holds tets `k * BOX_SUB..(k + 1) * BOX_SUB` of the chunk.
+    pub(crate) sub: [crate::geom::Aabb; SUBS],
 }
 
 /// Figures of one chunk, adding each tet's volume to `inside` when `pred(t)`;
@@ -280,21 +301,27 @@ fn chunk_figures(
 ) -> (ChunkFigures, usize) {
     let mut f = ChunkFigures {
         volume: KahanSum::default(),
-        bounds: crate::geom::Aabb::EMPTY,
+        boxes: ChunkBoxes {
+            all: crate::geom::Aabb::EMPTY,
+            sub: [crate::geom::Aabb::EMPTY; SUBS],
+        },
     };
     let mut k = 0;
+    let start = r.start;
     for t in r {
         let p = mesh.tet_points(t);
         let v = crate::geom::tet_volume(p[0], p[1], p[2], p[3]);
         f.volume.add(v);
+        let b = &mut f.boxes.sub[(t - start) / BOX_SUB];
         for q in p {
-            f.bounds.grow(q);
+            b.grow(q);
         }
         if pred(t) {
             inside.add(v);
             k += 1;
         }
     }
+    f.boxes.all = f.boxes.sub.iter().fold(f.boxes.all, |a, b| a.union(b));
     (f, k)
 }
 
@@ -330,9 +357,9 @@ impl ChunkVolumes {
         }
     }
 
-    /// The bounding box of each chunk's vertices, `None` when stale.
-    pub(crate) fn boxes(&self) -> impl Iterator<Item = Option<crate::geom::Aabb>> + '_ {
-        self.sums.iter().map(|x| x.map(|f| f.bounds))
+    /// The bounding boxes of each chunk's vertices, `None` when stale.
+    pub(crate) fn boxes(&self) -> impl Iterator<Item = Option<&ChunkBoxes>> + '_ {
+        self.sums.iter().map(|x| x.as_ref().map(|f| &f.boxes))
     }
 
     /// Volume and count of the tets with `bit` set; `sides[c]` says whether the
