@@ -375,6 +375,8 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             RegionSet::parse("10x").expect("set"),
             RegionSet::leaf(0b101, 3),
         ];
+        // Built once per snapshot on the worker (`Snapshot::make`), not per extraction.
+        p3.candidate_index();
         let mut ex_t = Vec::new();
         let mut ntri = 0;
         for _ in 0..reps {

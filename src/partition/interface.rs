@@ -147,12 +147,27 @@ pub fn transection_area(p: &Partition, i: &Interface) -> f64 {
     area(p, &cut)
 }
 
-/// Area of the faces separating the two sides of the operation with bit `bit`.
+/// Area of the faces separating the two sides of the operation with bit `bit`,
+/// each seen from its inside tet, in candidate order.
 pub fn cut_area(p: &Partition, bit: u64) -> f64 {
-    let cut = p.candidate_index().select(p, |(c, nb)| {
-        c & bit != 0 && nb.is_some_and(|n| n & bit == 0)
-    });
-    area(p, &cut.triangles)
+    cut_area_among(p, bit, &p.candidates)
+}
+
+/// [`cut_area`] over the sorted packed faces `faces` only: the same figure when
+/// they hold every cut face, as the faces an operation changed do (every face
+/// whose two tets take different sides of it is a face of a child or lies on
+/// the tool).
+pub(crate) fn cut_area_among(p: &Partition, bit: u64, faces: &[u32]) -> f64 {
+    let tris: Vec<[u32; 3]> = faces
+        .iter()
+        .filter(|&&c| {
+            let t = (c / 4) as usize;
+            let x = p.adjacency.neighbours[t][(c % 4) as usize];
+            p.codes[t] & bit != 0 && x != NONE && p.codes[(x / 4) as usize] & bit == 0
+        })
+        .map(|&c| p.mesh.face((c / 4) as usize, (c % 4) as usize))
+        .collect();
+    area(p, &tris)
 }
 
 /// The candidate list recomputed from scratch (for checks).

@@ -573,7 +573,7 @@ impl Partition {
         self.relink(&straddling, &old_adj, &created, &offsets);
         timer.lap("adjacency");
         // 7. Interface candidates.
-        self.update_candidates(&signs, &straddling, &created, &on_tool_tets, n_old);
+        let changed = self.update_candidates(&signs, &straddling, &created, &on_tool_tets, n_old);
         timer.lap("candidates");
         let partition_ms = t_all.elapsed().as_secs_f64() * 1e3;
         // 8. Figures (not part of the partition proper; timed separately).
@@ -614,7 +614,7 @@ impl Partition {
         let (inside_volume, inside_tets) =
             self.volumes
                 .inside((&self.mesh, &self.codes), bit, &chunk_sides);
-        let cut_area = interface::cut_area(self, bit);
+        let cut_area = interface::cut_area_among(self, bit, &changed);
         timer.lap("figures");
         let mut timings = timer.laps;
         timings.push(("partition".into(), partition_ms));
@@ -858,6 +858,9 @@ impl Partition {
         }
     }
 
+    /// Replaces the candidates of the split tets by those of their children and
+    /// of the faces on the tool; returns the candidates so added (sorted), which
+    /// hold every face whose two tets the operation put on different sides.
     fn update_candidates(
         &mut self,
         signs: &[i8],
@@ -865,7 +868,7 @@ impl Partition {
         created: &[u32],
         on_tool_tets: &[u32],
         n_old: usize,
-    ) {
+    ) -> Vec<u32> {
         let mesh = &self.mesh;
         let adj = &self.adjacency;
         let codes = &self.codes;
@@ -909,6 +912,7 @@ impl Partition {
         new.dedup();
         self.candidates = merge_sorted_unique(&kept, &new);
         self.index = std::sync::OnceLock::new();
+        new
     }
 
     /// The index of the candidate list by region pair (built on first use).
@@ -1080,14 +1084,16 @@ fn crossed_edges(mesh: &TetMesh, signs: &[i8], straddling: &[u32]) -> Vec<(u32, 
 mod tests {
     use super::*;
 
-    /// The chunk boxes only skip work: a partition that forgets its tet chunk
-    /// boxes before every operation (so refinement, the side pass and the
-    /// inside volume read every tet) ends with the same mesh, codes and figures.
-    #[test]
-    fn chunk_box_skips_change_no_result() {
+    /// A Morton-ordered box mesh of 83k tets.
+    fn test_mesh() -> TetMesh {
         let mut m = crate::mesh::grid::box_mesh([24, 24, 24], [0.0; 3], [24.0; 3]);
         crate::mesh::order::reorder(&mut m);
-        let tools = [
+        m
+    }
+
+    /// Shapes large and smaller than a tet (refined), a plane, and a shape again.
+    fn test_tools() -> [Tool; 5] {
+        [
             Tool::Sphere {
                 center: [12.3, 11.8, 12.1],
                 radius: 7.7,
@@ -1109,11 +1115,18 @@ mod tests {
                 center: [12.3, 11.8, 12.1],
                 radius: 7.7,
             },
-        ];
-        let mut a = Partition::new(m, Tolerances::default()).unwrap();
+        ]
+    }
+
+    /// The chunk boxes only skip work: a partition that forgets its tet chunk
+    /// boxes before every operation (so refinement, the side pass and the
+    /// inside volume read every tet) ends with the same mesh, codes and figures.
+    #[test]
+    fn chunk_box_skips_change_no_result() {
+        let mut a = Partition::new(test_mesh(), Tolerances::default()).unwrap();
         let mut b = a.clone();
         let mut sub_only = 0;
-        for t in &tools {
+        for t in &test_tools() {
             if let Some(s) = t.shape() {
                 let c = ShapeClassifier {
                     shape: &*s,
@@ -1140,6 +1153,22 @@ mod tests {
         assert_eq!(a.codes, b.codes);
         assert_eq!(a.candidates, b.candidates);
         a.sanity_check().unwrap();
+    }
+
+    /// The cut area summed over the faces an operation changed is the one over
+    /// all candidates, to the bit.
+    #[test]
+    fn cut_area_of_changed_faces_is_the_one_of_all_candidates() {
+        let mut p = Partition::new(test_mesh(), Tolerances::default()).unwrap();
+        for (k, t) in test_tools().iter().enumerate() {
+            let a = p.apply(t).unwrap().cut_area;
+            assert!(a > 0.0, "{t:?}");
+            assert_eq!(
+                a.to_bits(),
+                interface::cut_area(&p, 1 << k).to_bits(),
+                "{t:?}"
+            );
+        }
     }
 
     #[test]
