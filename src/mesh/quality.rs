@@ -29,28 +29,47 @@ pub fn tet_quality(p: [P3; 4]) -> f64 {
     6.0 * std::f64::consts::SQRT_2 * v / (l * l * l)
 }
 
+/// Per edge (in `TET_EDGES` order), the two faces holding it: the faces
+/// opposite the other two vertices, in increasing order (`o1 = 6 − e0 − e1 − o0`).
+const EDGE_FACES: [[usize; 2]; 6] = {
+    let mut out = [[0usize; 2]; 6];
+    let mut k = 0;
+    while k < 6 {
+        let e = TET_EDGES[k];
+        let mut o0 = 0;
+        while o0 == e[0] || o0 == e[1] {
+            o0 += 1;
+        }
+        out[k] = [o0, 6 - e[0] - e[1] - o0];
+        k += 1;
+    }
+    out
+};
+
+/// Outward normal of each face (opposite vertex k) and its length.
+#[inline]
+fn face_normals(p: [P3; 4]) -> ([P3; 4], [f64; 4]) {
+    let n: [P3; 4] = TET_FACES.map(|f| cross(sub(p[f[1]], p[f[0]]), sub(p[f[2]], p[f[0]])));
+    (n, n.map(norm))
+}
+
+/// Cosine of the exterior angle between the normals of faces `o0` and `o1`
+/// (1 when one is degenerate).
+#[inline]
+fn normal_cosine(n: &[P3; 4], len: &[f64; 4], [o0, o1]: [usize; 2]) -> f64 {
+    let d = len[o0] * len[o1];
+    if d > 0.0 {
+        (dot(n[o0], n[o1]) / d).clamp(-1.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
 /// Cosines of the six exterior angles between face normals, in `TET_EDGES`
 /// order: the interior dihedral angle at edge k is `180° − acos(c[k])`.
 fn normal_cosines(p: [P3; 4]) -> [f64; 6] {
-    // Outward normal of each face.
-    let n: [P3; 4] = TET_FACES.map(|f| cross(sub(p[f[1]], p[f[0]]), sub(p[f[2]], p[f[0]])));
-    let len = n.map(norm);
-    let mut out = [0.0; 6];
-    for (k, e) in TET_EDGES.iter().enumerate() {
-        // The two faces containing edge (a, b) are the ones opposite the other two vertices.
-        // The other two vertices, in increasing order: 6 - e0 - e1 - o0 = o1.
-        let o0 = (0..4)
-            .find(|v| !e.contains(v))
-            .expect("a tet edge leaves two vertices");
-        let o1 = 6 - e[0] - e[1] - o0;
-        let d = len[o0] * len[o1];
-        out[k] = if d > 0.0 {
-            (dot(n[o0], n[o1]) / d).clamp(-1.0, 1.0)
-        } else {
-            1.0
-        };
-    }
-    out
+    let (n, len) = face_normals(p);
+    EDGE_FACES.map(|e| normal_cosine(&n, &len, e))
 }
 
 /// The six interior dihedral angles of a tet in degrees, in `TET_EDGES` order.
@@ -59,9 +78,16 @@ pub fn dihedral_angles_deg(p: [P3; 4]) -> [f64; 6] {
 }
 
 /// The smallest interior dihedral angle of a tet in degrees: one `acos` instead
-/// of six (the angle falls as the normals' cosine falls).
+/// of six (the angle falls as the normals' cosine falls). The smallest cosine
+/// is taken as it is computed, without an array: this is the hot loop of every
+/// cut's figures.
+#[inline]
 pub fn min_dihedral_angle_deg(p: [P3; 4]) -> f64 {
-    let c = normal_cosines(p).into_iter().fold(f64::INFINITY, f64::min);
+    let (n, len) = face_normals(p);
+    let mut c = f64::INFINITY;
+    for e in EDGE_FACES {
+        c = c.min(normal_cosine(&n, &len, e));
+    }
     180.0 - c.acos().to_degrees()
 }
 
@@ -224,6 +250,16 @@ mod tests {
             (d[0] - 90.0).abs() < 1e-9 && (d[1] - 90.0).abs() < 1e-9 && (d[2] - 90.0).abs() < 1e-9
         );
         assert!(tet_quality(p) > 0.5 && tet_quality(p) < 1.0);
+    }
+
+    #[test]
+    fn edge_faces_are_the_two_faces_holding_each_edge() {
+        for (e, f) in TET_EDGES.iter().zip(EDGE_FACES) {
+            assert!(f[0] < f[1], "{e:?}: {f:?}");
+            for o in f {
+                assert!(TET_FACES[o].contains(&e[0]) && TET_FACES[o].contains(&e[1]));
+            }
+        }
     }
 
     #[test]

@@ -580,36 +580,34 @@ impl Partition {
         // Parents that were already degenerate (real meshes carry slivers): their
         // children are counted apart, so the figure measures what cutting created.
         let dq = self.tolerances.degenerate_quality;
-        let bad_parent: Vec<bool> = old_tets
-            .par_iter()
-            .map(|tet| quality::tet_quality(tet.map(|v| self.mesh.positions[v as usize])) < dq)
-            .collect();
-        let (min_q, min_d, degenerate, from_good) = (0..straddling.len())
+        // One pass per parent: its own quality, then its children's.
+        let cq = (0..straddling.len())
             .into_par_iter()
             .map(|i| {
-                let mut acc = (f64::INFINITY, f64::INFINITY, 0usize, 0usize);
-                for &t in &created[offsets[i] as usize..offsets[i + 1] as usize] {
+                let pq = quality::tet_quality(old_tets[i].map(|v| self.mesh.positions[v as usize]));
+                let bad = pq < dq;
+                let kids = &created[offsets[i] as usize..offsets[i + 1] as usize];
+                let mut acc = ChildQuality {
+                    bad_parents: bad as usize,
+                    from_good: if bad { 0 } else { kids.len() },
+                    ..ChildQuality::NONE
+                };
+                for &t in kids {
                     let p = self.mesh.tet_points(t as usize);
                     let q = quality::tet_quality(p);
-                    let d = quality::min_dihedral_angle_deg(p);
-                    acc.0 = acc.0.min(q);
-                    acc.1 = acc.1.min(d);
+                    acc.min_q = acc.min_q.min(q);
+                    acc.min_d = acc.min_d.min(quality::min_dihedral_angle_deg(p));
                     if q < dq {
-                        acc.2 += 1;
-                        acc.3 += !bad_parent[i] as usize;
+                        acc.degenerate += 1;
+                        acc.degenerate_from_good += !bad as usize;
                     }
                 }
                 acc
             })
-            .reduce(
-                || (f64::INFINITY, f64::INFINITY, 0, 0),
-                |a, b| (a.0.min(b.0), a.1.min(b.1), a.2 + b.2, a.3 + b.3),
-            );
-        let degenerate_parents = bad_parent.iter().filter(|&&b| b).count();
-        let from_good_parents: usize = (0..straddling.len())
-            .filter(|&i| !bad_parent[i])
-            .map(|i| (offsets[i + 1] - offsets[i]) as usize)
-            .sum();
+            .reduce(|| ChildQuality::NONE, ChildQuality::merge);
+        let (min_q, min_d, degenerate, from_good) =
+            (cq.min_q, cq.min_d, cq.degenerate, cq.degenerate_from_good);
+        let (degenerate_parents, from_good_parents) = (cq.bad_parents, cq.from_good);
         let none = created.is_empty();
         let (inside_volume, inside_tets) =
             self.volumes
@@ -1038,6 +1036,42 @@ fn untouched_side(mesh: &TetMesh, t: usize, signs: &[i8], tool: &dyn Classifier)
 fn straddles(tet: &[u32; 4], signs: &[i8]) -> bool {
     let s = tet.map(|v| signs[v as usize]);
     s.iter().any(|&x| x < 0) && s.iter().any(|&x| x > 0)
+}
+
+/// Quality figures of the children of split tets, merged over parents (minima
+/// and counts: the same for any split of the work).
+#[derive(Clone, Copy)]
+struct ChildQuality {
+    min_q: f64,
+    min_d: f64,
+    /// Degenerate children, and those of them whose parent was not degenerate.
+    degenerate: usize,
+    degenerate_from_good: usize,
+    /// Degenerate parents, and the children of the other parents.
+    bad_parents: usize,
+    from_good: usize,
+}
+
+impl ChildQuality {
+    const NONE: ChildQuality = ChildQuality {
+        min_q: f64::INFINITY,
+        min_d: f64::INFINITY,
+        degenerate: 0,
+        degenerate_from_good: 0,
+        bad_parents: 0,
+        from_good: 0,
+    };
+
+    fn merge(self, o: ChildQuality) -> ChildQuality {
+        ChildQuality {
+            min_q: self.min_q.min(o.min_q),
+            min_d: self.min_d.min(o.min_d),
+            degenerate: self.degenerate + o.degenerate,
+            degenerate_from_good: self.degenerate_from_good + o.degenerate_from_good,
+            bad_parents: self.bad_parents + o.bad_parents,
+            from_good: self.from_good + o.from_good,
+        }
+    }
 }
 
 /// Wall-clock laps of an operation's steps.
