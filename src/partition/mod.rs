@@ -321,14 +321,8 @@ impl Partition {
         Ok(st)
     }
 
-    /// The core shared by every tool with at most one crossing per edge.
-    pub fn apply_classifier(&mut self, tool: &dyn Classifier) -> Result<OpStats, PartitionError> {
-        let bit = 1u64 << self.ops.len();
-        self.index = std::sync::OnceLock::new();
-        let t_all = Instant::now();
-        let mut timer = Timer::new();
-        // 1. One exact value per vertex, shared by every tet around it. A chunk
-        //    of vertices whose box lies wholly on one side takes that sign.
+    /// Adds the boxes of the full vertex chunks appended since the last call.
+    fn refresh_vertex_boxes(&mut self) {
         let positions = &self.mesh.positions;
         let full = positions.len() / VERTEX_CHUNK;
         let have = self.vertex_boxes.len().min(full);
@@ -338,6 +332,18 @@ impl Partition {
             .collect();
         self.vertex_boxes.truncate(have);
         self.vertex_boxes.extend(fresh);
+    }
+
+    /// The core shared by every tool with at most one crossing per edge.
+    pub fn apply_classifier(&mut self, tool: &dyn Classifier) -> Result<OpStats, PartitionError> {
+        let bit = 1u64 << self.ops.len();
+        self.index = std::sync::OnceLock::new();
+        let t_all = Instant::now();
+        let mut timer = Timer::new();
+        // 1. One exact value per vertex, shared by every tet around it. A chunk
+        //    of vertices whose box lies wholly on one side takes that sign.
+        self.refresh_vertex_boxes();
+        let positions = &self.mesh.positions;
         let boxes = &self.vertex_boxes;
         let mut signs = vec![0i8; positions.len()];
         signs
@@ -618,48 +624,46 @@ impl Partition {
         );
         timer.lap("adjacency");
         // 7. Interface candidates.
-        self.update_candidates(&signs, &straddling, &created, &on_tool_tets, n_old);
+        let changed = self.update_candidates(&signs, &straddling, &created, &on_tool_tets, n_old);
         timer.lap("candidates");
         let partition_ms = t_all.elapsed().as_secs_f64() * 1e3;
         // 8. Figures (not part of the partition proper; timed separately).
         // Parents that were already degenerate (real meshes carry slivers): their
         // children are counted apart, so the figure measures what cutting created.
         let dq = self.tolerances.degenerate_quality;
-        let bad_parent: Vec<bool> = old_tets
-            .par_iter()
-            .map(|tet| quality::tet_quality(tet.map(|v| self.mesh.positions[v as usize])) < dq)
-            .collect();
-        let (min_q, min_d, degenerate, from_good) = (0..straddling.len())
+        // One pass per parent: its own quality, then its children's.
+        let cq = (0..straddling.len())
             .into_par_iter()
             .map(|i| {
-                let mut acc = (f64::INFINITY, f64::INFINITY, 0usize, 0usize);
-                for &t in &created[offsets[i] as usize..offsets[i + 1] as usize] {
+                let pq = quality::tet_quality(old_tets[i].map(|v| self.mesh.positions[v as usize]));
+                let bad = pq < dq;
+                let kids = &created[offsets[i] as usize..offsets[i + 1] as usize];
+                let mut acc = ChildQuality {
+                    bad_parents: bad as usize,
+                    from_good: if bad { 0 } else { kids.len() },
+                    ..ChildQuality::NONE
+                };
+                for &t in kids {
                     let p = self.mesh.tet_points(t as usize);
                     let q = quality::tet_quality(p);
-                    let d = quality::min_dihedral_angle_deg(p);
-                    acc.0 = acc.0.min(q);
-                    acc.1 = acc.1.min(d);
+                    acc.min_q = acc.min_q.min(q);
+                    acc.min_d = acc.min_d.min(quality::min_dihedral_angle_deg(p));
                     if q < dq {
-                        acc.2 += 1;
-                        acc.3 += !bad_parent[i] as usize;
+                        acc.degenerate += 1;
+                        acc.degenerate_from_good += !bad as usize;
                     }
                 }
                 acc
             })
-            .reduce(
-                || (f64::INFINITY, f64::INFINITY, 0, 0),
-                |a, b| (a.0.min(b.0), a.1.min(b.1), a.2 + b.2, a.3 + b.3),
-            );
-        let degenerate_parents = bad_parent.iter().filter(|&&b| b).count();
-        let from_good_parents: usize = (0..straddling.len())
-            .filter(|&i| !bad_parent[i])
-            .map(|i| (offsets[i + 1] - offsets[i]) as usize)
-            .sum();
+            .reduce(|| ChildQuality::NONE, ChildQuality::merge);
+        let (min_q, min_d, degenerate, from_good) =
+            (cq.min_q, cq.min_d, cq.degenerate, cq.degenerate_from_good);
+        let (degenerate_parents, from_good_parents) = (cq.bad_parents, cq.from_good);
         let none = created.is_empty();
         let (inside_volume, inside_tets) =
             self.volumes
                 .inside((&self.mesh, &self.codes), bit, &chunk_sides);
-        let cut_area = interface::cut_area(self, bit);
+        let cut_area = interface::cut_area_among(self, bit, &changed);
         timer.lap("figures");
         let mut timings = timer.laps;
         timings.push(("partition".into(), partition_ms));
@@ -704,8 +708,9 @@ impl Partition {
     /// tets and the untouched tets with at least three vertices on the tool, both in
     /// increasing order, and for each chunk of the volume cache whether its tets
     /// all lie outside (`Some(false)`), all inside (`Some(true)`) or neither.
-    /// A chunk whose cached vertex box the tool puts wholly on one side takes
-    /// that side without reading its tets: every vertex of it has that sign.
+    /// A chunk (or run of `region::BOX_SUB` tets) whose cached vertex box the
+    /// tool puts wholly on one side takes that side without reading its tets:
+    /// every vertex of it has that sign.
     #[allow(clippy::type_complexity)]
     fn assign_sides(
         &mut self,
@@ -716,13 +721,20 @@ impl Partition {
         const SUB: usize = region::VOLUME_CHUNK;
         const _: () = assert!(crate::mesh::CHUNK % SUB == 0);
         let mesh = &self.mesh;
-        let known: Vec<Option<Sign>> = self
+        // Per chunk, the sign the tool gives each of its sub-chunks' boxes.
+        let known: Vec<[Option<Sign>; region::SUBS]> = self
             .volumes
             .boxes()
             .take(self.codes.len().div_ceil(SUB))
             .collect::<Vec<_>>()
             .par_iter()
-            .map(|b| b.and_then(|b| tool.box_sign(&b)))
+            .map(|b| match b {
+                None => [None; region::SUBS],
+                Some(b) => match tool.box_sign(&b.all) {
+                    Some(s) => [Some(s); region::SUBS],
+                    None => b.sub.map(|x| tool.box_sign(&x)),
+                },
+            })
             .collect();
         let parts: Vec<(Vec<u32>, Vec<u32>, Vec<Option<bool>>)> = self
             .codes
@@ -735,53 +747,56 @@ impl Partition {
                 let mut inside = vec![(0usize, false); codes.len().div_ceil(SUB)];
                 let base = ci * crate::mesh::CHUNK;
                 for (j, sub) in codes.chunks_mut(SUB).enumerate() {
-                    match known.get(base / SUB + j).copied().flatten() {
-                        Some(Sign::Negative) => {
-                            sub.iter_mut().for_each(|c| *c |= bit);
-                            inside[j].0 = sub.len();
-                            continue;
+                    let kn = known.get(base / SUB + j).copied();
+                    for (r, run) in sub.chunks_mut(region::BOX_SUB).enumerate() {
+                        match kn.and_then(|k| k[r]) {
+                            Some(Sign::Negative) => {
+                                run.iter_mut().for_each(|c| *c |= bit);
+                                inside[j].0 += run.len();
+                                continue;
+                            }
+                            Some(_) => continue,
+                            None => {}
                         }
-                        Some(_) => continue,
-                        None => {}
-                    }
-                    for (k, code) in sub.iter_mut().enumerate() {
-                        let i = j * SUB + k;
-                        let t = base + i;
-                        let v = mesh.tets[t];
-                        let s = [
-                            signs[v[0] as usize],
-                            signs[v[1] as usize],
-                            signs[v[2] as usize],
-                            signs[v[3] as usize],
-                        ];
-                        let (lo, hi) = (
-                            s[0].min(s[1]).min(s[2]).min(s[3]),
-                            s[0].max(s[1]).max(s[2]).max(s[3]),
-                        );
-                        let side = if lo < 0 && hi > 0 {
-                            straddling.push(t as u32);
-                            inside[i / SUB].1 = true;
-                            continue; // its children are written later
-                        } else if lo < 0 {
-                            -1
-                        } else if hi > 0 {
-                            1
-                        } else {
-                            let p = mesh.tet_points(t);
-                            let c =
-                                [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
-                            if tool.side_of_flat(c) == Sign::Positive {
+                        for (k, code) in run.iter_mut().enumerate() {
+                            let i = j * SUB + r * region::BOX_SUB + k;
+                            let t = base + i;
+                            let v = mesh.tets[t];
+                            let s = [
+                                signs[v[0] as usize],
+                                signs[v[1] as usize],
+                                signs[v[2] as usize],
+                                signs[v[3] as usize],
+                            ];
+                            let (lo, hi) = (
+                                s[0].min(s[1]).min(s[2]).min(s[3]),
+                                s[0].max(s[1]).max(s[2]).max(s[3]),
+                            );
+                            let side = if lo < 0 && hi > 0 {
+                                straddling.push(t as u32);
+                                inside[i / SUB].1 = true;
+                                continue; // its children are written later
+                            } else if lo < 0 {
+                                -1
+                            } else if hi > 0 {
                                 1
                             } else {
-                                -1
+                                let p = mesh.tet_points(t);
+                                let c = [0, 1, 2]
+                                    .map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
+                                if tool.side_of_flat(c) == Sign::Positive {
+                                    1
+                                } else {
+                                    -1
+                                }
+                            };
+                            if side < 0 {
+                                *code |= bit;
+                                inside[i / SUB].0 += 1;
                             }
-                        };
-                        if side < 0 {
-                            *code |= bit;
-                            inside[i / SUB].0 += 1;
-                        }
-                        if s.iter().filter(|&&x| x == 0).count() >= 3 {
-                            on_tool.push(t as u32);
+                            if s.iter().filter(|&&x| x == 0).count() >= 3 {
+                                on_tool.push(t as u32);
+                            }
                         }
                     }
                 }
@@ -953,6 +968,9 @@ impl Partition {
         }
     }
 
+    /// Replaces the candidates of the split tets by those of their children and
+    /// of the faces on the tool; returns the candidates so added (sorted), which
+    /// hold every face whose two tets the operation put on different sides.
     fn update_candidates(
         &mut self,
         signs: &[i8],
@@ -960,7 +978,7 @@ impl Partition {
         created: &[u32],
         on_tool_tets: &[u32],
         n_old: usize,
-    ) {
+    ) -> Vec<u32> {
         let mesh = &self.mesh;
         let adj = &self.adjacency;
         let codes = &self.codes;
@@ -1004,6 +1022,7 @@ impl Partition {
         new.dedup();
         self.candidates = merge_sorted_unique(&kept, &new);
         self.index = std::sync::OnceLock::new();
+        new
     }
 
     /// The index of the candidate list by region pair (built on first use).
@@ -1144,6 +1163,42 @@ fn straddles(tet: &[u32; 4], signs: &[i8]) -> bool {
     s.iter().any(|&x| x < 0) && s.iter().any(|&x| x > 0)
 }
 
+/// Quality figures of the children of split tets, merged over parents (minima
+/// and counts: the same for any split of the work).
+#[derive(Clone, Copy)]
+struct ChildQuality {
+    min_q: f64,
+    min_d: f64,
+    /// Degenerate children, and those of them whose parent was not degenerate.
+    degenerate: usize,
+    degenerate_from_good: usize,
+    /// Degenerate parents, and the children of the other parents.
+    bad_parents: usize,
+    from_good: usize,
+}
+
+impl ChildQuality {
+    const NONE: ChildQuality = ChildQuality {
+        min_q: f64::INFINITY,
+        min_d: f64::INFINITY,
+        degenerate: 0,
+        degenerate_from_good: 0,
+        bad_parents: 0,
+        from_good: 0,
+    };
+
+    fn merge(self, o: ChildQuality) -> ChildQuality {
+        ChildQuality {
+            min_q: self.min_q.min(o.min_q),
+            min_d: self.min_d.min(o.min_d),
+            degenerate: self.degenerate + o.degenerate,
+            degenerate_from_good: self.degenerate_from_good + o.degenerate_from_good,
+            bad_parents: self.bad_parents + o.bad_parents,
+            from_good: self.from_good + o.from_good,
+        }
+    }
+}
+
 /// Wall-clock laps of an operation's steps.
 struct Timer {
     t: Instant,
@@ -1187,6 +1242,94 @@ fn crossed_edges(mesh: &TetMesh, signs: &[i8], straddling: &[u32]) -> Vec<(u32, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A Morton-ordered box mesh of 83k tets.
+    fn test_mesh() -> TetMesh {
+        let mut m = crate::mesh::grid::box_mesh([24, 24, 24], [0.0; 3], [24.0; 3]);
+        crate::mesh::order::reorder(&mut m);
+        m
+    }
+
+    /// Shapes large and smaller than a tet (refined), a plane, and a shape again.
+    fn test_tools() -> [Tool; 5] {
+        [
+            Tool::Sphere {
+                center: [12.3, 11.8, 12.1],
+                radius: 7.7,
+            },
+            Tool::Sphere {
+                center: [5.3, 6.1, 5.7],
+                radius: 0.45,
+            },
+            Tool::Plane {
+                point: [12.0, 11.0, 13.0],
+                normal: [0.3, 1.0, 0.2],
+            },
+            Tool::Cylinder {
+                a: [3.1, 4.2, 2.5],
+                b: [20.3, 18.7, 21.1],
+                radius: 3.3,
+            },
+            Tool::Sphere {
+                center: [12.3, 11.8, 12.1],
+                radius: 7.7,
+            },
+        ]
+    }
+
+    /// The chunk boxes only skip work: a partition that forgets its tet chunk
+    /// boxes before every operation (so refinement, the side pass and the
+    /// inside volume read every tet) ends with the same mesh, codes and figures.
+    #[test]
+    fn chunk_box_skips_change_no_result() {
+        let mut a = Partition::new(test_mesh(), Tolerances::default()).unwrap();
+        let mut b = a.clone();
+        let mut sub_only = 0;
+        for t in &test_tools() {
+            if let Some(s) = t.shape() {
+                let c = ShapeClassifier {
+                    shape: &*s,
+                    max_deviation: 0.0,
+                    tolerance: 0.0,
+                };
+                sub_only += a
+                    .volumes
+                    .boxes()
+                    .flatten()
+                    .filter(|x| c.box_sign(&x.all).is_none())
+                    .map(|x| x.sub.iter().filter(|y| c.box_sign(y).is_some()).count())
+                    .sum::<usize>();
+            }
+            let mut sa = a.apply(t).unwrap().clone();
+            b.volumes.touch_from(0, b.mesh.tets.len());
+            let mut sb = b.apply(t).unwrap().clone();
+            sa.timings_ms.clear();
+            sb.timings_ms.clear();
+            assert_eq!(format!("{sa:?}"), format!("{sb:?}"), "{t:?}");
+        }
+        assert!(sub_only > 0, "no sub-chunk box decided a side on its own");
+        assert_eq!(a.mesh.tets, b.mesh.tets);
+        assert_eq!(a.mesh.positions, b.mesh.positions);
+        assert_eq!(a.codes, b.codes);
+        assert_eq!(a.candidates, b.candidates);
+        a.sanity_check().unwrap();
+    }
+
+    /// The cut area summed over the faces an operation changed is the one over
+    /// all candidates, to the bit.
+    #[test]
+    fn cut_area_of_changed_faces_is_the_one_of_all_candidates() {
+        let mut p = Partition::new(test_mesh(), Tolerances::default()).unwrap();
+        for (k, t) in test_tools().iter().enumerate() {
+            let a = p.apply(t).unwrap().cut_area;
+            assert!(a > 0.0, "{t:?}");
+            assert_eq!(
+                a.to_bits(),
+                interface::cut_area(&p, 1 << k).to_bits(),
+                "{t:?}"
+            );
+        }
+    }
 
     #[test]
     fn candidate_list_helpers_match_filter_and_sort() {
