@@ -361,6 +361,17 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let sphere_exact = 4.0 / 3.0 * std::f64::consts::PI * sphere_r.powi(3);
         let sphere_err = (sphere_stats.inside_volume - sphere_exact) / sphere_exact;
         let sm = median(sphere_t.clone());
+        // The partition proper (refinement and every step of the cut, the
+        // plane column's definition), without the report figures.
+        let sphere_part: Vec<f64> = sphere_all
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .find(|(n, _)| n == "partition")
+                    .map_or(f64::NAN, |x| x.1)
+            })
+            .collect();
+        let spm = median(sphere_part.clone());
         println!(
             "{spec}: sphere r {sphere_r:.2}: median {sm:.2} ms over {reps} (min {:.2}), split {}, refine {:?}, volume error {:+.4} %",
             sphere_t.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -468,14 +479,15 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             .as_ref()
             .and_then(|v| v["table_based"]["median_ms"].as_f64());
         println!(
-            "  sphere r={:.1}: {:.2} ms{}",
+            "  sphere r={:.1}: partition {spm:.2} ms (refinement and every step, as the plane column), with figures {:.2} ms{}",
             match sphere {
                 Tool::Sphere { radius, .. } => radius,
                 _ => 0.0,
             },
             sm,
             vtk_sph.map_or(String::new(), |t| format!(
-                ", vtk table-based {t:.2} ms (resect/vtk {:.2})",
+                ", vtk table-based {t:.2} ms (resect/vtk {:.2}, with figures {:.2})",
+                spm / t,
                 sm / t
             ))
         );
@@ -491,7 +503,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         }
         rows.push(json!({
             "vtk": vtk, "render": render, "vtk_sphere": vtk_sphere,
-            "resect_to_vtk_sphere_table_based": vtk_sph.map(|t| sm / t), "resect_to_vtk_table_based": vtk_tb.map(|t| pm / t), "resect_to_vtk_clip_dataset": vtk_cd.map(|t| pm / t),
+            "resect_to_vtk_sphere_table_based": vtk_sph.map(|t| spm / t), "resect_with_figures_to_vtk_sphere_table_based": vtk_sph.map(|t| sm / t), "resect_to_vtk_table_based": vtk_tb.map(|t| pm / t), "resect_to_vtk_clip_dataset": vtk_cd.map(|t| pm / t),
             "mesh": name, "tets": n, "tets_split": split,
             "baseline_ms_median": bm, "plane_ms_median": pm, "plane_with_figures_ms_median": median(total_t.clone()), "plane_to_baseline": pm / bm,
             "extract_ms_median": em, "extract_ms_max": ex_max, "extract_triangles_last": ntri,
@@ -499,6 +511,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "bytes_per_tet_arrays": bytes, "rss_growth_bytes_per_tet": rss_per,
             "plane_steps_ms_median": plane_steps, "reps": reps, "threads": rayon::current_num_threads(),
             "sphere_radius": sphere_r, "sphere_ms_median": sm, "sphere_ms": sphere_t,
+            "sphere_partition_ms_median": spm, "sphere_partition_ms": sphere_part,
             "sphere_volume_rel_error": sphere_err, "sphere_tets_split": sphere_stats.tets_split,
             "sphere_refine": sphere_stats.refine, "sphere_steps_ms_median": sphere_steps,
         }));
