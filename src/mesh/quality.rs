@@ -7,7 +7,7 @@
 //! edges alone.
 
 use super::{adjacency::Adjacency, TetMesh, TET_EDGES, TET_FACES};
-use crate::geom::{cross, dist, dot, norm, sub, KahanSum, P3};
+use crate::geom::{cross, dot, norm, sub, KahanSum, P3};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -19,8 +19,8 @@ pub fn tet_quality(p: [P3; 4]) -> f64 {
     let v = crate::geom::tet_volume(p[0], p[1], p[2], p[3]);
     let mut s = 0.0;
     for e in TET_EDGES {
-        let d = dist(p[e[0]], p[e[1]]);
-        s += d * d;
+        let d = sub(p[e[0]], p[e[1]]);
+        s += dot(d, d);
     }
     let l = (s / 6.0).sqrt();
     if l == 0.0 {
@@ -83,11 +83,26 @@ pub fn dihedral_angles_deg(p: [P3; 4]) -> [f64; 6] {
 /// cut's figures.
 #[inline]
 pub fn min_dihedral_angle_deg(p: [P3; 4]) -> f64 {
+    dihedral_of_cosine(min_normal_cosine(p))
+}
+
+/// The smallest of a tet's six normal cosines: the smallest dihedral angle is
+/// [`dihedral_of_cosine`] of it, so the smallest angle over many tets needs
+/// one `acos`, of their smallest cosine.
+#[inline]
+pub fn min_normal_cosine(p: [P3; 4]) -> f64 {
     let (n, len) = face_normals(p);
     let mut c = f64::INFINITY;
     for e in EDGE_FACES {
         c = c.min(normal_cosine(&n, &len, e));
     }
+    c
+}
+
+/// The interior dihedral angle (degrees) whose face normals have cosine `c`
+/// (decreasing in `c`).
+#[inline]
+pub fn dihedral_of_cosine(c: f64) -> f64 {
     180.0 - c.acos().to_degrees()
 }
 

@@ -647,7 +647,7 @@ impl Partition {
                     let p = self.mesh.tet_points(t as usize);
                     let q = quality::tet_quality(p);
                     acc.min_q = acc.min_q.min(q);
-                    acc.min_d = acc.min_d.min(quality::min_dihedral_angle_deg(p));
+                    acc.min_c = acc.min_c.min(quality::min_normal_cosine(p));
                     if q < dq {
                         acc.degenerate += 1;
                         acc.degenerate_from_good += !bad as usize;
@@ -656,8 +656,12 @@ impl Partition {
                 acc
             })
             .reduce(|| ChildQuality::NONE, ChildQuality::merge);
-        let (min_q, min_d, degenerate, from_good) =
-            (cq.min_q, cq.min_d, cq.degenerate, cq.degenerate_from_good);
+        let (min_q, min_d, degenerate, from_good) = (
+            cq.min_q,
+            quality::dihedral_of_cosine(cq.min_c),
+            cq.degenerate,
+            cq.degenerate_from_good,
+        );
         let (degenerate_parents, from_good_parents) = (cq.bad_parents, cq.from_good);
         let none = created.is_empty();
         let (inside_volume, inside_tets) =
@@ -1168,7 +1172,8 @@ fn straddles(tet: &[u32; 4], signs: &[i8]) -> bool {
 #[derive(Clone, Copy)]
 struct ChildQuality {
     min_q: f64,
-    min_d: f64,
+    /// Smallest normal cosine (the smallest dihedral angle is taken of it).
+    min_c: f64,
     /// Degenerate children, and those of them whose parent was not degenerate.
     degenerate: usize,
     degenerate_from_good: usize,
@@ -1180,7 +1185,7 @@ struct ChildQuality {
 impl ChildQuality {
     const NONE: ChildQuality = ChildQuality {
         min_q: f64::INFINITY,
-        min_d: f64::INFINITY,
+        min_c: f64::INFINITY,
         degenerate: 0,
         degenerate_from_good: 0,
         bad_parents: 0,
@@ -1190,7 +1195,7 @@ impl ChildQuality {
     fn merge(self, o: ChildQuality) -> ChildQuality {
         ChildQuality {
             min_q: self.min_q.min(o.min_q),
-            min_d: self.min_d.min(o.min_d),
+            min_c: self.min_c.min(o.min_c),
             degenerate: self.degenerate + o.degenerate,
             degenerate_from_good: self.degenerate_from_good + o.degenerate_from_good,
             bad_parents: self.bad_parents + o.bad_parents,
