@@ -414,11 +414,40 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         p3.candidate_index();
         let mut ex_t = Vec::new();
         let mut ntri = 0;
+        let mut per_set = vec![Vec::new(); sets.len()];
+        let mut set_tris = vec![0; sets.len()];
         for _ in 0..reps {
-            for s in &sets {
-                ex_t.push(time_ms(|| ntri = extract(&p3, s).triangles.len()));
+            for (k, s) in sets.iter().enumerate() {
+                let ms = time_ms(|| ntri = extract(&p3, s).triangles.len());
+                ex_t.push(ms);
+                per_set[k].push(ms);
+                set_tris[k] = ntri;
             }
         }
+        let names = ["all", "inside op 0", "10x", "leaf 101"];
+        let per_set: Vec<serde_json::Value> = names
+            .iter()
+            .zip(per_set)
+            .zip(&set_tris)
+            .map(|((s, v), &n)| {
+                let max = v.iter().cloned().fold(0.0, f64::max);
+                serde_json::json!({"set": s, "triangles": n, "median_ms": median(v), "max_ms": max})
+            })
+            .collect();
+        println!(
+            "{spec}: extraction per set (median / max ms, triangles): {}",
+            per_set
+                .iter()
+                .map(|v| format!(
+                    "{} {:.3} / {:.3} ({})",
+                    v["set"].as_str().unwrap_or(""),
+                    v["median_ms"].as_f64().unwrap_or(f64::NAN),
+                    v["max_ms"].as_f64().unwrap_or(f64::NAN),
+                    v["triangles"]
+                ))
+                .collect::<Vec<_>>()
+                .join(" · ")
+        );
         let vtk = match &a.vtk {
             None => None,
             Some(py) => {
@@ -506,7 +535,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "resect_to_vtk_sphere_table_based": vtk_sph.map(|t| spm / t), "resect_with_figures_to_vtk_sphere_table_based": vtk_sph.map(|t| sm / t), "resect_to_vtk_table_based": vtk_tb.map(|t| pm / t), "resect_to_vtk_clip_dataset": vtk_cd.map(|t| pm / t),
             "mesh": name, "tets": n, "tets_split": split,
             "baseline_ms_median": bm, "plane_ms_median": pm, "plane_with_figures_ms_median": median(total_t.clone()), "plane_to_baseline": pm / bm,
-            "extract_ms_median": em, "extract_ms_max": ex_max, "extract_triangles_last": ntri,
+            "extract_ms_median": em, "extract_ms_max": ex_max, "extract_per_set": per_set, "extract_triangles_last": ntri,
             "three_cuts_ms": three, "tets_after_three_cuts": p3.mesh.tets.len(),
             "bytes_per_tet_arrays": bytes, "rss_growth_bytes_per_tet": rss_per,
             "plane_steps_ms_median": plane_steps, "reps": reps, "threads": rayon::current_num_threads(),
