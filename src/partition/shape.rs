@@ -284,6 +284,9 @@ fn dist2_origin_to_hull(pts: &mut [[f64; 2]]) -> f64 {
 /// rounding of `value` (so every point of the box has the centre's sign);
 /// `None` otherwise (also for a NaN clearance).
 pub(crate) fn value_if_clear(shape: &dyn Shape, b: &crate::geom::Aabb, extra: f64) -> Option<f64> {
+    if b.is_empty() {
+        return None;
+    }
     let c = b.center();
     let h = 0.5 * b.diagonal();
     let margin = 1e-3 * h + 1e-9 * (norm(c) + h);

@@ -436,6 +436,9 @@ impl Classifier for PlaneClassifier {
     /// Exact: `orient` is affine in the point, so over a box it takes its
     /// extremes at the corners.
     fn box_sign(&self, b: &Aabb) -> Option<Sign> {
+        if b.is_empty() {
+            return None; // a run with no tets (past the end of a short chunk)
+        }
         let (lo, hi) = (b.min, b.max);
         let corner = |k: usize| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] });
         let s = self.sign(corner(0));
