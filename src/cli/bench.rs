@@ -175,13 +175,14 @@ fn step_medians(reps: &[Vec<(String, f64)>]) -> Vec<(String, f64)> {
     };
     first
         .iter()
-        .map(|(name, _)| {
-            let v = reps
-                .iter()
-                .filter_map(|r| r.iter().find(|(n, _)| n == name).map(|x| x.1))
-                .collect();
-            (name.clone(), median(v))
-        })
+        .map(|(name, _)| (name.clone(), median(step_per_rep(reps, name))))
+        .collect()
+}
+
+/// One named step's time in each repetition (NaN where it is missing).
+fn step_per_rep(reps: &[Vec<(String, f64)>], name: &str) -> Vec<f64> {
+    reps.iter()
+        .map(|r| r.iter().find(|(n, _)| n == name).map_or(f64::NAN, |x| x.1))
         .collect()
 }
 
@@ -309,27 +310,21 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             point: [c[0] + 0.0123 * e[0], c[1], c[2]],
             normal: [1.0, 0.31, 0.17],
         };
-        let mut plane_t = Vec::new();
         let mut split = 0;
-        let mut steps = Vec::new();
         let mut all_steps = Vec::new();
         let mut total_t = Vec::new();
         for _ in 0..reps {
             let mut p = base.clone();
+            let mut steps = Vec::new();
             total_t.push(time_ms(|| {
                 let st = p.apply(&tool).expect("plane applies");
                 split = st.tets_split;
                 steps = st.timings_ms.clone();
             }));
-            all_steps.push(steps.clone());
-            // The partition proper: every step but the report figures.
-            plane_t.push(
-                steps
-                    .iter()
-                    .find(|(n, _)| n == "partition")
-                    .map_or(f64::NAN, |x| x.1),
-            );
+            all_steps.push(steps);
         }
+        // The partition proper: every step but the report figures.
+        let plane_t = step_per_rep(&all_steps, "partition");
         let plane_steps = step_medians(&all_steps);
         println!(
             "{spec}: plane steps, median ms: {}",
@@ -363,14 +358,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let sm = median(sphere_t.clone());
         // The partition proper (refinement and every step of the cut, the
         // plane column's definition), without the report figures.
-        let sphere_part: Vec<f64> = sphere_all
-            .iter()
-            .map(|r| {
-                r.iter()
-                    .find(|(n, _)| n == "partition")
-                    .map_or(f64::NAN, |x| x.1)
-            })
-            .collect();
+        let sphere_part = step_per_rep(&sphere_all, "partition");
         let spm = median(sphere_part.clone());
         println!(
             "{spec}: sphere r {sphere_r:.2}: median {sm:.2} ms over {reps} (min {:.2}), split {}, refine {:?}, volume error {:+.4} %",
@@ -425,29 +413,33 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             }
         }
         let names = ["all", "inside op 0", "10x", "leaf 101"];
-        let per_set: Vec<serde_json::Value> = names
+        let per_set: Vec<(&str, usize, f64, f64)> = names
             .iter()
             .zip(per_set)
             .zip(&set_tris)
-            .map(|((s, v), &n)| {
-                let max = v.iter().cloned().fold(0.0, f64::max);
-                serde_json::json!({"set": s, "triangles": n, "median_ms": median(v), "max_ms": max})
+            .map(|((&s, v), &n)| {
+                (
+                    s,
+                    n,
+                    median(v.clone()),
+                    v.iter().cloned().fold(0.0, f64::max),
+                )
             })
             .collect();
         println!(
             "{spec}: extraction per set (median / max ms, triangles): {}",
             per_set
                 .iter()
-                .map(|v| format!(
-                    "{} {:.3} / {:.3} ({})",
-                    v["set"].as_str().unwrap_or(""),
-                    v["median_ms"].as_f64().unwrap_or(f64::NAN),
-                    v["max_ms"].as_f64().unwrap_or(f64::NAN),
-                    v["triangles"]
-                ))
+                .map(|(s, n, med, max)| format!("{s} {med:.3} / {max:.3} ({n})"))
                 .collect::<Vec<_>>()
                 .join(" · ")
         );
+        let per_set: Vec<serde_json::Value> = per_set
+            .iter()
+            .map(|(s, n, med, max)| {
+                serde_json::json!({"set": s, "triangles": n, "median_ms": med, "max_ms": max})
+            })
+            .collect();
         let vtk = match &a.vtk {
             None => None,
             Some(py) => {

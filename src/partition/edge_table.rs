@@ -70,16 +70,6 @@ impl EdgeCrossings {
         let i = self.edges.binary_search(&(a.min(b), a.max(b))).ok()?;
         Some(&self.t[self.start[i] as usize..self.start[i + 1] as usize])
     }
-
-    /// Every edge with its crossings, in edge order.
-    pub fn iter(&self) -> impl Iterator<Item = ((u32, u32), &[f64])> + '_ {
-        self.edges.iter().enumerate().map(move |(i, &e)| {
-            (
-                e,
-                &self.t[self.start[i] as usize..self.start[i + 1] as usize],
-            )
-        })
-    }
 }
 
 #[cfg(test)]
