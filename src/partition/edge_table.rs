@@ -12,6 +12,11 @@ use super::shape::Shape;
 use crate::geom::P3;
 use rayon::prelude::*;
 
+/// Below this many edges the table is built on the calling thread: most
+/// refinement rounds flag a few tets, where handing work to the pool costs
+/// more than the work (the result is the same either way).
+const SMALL: usize = 8192;
+
 /// Sorted crossing buckets for a sorted set of edges (compressed rows: the
 /// crossings of edge `i` are `t[start[i]..start[i + 1]]`).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -26,10 +31,13 @@ impl EdgeCrossings {
     /// `low < high`, sorted and without repeats) with `shape`'s boundary.
     pub fn build(edges: Vec<(u32, u32)>, positions: &[P3], shape: &dyn Shape) -> EdgeCrossings {
         debug_assert!(edges.windows(2).all(|w| w[0] < w[1]) && edges.iter().all(|e| e.0 < e.1));
-        let per: Vec<super::shape::Crossings> = edges
-            .par_iter()
-            .map(|&(a, b)| shape.crossings(positions[a as usize], positions[b as usize]))
-            .collect();
+        let one =
+            |&(a, b): &(u32, u32)| shape.crossings(positions[a as usize], positions[b as usize]);
+        let per: Vec<super::shape::Crossings> = if edges.len() < SMALL {
+            edges.iter().map(one).collect()
+        } else {
+            edges.par_iter().map(one).collect()
+        };
         let mut start = Vec::with_capacity(edges.len() + 1);
         let mut t = Vec::new();
         start.push(0u32);
@@ -42,14 +50,18 @@ impl EdgeCrossings {
 
     /// The edges of the tets `tets` of `mesh`, sorted and without repeats.
     pub fn edges_of(mesh: &crate::mesh::TetMesh, tets: &[u32]) -> Vec<(u32, u32)> {
-        let mut e: Vec<(u32, u32)> = tets
-            .par_iter()
-            .flat_map_iter(|&t| {
-                let v = mesh.tets[t as usize];
-                crate::mesh::TET_EDGES.map(|[i, j]| (v[i].min(v[j]), v[i].max(v[j])))
-            })
-            .collect();
-        e.par_sort_unstable();
+        let of = |&t: &u32| {
+            let v = mesh.tets[t as usize];
+            crate::mesh::TET_EDGES.map(|[i, j]| (v[i].min(v[j]), v[i].max(v[j])))
+        };
+        let mut e: Vec<(u32, u32)>;
+        if tets.len() * 6 < SMALL {
+            e = tets.iter().flat_map(of).collect();
+            e.sort_unstable();
+        } else {
+            e = tets.par_iter().flat_map_iter(of).collect();
+            e.par_sort_unstable();
+        }
         e.dedup();
         e
     }
