@@ -6,7 +6,7 @@ set -euo pipefail
 RESECT_APT_PACKAGES=(
   mesa-vulkan-drivers libvulkan1 vulkan-validationlayers   # Vulkan on the CPU (lavapipe) + validation
   libopenxr-loader1 openxr-layer-corevalidation libopenxr-utils  # OpenXR loader, layer, hello_xr
-  xvfb x11-apps imagemagick                                # desktop window tests and screenshots
+  xvfb x11-apps imagemagick xdotool                        # desktop window tests, screenshots, scripted keys
   weston                                                   # headless Wayland compositor for the Wayland window test
   python3-venv                                             # the independent mesh checker's venv
 )

@@ -31,7 +31,7 @@ const DEVICE_COLOR: [f32; 4] = [0.35, 0.37, 0.42, 1.0];
 const HOVER_COLOR: [f32; 4] = [1.0, 0.75, 0.35, 0.5];
 
 /// Options of a client.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub struct ClientOptions {
     /// The job threads.
     pub jobs: JobOptions,
@@ -52,6 +52,9 @@ pub struct FrameOut {
     pub region_keys: Vec<u64>,
     /// Milliseconds spent in [`Client::frame`].
     pub cpu_ms: f64,
+    /// A partition job was running when the frame began, or the frame took up its
+    /// result (and rebuilt the organ): the frame counts as one made during a job.
+    pub during_job: bool,
 }
 
 /// The client state.
@@ -73,6 +76,8 @@ pub struct Client {
     textures_free: Vec<egui::TextureId>,
     hovered: bool,
     surfaces: Vec<(SurfaceMesh, [f32; 4])>,
+    /// A device pose was outside the usable range (logged once).
+    warned_pose: bool,
     /// Milliseconds each preview took on the preview thread.
     pub preview_ms: Vec<f64>,
     /// What the client did, one line per command or job event (for reports and logs).
@@ -94,22 +99,20 @@ impl Client {
             .push((compact(&s.positions, &s.triangles, |_| 0), color));
     }
 
-    /// Sets how the regions matching `pred` (a test on leaf codes) are drawn in the
-    /// current view (one undo step); for command-line options like `--hide`.
-    pub fn set_visibility_where(&mut self, pred: impl Fn(u64) -> bool, mode: Visibility) {
-        let keys: Vec<u64> = self
+    /// The view keys of the drawn snapshot's regions whose leaf codes match `pred`
+    /// (for command-line options like `--hide`, given as [`Command::SetVisibilityMany`]).
+    pub fn keys_where(&self, pred: impl Fn(u64) -> bool) -> Vec<u64> {
+        let plan = self.history.plan();
+        let mut keys: Vec<u64> = self
             .snapshot
             .regions
             .iter()
             .filter(|r| pred(r.code))
-            .map(|r| self.history.plan().key(r.code))
+            .map(|r| plan.key(r.code))
             .collect();
-        let _ = self.history.edit(|p| {
-            for k in keys {
-                p.set_visibility(k, mode);
-            }
-            Ok::<_, ()>(())
-        });
+        keys.sort_unstable();
+        keys.dedup();
+        keys
     }
 
     /// A client over the unpartitioned mesh `base`.
@@ -135,6 +138,7 @@ impl Client {
             textures_free: Vec::new(),
             hovered: false,
             surfaces: Vec::new(),
+            warned_pose: false,
             preview_ms: Vec::new(),
             log: Vec::new(),
         }
@@ -143,6 +147,11 @@ impl Client {
     /// The plan.
     pub fn plan(&self) -> &Plan {
         self.history.plan()
+    }
+
+    /// The plan with its undo and redo steps.
+    pub fn history(&self) -> &History {
+        &self.history
     }
 
     /// The snapshot drawn now.
@@ -174,6 +183,15 @@ impl Client {
         self.jobs.pending()
     }
 
+    /// Takes up the jobs' replies now (as the next frame would) and says whether the
+    /// client is settled: no job runs and the snapshot is the plan's. A recorder
+    /// calls it before writing a sample, to mark the sample a sync point.
+    pub fn poll_settled(&mut self) -> bool {
+        self.poll_jobs();
+        self.request_partition();
+        self.jobs.pending() == 0 && self.up_to_date()
+    }
+
     /// Whether the drawn snapshot is the partition the plan asks for.
     pub fn up_to_date(&self) -> bool {
         self.jobs.pending() == 0 && self.snapshot.tools() == self.history.plan().tools()
@@ -200,19 +218,28 @@ impl Client {
     }
 
     /// Applies a command as the panel would (also used by tests and the desktop keys).
+    /// A drag in progress ends first, so the tool it moved is either committed by
+    /// the command or stays pending, never both.
     pub fn command(&mut self, c: Command, pen_tip_mesh: Option<[f64; 3]>) {
-        let size = 0.1 * crate::geom::norm(crate::geom::sub(self.bounds.max, self.bounds.min));
-        let centre = crate::geom::lerp(self.bounds.min, self.bounds.max, 0.5);
-        let r: Result<(), String> = match &c {
+        if self.interaction.cancel_grab() {
+            self.history.end_drag();
+        }
+        match self.apply_command(&c, pen_tip_mesh) {
+            Ok(()) => self.log.push(format!("{c:?}")),
+            Err(e) => {
+                self.log.push(format!("{c:?} refused: {e}"));
+                self.job.error = Some(e);
+            }
+        }
+    }
+
+    fn apply_command(&mut self, c: &Command, pen_tip_mesh: Option<[f64; 3]>) -> Result<(), String> {
+        match c {
             Command::AddTool(kind) => {
-                let inside = |p: [f64; 3]| {
-                    (0..3).all(|k| p[k] >= self.bounds.min[k] && p[k] <= self.bounds.max[k])
-                };
-                let at = pen_tip_mesh.filter(|&p| inside(p)).unwrap_or(centre);
-                let tool = kind.make(at, size);
+                let tool = self.new_tool(*kind, pen_tip_mesh);
                 self.history.edit(|p| {
                     p.pending = Some(tool);
-                    Ok::<_, String>(())
+                    Ok(())
                 })
             }
             Command::Partition => self
@@ -225,6 +252,12 @@ impl Client {
             }),
             Command::SetVisibility { key, mode } => self.history.edit(|p| {
                 p.set_visibility(*key, *mode);
+                Ok(())
+            }),
+            Command::SetVisibilityMany { keys, mode } => self.history.edit(|p| {
+                for &k in keys {
+                    p.set_visibility(k, *mode);
+                }
                 Ok(())
             }),
             Command::SetStrategy(s) => self
@@ -250,14 +283,18 @@ impl Client {
                 self.history.redo();
                 Ok(())
             }
-        };
-        match r {
-            Ok(()) => self.log.push(format!("{c:?}")),
-            Err(e) => {
-                self.log.push(format!("{c:?} refused: {e}"));
-                self.job.error = Some(e);
-            }
         }
+    }
+
+    /// A new tool of `kind` at the pen's tip when it is within the organ's box, else
+    /// at the box's centre, sized to a tenth of the box's diagonal.
+    fn new_tool(&self, kind: crate::interact::ToolKind, pen_tip_mesh: Option<[f64; 3]>) -> Tool {
+        let size = 0.1 * crate::geom::norm(crate::geom::sub(self.bounds.max, self.bounds.min));
+        let centre = crate::geom::lerp(self.bounds.min, self.bounds.max, 0.5);
+        let inside =
+            |p: [f64; 3]| (0..3).all(|k| p[k] >= self.bounds.min[k] && p[k] <= self.bounds.max[k]);
+        let at = pen_tip_mesh.filter(|&p| inside(p)).unwrap_or(centre);
+        kind.make(at, size)
     }
 
     fn poll_jobs(&mut self) {
@@ -274,26 +311,12 @@ impl Client {
                 }
                 Reply::Failed {
                     op,
+                    tool,
                     error,
                     snapshot,
                     ..
                 } => {
-                    // Nothing is lost: the failed tool goes back to the pen.
-                    let msg = format!(
-                        "operation {} failed: {error}; the tool is back for editing",
-                        op + 1
-                    );
-                    self.log.push(msg.clone());
-                    self.job.error = Some(msg);
-                    let _ = self.history.edit(|p| {
-                        if op < p.ops.len() && p.tools()[..op] == snapshot.tools()[..] {
-                            let failed = p.ops.remove(op);
-                            if p.pending.is_none() {
-                                p.pending = Some(failed.tool);
-                            }
-                        }
-                        Ok::<_, ()>(())
-                    });
+                    self.job_failed(op, tool, &snapshot.tools(), &error);
                     newest = Some(snapshot);
                 }
                 Reply::Preview(p) => {
@@ -316,7 +339,44 @@ impl Client {
         }
     }
 
-    fn sync_jobs(&mut self, t: f64) {
+    /// Operation `op` (`tool`, after the operations `prefix`) failed on the worker.
+    /// When the plan still has it there, it leaves the plan and its tool goes back to
+    /// the pen, as a correction of the current step rather than a step of its own, so
+    /// Undo goes to the step before the failure instead of re-creating it. A tool
+    /// being placed meanwhile is kept one Undo away. A failure of a plan that has
+    /// changed since (undo, edit) is only logged: the newer plan has its own request.
+    fn job_failed(&mut self, op: usize, tool: Tool, prefix: &[Tool], error: &str) {
+        let plan = self.history.plan();
+        let ours = plan.ops.get(op).is_some_and(|o| o.tool == tool)
+            && plan.ops[..op].iter().map(|o| &o.tool).eq(prefix.iter());
+        if !ours {
+            self.log.push(format!(
+                "operation {} failed on an earlier plan: {error}",
+                op + 1
+            ));
+            return;
+        }
+        let msg = format!(
+            "operation {} failed: {error}; the tool is back for editing",
+            op + 1
+        );
+        self.log.push(msg.clone());
+        self.job.error = Some(msg);
+        if self.interaction.cancel_grab() {
+            self.history.end_drag();
+        }
+        let mut fixed = self.history.plan().clone();
+        let failed = fixed.remove_op(op);
+        if fixed.pending.is_some() {
+            // The tool being placed stays reachable: Undo gives it back.
+            self.history.insert_undo_step(fixed.clone());
+        }
+        fixed.pending = Some(failed);
+        self.history.amend(|p| *p = fixed);
+    }
+
+    /// Asks the worker for the plan's partition when it has not been asked yet.
+    fn request_partition(&mut self) {
         let tools = self.history.plan().tools();
         if tools != self.requested {
             self.jobs.request_partition(tools.clone());
@@ -326,6 +386,10 @@ impl Client {
             ));
             self.requested = tools;
         }
+    }
+
+    fn sync_jobs(&mut self, t: f64) {
+        self.request_partition();
         match self.history.plan().pending.clone() {
             Some(tool) => {
                 let due = match &self.preview_sent {
@@ -348,33 +412,69 @@ impl Client {
     }
 
     /// One frame: polls the jobs, runs the pen and the panel on `input`, applies the
-    /// panel's commands, requests jobs, and builds the scene. `submit`: the scene will
-    /// be drawn (the panel's texture changes go with it; otherwise they wait).
+    /// panel's commands and the input's own, requests jobs, and builds the scene from
+    /// the plan as those commands left it. `submit`: the scene will be drawn (the
+    /// panel's texture changes go with it; otherwise they wait).
     pub fn frame(&mut self, input: &crate::interact::InputFrame, submit: bool) -> FrameOut {
         let t0 = std::time::Instant::now();
+        let job_before = self.jobs.pending() > 0;
+        let snapshot_before = self.snapshot.id;
         self.poll_jobs();
+        let input = self.usable_input(input);
         let wfm = self.world_from_mesh;
         let geometry = input.panel.map(|p| PanelGeometry {
             world_from_panel: p,
             pixels: self.panel.pixels(),
         });
         let pending = self.history.plan().pending.clone();
-        let upd = self
-            .interaction
-            .update_inner(input, pending.as_ref(), geometry.as_ref(), &|w| {
-                wfm.inverse_point(w)
-            });
+        let upd =
+            self.interaction
+                .update_inner(&input, pending.as_ref(), geometry.as_ref(), &|w| {
+                    wfm.inverse_point(w)
+                });
         if upd.grab_began {
-            self.history.checkpoint();
+            self.history.begin_drag();
         }
         if let Some(t) = upd.tool {
             self.history.current_mut().pending = Some(t);
         }
         if upd.grab_ended {
-            self.history.drop_empty_step();
+            self.history.end_drag();
             self.log.push("tool moved".into());
         }
         self.hovered = upd.hovered || self.interaction.grabbing();
+        let (commands, ui_out) = self.run_panel(&input, &upd.panel_events);
+        let tip = input.pen.map(|p| {
+            let m = wfm.inverse_point(p.position);
+            [m.x as f64, m.y as f64, m.z as f64]
+        });
+        for c in commands {
+            self.command(c, tip);
+        }
+        // Keys and recorded commands do not depend on where the pen is: a tool they
+        // place goes to the organ's centre.
+        for c in &input.commands {
+            self.command(c.clone(), None);
+        }
+        self.sync_jobs(input.t);
+        // What is drawn is the plan after this frame's commands.
+        let regions = self.regions();
+        let (scene, region_keys) = self.scene(&input, geometry.as_ref(), &regions, ui_out, submit);
+        FrameOut {
+            scene,
+            region_keys,
+            cpu_ms: t0.elapsed().as_secs_f64() * 1e3,
+            during_job: job_before || self.snapshot.id != snapshot_before,
+        }
+    }
+
+    /// Runs the panel's UI on the pen's events over the plan as it is before this
+    /// frame's commands; keeps its texture changes for the next drawn frame.
+    fn run_panel(
+        &mut self,
+        input: &crate::interact::InputFrame,
+        events: &[crate::interact::PanelEvent],
+    ) -> (Vec<Command>, egui::FullOutput) {
         let regions = self.regions();
         let colors: Vec<[f32; 4]> = (0..regions.len()).map(region_color).collect();
         let model = PanelModel {
@@ -386,15 +486,7 @@ impl Client {
             preview: self.preview.as_ref(),
             undo_redo: self.history.can_undo_redo(),
         };
-        let (commands, mut ui_out) = self.panel.run(input.t, &upd.panel_events, &model);
-        let tip = input.pen.map(|p| {
-            let m = wfm.inverse_point(p.position);
-            [m.x as f64, m.y as f64, m.z as f64]
-        });
-        for c in commands {
-            self.command(c, tip);
-        }
-        self.sync_jobs(input.t);
+        let (commands, mut ui_out) = self.panel.run(input.t, events, &model);
         let delta = &mut ui_out.textures_delta;
         self.textures_set.extend(
             delta
@@ -403,12 +495,38 @@ impl Client {
                 .flat_map(|(id, ds)| ds.into_iter().map(move |d| (id, d))),
         );
         self.textures_free.extend(delta.free.drain());
-        let (scene, region_keys) = self.scene(input, geometry.as_ref(), &regions, ui_out, submit);
-        FrameOut {
-            scene,
-            region_keys,
-            cpu_ms: t0.elapsed().as_secs_f64() * 1e3,
+        (commands, ui_out)
+    }
+
+    /// The input with every device whose pose is unusable in mesh space (not finite
+    /// once mapped into millimetres) treated as untracked; logged once.
+    fn usable_input(&mut self, input: &crate::interact::InputFrame) -> crate::interact::InputFrame {
+        let wfm = self.world_from_mesh;
+        let ok = |p: &Pose| wfm.inverse_point(p.position).is_finite() && p.orientation.is_finite();
+        let mut out = input.clone();
+        let mut dropped = false;
+        for d in [&mut out.head, &mut out.pen, &mut out.panel] {
+            if d.as_ref().is_some_and(|p| !ok(p)) {
+                *d = None;
+                dropped = true;
+            }
         }
+        for e in &mut out.edges {
+            if e.pen.as_ref().is_some_and(|p| !ok(p)) {
+                e.pen = None;
+                dropped = true;
+            }
+        }
+        if dropped && !self.warned_pose {
+            self.warned_pose = true;
+            let msg = format!(
+                "t = {:.3} s: a device pose is outside the usable range (not finite in mesh millimetres); it counts as untracked",
+                input.t
+            );
+            tracing::warn!("{msg}");
+            self.log.push(msg);
+        }
+        out
     }
 
     fn mesh_pose(&self, p: &Pose) -> glam::Mat4 {
@@ -548,7 +666,10 @@ impl Client {
                 ui: Arc::new(ui),
             }
         });
-        let cache = self.organ.as_ref().expect("just built");
+        let cache = self
+            .organ
+            .as_ref()
+            .expect("the organ cache is filled above");
         let scene = Scene {
             organ: cache.organ.clone(),
             styles: cache.styles.clone(),

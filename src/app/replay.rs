@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::client::Client;
+use super::client::{Client, FrameOut};
 use crate::interact::pose_file::PoseFileSource;
 use crate::interact::PoseSource;
 use crate::render::{decode_region_id, RenderError, Renderer};
@@ -29,6 +29,38 @@ pub enum ReplayError {
     /// A job never finished.
     #[error("a partition job has not finished in {0} s; the session cannot go on")]
     JobTimeout(u64),
+    /// The frame rate or the session's length cannot be replayed.
+    #[error("{0}")]
+    Timing(String),
+}
+
+/// Session frames a replay makes at most (about 9 hours at 30 frames per second).
+pub const MAX_REPLAY_FRAMES: u64 = 1_000_000;
+/// Highest frame rate a replay takes (frames per session second).
+pub const MAX_FPS: f64 = 1000.0;
+
+/// Checks a replay's frame rate: finite, above 0 and at most [`MAX_FPS`].
+pub fn check_fps(fps: f64) -> Result<f64, String> {
+    if fps.is_finite() && fps > 0.0 && fps <= MAX_FPS {
+        Ok(fps)
+    } else {
+        Err(format!(
+            "frame rate {fps}: expected a number of frames per second above 0 and at most {MAX_FPS}"
+        ))
+    }
+}
+
+/// The session frames a replay of `duration` seconds at `fps` makes, or why it is
+/// refused.
+pub fn frame_count(duration: f64, fps: f64) -> Result<u64, String> {
+    let fps = check_fps(fps)?;
+    let frames = (duration * fps).ceil() + 1.0;
+    if frames > MAX_REPLAY_FRAMES as f64 {
+        return Err(format!(
+            "the session spans {duration} s: {frames:.0} frames at {fps} frames per second, more than the {MAX_REPLAY_FRAMES} a replay makes; give a lower --fps or a shorter pose file"
+        ));
+    }
+    Ok(frames as u64)
 }
 
 /// How to replay.
@@ -125,104 +157,151 @@ pub struct ReplayOutcome {
     pub preview_ms: Percentiles,
 }
 
+/// Frame times collected during a replay.
+#[derive(Default)]
+struct Clock {
+    idle: Vec<f64>,
+    busy: Vec<f64>,
+    hold_frames: u64,
+}
+
+impl Clock {
+    fn record(&mut self, out: &FrameOut) {
+        if out.during_job {
+            self.busy.push(out.cpu_ms);
+        } else {
+            self.idle.push(out.cpu_ms);
+        }
+    }
+
+    /// Holds the session clock at `t` (frames with no new input) until the client is
+    /// settled: its snapshot is the plan's and no job runs.
+    fn hold(
+        &mut self,
+        client: &mut Client,
+        source: &mut PoseFileSource,
+        t: f64,
+    ) -> Result<(), ReplayError> {
+        let max_hold = Duration::from_secs(600);
+        let start = Instant::now();
+        while !(client.jobs_pending() == 0 && client.up_to_date()) {
+            let out = client.frame(&source.frame(t), false);
+            self.record(&out);
+            self.hold_frames += 1;
+            if start.elapsed() > max_hold {
+                return Err(ReplayError::JobTimeout(max_hold.as_secs()));
+            }
+            std::thread::sleep(Duration::from_millis(4));
+        }
+        Ok(())
+    }
+}
+
 /// Replays `source` through `client`, drawing with `renderer` (none: the client runs
-/// and builds its scenes, nothing is drawn). Errors are the renderer's.
+/// and builds its scenes, nothing is drawn). The replay ends with the client settled
+/// (every job the session started has finished), so the plan and the snapshot that
+/// the caller reports agree; the last frame is drawn after that. Errors: the
+/// renderer's, a job that never ends, or a frame rate or session length that cannot
+/// be replayed ([`frame_count`]).
 pub fn replay(
+    client: &mut Client,
+    source: &mut PoseFileSource,
+    renderer: Option<&mut Renderer>,
+    opts: &ReplayOptions,
+) -> Result<ReplayOutcome, ReplayError> {
+    replay_with(client, source, renderer, opts, &mut |_, _| {})
+}
+
+/// [`replay`], calling `observe` with the client and the result of every session
+/// frame (and of the final frame after the client settled), for tests that check
+/// each frame's scene against the client's state.
+pub fn replay_with(
     client: &mut Client,
     source: &mut PoseFileSource,
     mut renderer: Option<&mut Renderer>,
     opts: &ReplayOptions,
+    observe: &mut dyn FnMut(&Client, &FrameOut),
 ) -> Result<ReplayOutcome, ReplayError> {
     let t0 = source.file().samples[0].t;
-    let end = source.end_time().unwrap_or(t0);
+    let frames = frame_count(source.file().duration(), opts.fps).map_err(ReplayError::Timing)?;
     let dt = 1.0 / opts.fps;
-    let (mut idle, mut busy) = (Vec::new(), Vec::new());
+    let mut clock = Clock::default();
     let mut drawn = Vec::new();
-    let mut hold_frames = 0u64;
-    let mut step = 0u64;
-    let mut t_prev = f64::NEG_INFINITY;
-    let max_hold = Duration::from_secs(600);
-    loop {
+    let mut t_prev = t0;
+    for step in 0..frames {
         let t = t0 + step as f64 * dt;
-        let last = t >= end;
-        let sync_due = last || source.next_sync_after(t_prev).is_some_and(|e| e <= t);
-        if sync_due && !client.up_to_date() {
-            // Hold the clock: draw a frame at the previous time (no new edges).
-            let hold_start = Instant::now();
-            loop {
-                let input = source.frame(t_prev.max(t0));
-                let busy_now = client.jobs_pending() > 0;
-                let out = client.frame(&input, false);
-                if busy_now {
-                    busy.push(out.cpu_ms);
-                }
-                hold_frames += 1;
-                if client.jobs_pending() == 0 && client.up_to_date() {
-                    break;
-                }
-                if hold_start.elapsed() > max_hold {
-                    return Err(ReplayError::JobTimeout(max_hold.as_secs()));
-                }
-                std::thread::sleep(Duration::from_millis(4));
+        let last = step + 1 == frames;
+        if last || source.next_sync_after(t_prev).is_some_and(|e| e <= t) {
+            clock.hold(client, source, t_prev)?;
+        }
+        let draw = opts.every > 0 && step % opts.every == 0;
+        // The last frame is drawn once the client has settled (below).
+        let out = client.frame(&source.frame(t), draw && !last && renderer.is_some());
+        clock.record(&out);
+        observe(client, &out);
+        if draw && !last {
+            if let Some(r) = renderer.as_deref_mut() {
+                drawn.push(draw_frame(r, client, &out, step, t, opts)?);
             }
         }
-        let draw = last || (opts.every > 0 && step % opts.every == 0);
-        let busy_now = client.jobs_pending() > 0;
-        let input = source.frame(t);
-        let out = client.frame(&input, draw && renderer.is_some());
-        if busy_now {
-            busy.push(out.cpu_ms);
-        } else {
-            idle.push(out.cpu_ms);
-        }
-        if draw {
+        if last {
+            clock.hold(client, source, t)?;
+            let out = client.frame(&source.frame(t), renderer.is_some());
+            clock.record(&out);
+            observe(client, &out);
             if let Some(r) = renderer.as_deref_mut() {
-                let frame = r.render_offscreen(&out.scene, opts.size.0, opts.size.1)?;
-                let file = match &opts.out {
-                    Some(dir) => {
-                        let name = format!("frame_{step:05}.png");
-                        frame.save_png(dir.join(&name))?;
-                        Some(name)
-                    }
-                    None => None,
-                };
-                let regions = client.regions();
-                let mut region_pixels = BTreeMap::new();
-                for (id, n) in frame.id_histogram() {
-                    if let Some(i) = decode_region_id(id) {
-                        if let Some(r) = regions.get(i as usize) {
-                            region_pixels.insert(display_name(&r.name), n);
-                        }
-                    }
-                }
-                drawn.push(DrawnFrame {
-                    frame: step,
-                    t,
-                    file,
-                    region_pixels,
-                    hidden: regions
-                        .iter()
-                        .filter(|r| r.visibility == crate::plan::Visibility::Hidden)
-                        .map(|r| display_name(&r.name))
-                        .collect(),
-                });
+                drawn.push(draw_frame(r, client, &out, step, t, opts)?);
             }
         }
         t_prev = t;
-        step += 1;
-        if last {
-            break;
-        }
     }
     Ok(ReplayOutcome {
-        frames: step,
-        hold_frames,
+        frames,
+        hold_frames: clock.hold_frames,
         drawn,
         frame_times_ms: FrameTimes {
-            idle: Percentiles::of(idle),
-            busy: Percentiles::of(busy),
+            idle: Percentiles::of(clock.idle),
+            busy: Percentiles::of(clock.busy),
         },
         preview_ms: Percentiles::of(client.preview_ms.clone()),
+    })
+}
+
+/// Draws a frame's scene, writes its PNG when asked, and counts its regions' pixels.
+fn draw_frame(
+    r: &mut Renderer,
+    client: &Client,
+    out: &FrameOut,
+    step: u64,
+    t: f64,
+    opts: &ReplayOptions,
+) -> Result<DrawnFrame, ReplayError> {
+    let frame = r.render_offscreen(&out.scene, opts.size.0, opts.size.1)?;
+    let file = match &opts.out {
+        Some(dir) => {
+            let name = format!("frame_{step:05}.png");
+            frame.save_png(dir.join(&name))?;
+            Some(name)
+        }
+        None => None,
+    };
+    let regions = client.regions();
+    let mut region_pixels = BTreeMap::new();
+    for (id, n) in frame.id_histogram() {
+        if let Some(r) = decode_region_id(id).and_then(|i| regions.get(i as usize)) {
+            region_pixels.insert(display_name(&r.name), n);
+        }
+    }
+    Ok(DrawnFrame {
+        frame: step,
+        t,
+        file,
+        region_pixels,
+        hidden: regions
+            .iter()
+            .filter(|r| r.visibility == crate::plan::Visibility::Hidden)
+            .map(|r| display_name(&r.name))
+            .collect(),
     })
 }
 
@@ -233,4 +312,35 @@ pub fn display_name(name: &str) -> String {
     } else {
         name.into()
     }
+}
+
+/// The plan as reports give it: operations with their exact `--op` forms and
+/// strategies, the strategies, the active one and the tool being placed.
+pub fn plan_json(plan: &crate::plan::Plan) -> serde_json::Value {
+    serde_json::json!({
+        "operations": plan.ops.iter().map(|o| serde_json::json!({
+            "tool": o.tool,
+            "op": o.tool.cli_string(),
+            "strategy": o.strategy,
+        })).collect::<Vec<_>>(),
+        "strategies": plan.strategies,
+        "active": plan.active,
+        "pending": plan.pending,
+        "visibility": plan.visibility,
+    })
+}
+
+/// The current view as reports give it: its regions with their figures and
+/// visibility, and the volumes table.
+pub fn view_json(client: &Client) -> serde_json::Value {
+    serde_json::json!({
+        "regions": client.regions().iter().map(|r| serde_json::json!({
+            "name": display_name(&r.name),
+            "tets": r.tets,
+            "volume": r.volume,
+            "tumour_volume": r.tumour_volume,
+            "visibility": r.visibility,
+        })).collect::<Vec<_>>(),
+        "volumes": client.volumes(),
+    })
 }

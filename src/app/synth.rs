@@ -83,6 +83,7 @@ impl Robot {
             panel: Some(self.panel),
             buttons: self.buttons,
             edges,
+            commands: Vec::new(),
         };
         self.client.frame(&input, false);
         self.samples.push(Sample {
@@ -92,6 +93,7 @@ impl Robot {
             panel: Some(self.panel),
             buttons: self.buttons,
             sync: std::mem::take(&mut self.sync_next),
+            commands: Vec::new(),
         });
         self.prev = self.buttons;
         self.step += 1;
@@ -145,6 +147,7 @@ impl Robot {
                 panel: Some(self.panel),
                 buttons: self.buttons,
                 edges: Vec::new(),
+                commands: Vec::new(),
             };
             self.client.frame(&input, false);
         }

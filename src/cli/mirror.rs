@@ -14,7 +14,7 @@ use resect::interact::panel::Command;
 use resect::interact::pose_file::{Header, PoseWriter, Sample};
 use resect::interact::ToolKind;
 use resect::partition::region::RegionSet;
-use resect::plan::{Plan, PlanOp, Visibility};
+use resect::plan::{Plan, Visibility};
 use resect::render::{self, Scene};
 
 use super::render::{load_scene_base, renderer_options, SceneArgs};
@@ -27,6 +27,10 @@ pub struct MirrorArgs {
     /// Close after this many frames (for scripted runs).
     #[arg(long)]
     pub frames: Option<u64>,
+    /// On closing, wait for running jobs and write the plan and the view here (JSON,
+    /// the `plan` and `view` of a replay's report).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
 }
 
 /// Arguments of `resect record`.
@@ -52,6 +56,8 @@ struct Mirror {
     last_t: f64,
     /// `--hide` / `--ghost` sets, applied once the first partition is in.
     initial: Option<(RegionSet, RegionSet)>,
+    /// The client was settled at the previous frame.
+    settled: bool,
     error: Option<std::io::Error>,
 }
 
@@ -64,6 +70,21 @@ impl render::SceneProvider for Mirror {
         self.emu.set_focus(self.client.pending_focus());
         let t = self.start.elapsed().as_secs_f64().max(self.last_t + 1e-6);
         self.last_t = t;
+        // Settled now (a job's result taken up) after a job ran: the recorded sample
+        // is a sync point, so a replay meets the same plan and snapshot here.
+        let settled = self.client.poll_settled();
+        let sync = settled && !self.settled;
+        self.settled = settled;
+        if settled {
+            if let Some((hide, ghost)) = self.initial.take() {
+                for (set, mode) in [(hide, Visibility::Hidden), (ghost, Visibility::Ghosted)] {
+                    let keys = self.client.keys_where(|c| set.contains(c));
+                    if !keys.is_empty() {
+                        self.emu.command(Command::SetVisibilityMany { keys, mode });
+                    }
+                }
+            }
+        }
         let input = self.emu.frame(t);
         if let Some(w) = &mut self.writer {
             let s = Sample {
@@ -72,7 +93,8 @@ impl render::SceneProvider for Mirror {
                 pen: input.pen,
                 panel: input.panel,
                 buttons: input.buttons,
-                sync: false,
+                sync,
+                commands: input.commands.clone(),
             };
             if let Err(e) = w.push(&s) {
                 self.error = Some(e);
@@ -80,14 +102,6 @@ impl render::SceneProvider for Mirror {
         }
         let out = self.client.frame(&input, true);
         self.scene = out.scene;
-        if self.client.up_to_date() {
-            if let Some((hide, ghost)) = self.initial.take() {
-                self.client
-                    .set_visibility_where(|c| hide.contains(c), Visibility::Hidden);
-                self.client
-                    .set_visibility_where(|c| ghost.contains(c), Visibility::Ghosted);
-            }
-        }
         Some(&self.scene)
     }
 
@@ -136,7 +150,8 @@ impl render::SceneProvider for Mirror {
                     _ => None,
                 };
                 if let Some(c) = cmd {
-                    self.client.command(c, None);
+                    // With the next frame's input, so a recording carries it.
+                    self.emu.command(c);
                 }
             }
             _ => {}
@@ -152,16 +167,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         .iter()
         .map(|s| resect::partition::Tool::parse(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let plan = Plan {
-        ops: tools
-            .into_iter()
-            .map(|tool| PlanOp {
-                tool,
-                strategy: None,
-            })
-            .collect(),
-        ..Plan::default()
-    };
+    let plan = Plan::from_tools(tools)?;
     let mesh_spec = match &a.scene.mesh {
         Some(p) => p.display().to_string(),
         None => format!("phantom:{}", a.scene.phantom_tets),
@@ -193,6 +199,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         writer,
         last_t: -1.0,
         initial: Some((hide, ghost)),
+        settled: false,
         error: None,
     };
     let opts = render::WindowOptions {
@@ -208,12 +215,33 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         w.finish().with_context(|| p.display().to_string())?;
         println!("recorded {} frames to {}", stats.frames, p.display());
     }
+    if let Some(path) = &a.report {
+        write_report(&mut m.client, path)?;
+    }
     println!(
         "mirror: {} frames presented, {} operations in the plan",
         stats.frames,
         m.client.plan().ops.len()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Waits until the client is settled, then writes its plan and view to `path`.
+fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
+    let start = Instant::now();
+    while !client.poll_settled() {
+        anyhow::ensure!(
+            start.elapsed().as_secs() < 600,
+            "a partition job has not finished in 600 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let rep = serde_json::json!({
+        "plan": resect::app::replay::plan_json(client.plan()),
+        "view": resect::app::replay::view_json(client),
+    });
+    std::fs::write(path, serde_json::to_string_pretty(&rep)?)
+        .with_context(|| path.display().to_string())
 }
 
 /// `resect mirror`.

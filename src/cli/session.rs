@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use resect::app::client::{Client, ClientOptions};
-use resect::app::replay::{display_name, replay, ReplayOptions};
+use resect::app::replay::{plan_json, replay, view_json, ReplayOptions};
 use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
 use resect::geom::Tolerances;
 use resect::interact::pose_file::{PoseFile, PoseFileSource};
@@ -27,8 +27,8 @@ pub struct ReplayArgs {
     /// Save every N-th frame as PNG (0: only the last).
     #[arg(long, default_value_t = 30)]
     pub every: u64,
-    /// Session frames per second.
-    #[arg(long, default_value_t = 30.0)]
+    /// Session frames per second (above 0, at most 1000).
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
     pub fps: f64,
     /// Frame size.
     #[arg(long, default_value = "640x480")]
@@ -64,6 +64,13 @@ pub fn base_partition(spec: &str) -> Result<Partition> {
     Ok(Partition::new(mesh, Tolerances::default())?)
 }
 
+fn parse_fps(s: &str) -> std::result::Result<f64, String> {
+    let fps: f64 = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of frames per second"))?;
+    resect::app::replay::check_fps(fps)
+}
+
 fn parse_size(s: &str) -> Result<(u32, u32)> {
     let (w, h) = s
         .split_once('x')
@@ -74,6 +81,19 @@ fn parse_size(s: &str) -> Result<(u32, u32)> {
 /// `resect replay`.
 pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     let file = PoseFile::read(&a.session)?;
+    // The header's operations were checked when the file was read.
+    let seed = file
+        .header
+        .ops
+        .iter()
+        .map(|s| resect::partition::Tool::parse(s))
+        .collect::<Result<Vec<_>, _>>()
+        .with_context(|| format!("{}: header ops", a.session.display()))?;
+    let plan = resect::plan::Plan::from_tools(seed)
+        .with_context(|| format!("{}: header ops", a.session.display()))?;
+    resect::app::replay::frame_count(file.duration(), a.fps)
+        .map_err(anyhow::Error::msg)
+        .with_context(|| a.session.display().to_string())?;
     let spec = a
         .mesh
         .clone()
@@ -94,23 +114,6 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
             validation: Validation::FromEnv,
             ..RendererOptions::default()
         })?)
-    };
-    let seed = file
-        .header
-        .ops
-        .iter()
-        .map(|s| resect::partition::Tool::parse(s))
-        .collect::<Result<Vec<_>, _>>()
-        .with_context(|| format!("{}: header ops", a.session.display()))?;
-    let plan = resect::plan::Plan {
-        ops: seed
-            .into_iter()
-            .map(|tool| resect::plan::PlanOp {
-                tool,
-                strategy: None,
-            })
-            .collect(),
-        ..Default::default()
     };
     let mut client = Client::with_plan(base, plan, ClientOptions::default());
     let mut source = PoseFileSource::new(file);
@@ -134,27 +137,8 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     let snap = client.snapshot().clone();
     let mut rep = report::build(&snap.partition, input, &[("replay".into(), wall * 1e3)]);
     let plan = client.plan();
-    rep["plan"] = serde_json::json!({
-        "operations": plan.ops.iter().map(|o| serde_json::json!({
-            "tool": o.tool,
-            "op": o.tool.cli_string(),
-            "strategy": o.strategy,
-        })).collect::<Vec<_>>(),
-        "strategies": plan.strategies,
-        "active": plan.active,
-        "pending": plan.pending,
-    });
-    let regions = client.regions();
-    rep["view"] = serde_json::json!({
-        "regions": regions.iter().map(|r| serde_json::json!({
-            "name": display_name(&r.name),
-            "tets": r.tets,
-            "volume": r.volume,
-            "tumour_volume": r.tumour_volume,
-            "visibility": r.visibility,
-        })).collect::<Vec<_>>(),
-        "volumes": client.volumes(),
-    });
+    rep["plan"] = plan_json(plan);
+    rep["view"] = view_json(&client);
     rep["session"] = serde_json::json!({
         "file": a.session.display().to_string(),
         "mesh": spec,

@@ -57,6 +57,29 @@ pub fn norm(a: P3) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// Euclidean length without underflow or overflow on the way (scaled by the largest
+/// component): `length([1e-300, 0, 0])` is `1e-300`, where [`norm`] gives 0.
+pub fn length(a: P3) -> f64 {
+    let m = a[0].abs().max(a[1].abs()).max(a[2].abs());
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * norm([a[0] / m, a[1] / m, a[2] / m])
+}
+
+/// The unit vector along `a`, or `None` when `a` is zero or not finite. Scales by the
+/// largest component first, so a tiny vector (`[1e-300, 0, 0]`) whose squared length
+/// underflows still has its direction.
+pub fn unit(a: P3) -> Option<P3> {
+    let m = a[0].abs().max(a[1].abs()).max(a[2].abs());
+    if !(m.is_finite() && m > 0.0) {
+        return None;
+    }
+    let b = [a[0] / m, a[1] / m, a[2] / m];
+    let l = norm(b);
+    Some([b[0] / l, b[1] / l, b[2] / l])
+}
+
 /// Euclidean distance.
 #[inline]
 pub fn dist(a: P3, b: P3) -> f64 {

@@ -14,6 +14,7 @@
 
 use glam::{Quat, Vec3};
 
+use super::command::Command;
 use super::pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, WorldFromMesh};
 
 /// Vertical field of view of the head's camera (degrees), shared with the client's
@@ -73,6 +74,7 @@ pub struct DesktopEmulation {
     buttons: Buttons,
     orbit_from: Option<(f32, f32)>,
     edges: Vec<(Button, bool)>,
+    commands: Vec<Command>,
     focus: Option<Vec3>,
 }
 
@@ -91,6 +93,7 @@ impl Default for DesktopEmulation {
             buttons: Buttons::default(),
             orbit_from: None,
             edges: Vec::new(),
+            commands: Vec::new(),
             focus: None,
         }
     }
@@ -178,8 +181,14 @@ impl DesktopEmulation {
         }
     }
 
-    /// The input of a frame at time `t`: the button edges since the last frame (at
-    /// `t`, with the pen's pose now) and the poses.
+    /// Queues a command given by a key; it goes out with the next frame's input (so
+    /// a recording carries it and the client applies it where the panel's go).
+    pub fn command(&mut self, c: Command) {
+        self.commands.push(c);
+    }
+
+    /// The input of a frame at time `t`: the button edges and commands since the last
+    /// frame (at `t`, with the pen's pose now) and the poses.
     pub fn frame(&mut self, t: f64) -> InputFrame {
         let head = self.head();
         let pen = self.pen();
@@ -200,6 +209,7 @@ impl DesktopEmulation {
             panel: Some(docked_panel(&head)),
             buttons: self.buttons,
             edges,
+            commands: std::mem::take(&mut self.commands),
         }
     }
 }

@@ -6,6 +6,7 @@
 //! (panel pointer events, the moved tool), so tests drive it without a window or GPU.
 #![forbid(unsafe_code)]
 
+pub mod command;
 pub mod desktop;
 #[cfg(feature = "ui")]
 pub mod panel;
@@ -123,6 +124,12 @@ impl Interaction {
     /// Whether a tool is being dragged.
     pub fn grabbing(&self) -> bool {
         self.grab.is_some()
+    }
+
+    /// Ends a drag without a release (a command came first); the tool stays where it
+    /// was last moved. True when a drag was open.
+    pub fn cancel_grab(&mut self) -> bool {
+        self.grab.take().is_some()
     }
 
     /// One frame: button edges first (each at its own time and pen pose), then the

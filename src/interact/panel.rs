@@ -21,35 +21,7 @@ pub const PANEL_PIXELS: (u32, u32) = (500, 360);
 /// Rows of the region list shown at most (the rest are summarised).
 const MAX_ROWS: usize = 8;
 
-/// What the panel asks the client to do.
-#[derive(Clone, Debug, PartialEq)]
-#[non_exhaustive]
-pub enum Command {
-    /// Place a new tool of this kind (replacing one not yet partitioned).
-    AddTool(ToolKind),
-    /// Partition with the placed tool.
-    Partition,
-    /// Remove the placed tool.
-    DiscardTool,
-    /// Show, ghost or hide a region of the view.
-    SetVisibility {
-        /// The region's key in the view.
-        key: u64,
-        /// How to draw it.
-        mode: Visibility,
-    },
-    /// Switch the view to a strategy (`None`: the trunk).
-    SetStrategy(Option<usize>),
-    /// Start a new strategy (and switch to it).
-    NewStrategy,
-    /// Take the last operation out of the plan and hand its tool back to the pen, to
-    /// move it and partition again.
-    EditLast,
-    /// Undo the last change.
-    Undo,
-    /// Redo.
-    Redo,
-}
+pub use super::command::Command;
 
 /// State of the partition jobs, as shown on the panel.
 #[derive(Clone, Debug, Default, PartialEq)]

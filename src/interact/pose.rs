@@ -124,6 +124,9 @@ pub struct InputFrame {
     pub buttons: Buttons,
     /// Edges since the previous request (exclusive) up to `t` (inclusive), in order.
     pub edges: Vec<ButtonEdge>,
+    /// Commands given in the same span other than by the pen on the panel (desktop
+    /// keys, recorded sessions), in order; applied after the panel's.
+    pub commands: Vec<super::command::Command>,
 }
 
 /// Something that reports device poses for a requested time: a pose file, the

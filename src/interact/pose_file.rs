@@ -39,12 +39,19 @@ use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use super::command::Command;
 use super::pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, PoseSource};
+use crate::partition::tool::Tool;
+use crate::partition::MAX_OPS;
 
 /// The `format` value of a pose file's header.
 pub const FORMAT: &str = "resect-poses";
 /// The version this build reads and writes.
 pub const VERSION: u64 = 1;
+/// Largest distance of a tracked device from the world origin, metres. Tracking
+/// spaces are rooms; the bound keeps every later conversion (millimetres, f32
+/// matrices, clip space) finite.
+pub const MAX_POSITION_M: f64 = 1.0e4;
 
 /// A pose file that could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -72,6 +79,7 @@ pub enum PoseFileError {
 
 /// The header of a pose file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Header {
     /// Always [`FORMAT`].
     pub format: String,
@@ -112,7 +120,7 @@ impl Header {
 }
 
 /// One sample.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Sample {
     /// Seconds.
     pub t: f64,
@@ -126,6 +134,9 @@ pub struct Sample {
     pub buttons: Buttons,
     /// The replay waits for running jobs before this sample.
     pub sync: bool,
+    /// Commands given at this sample's time other than by the pen on the panel
+    /// (desktop keys, the command line's `--hide` / `--ghost`), in order.
+    pub commands: Vec<Command>,
 }
 
 /// A parsed pose file.
@@ -150,13 +161,15 @@ impl PoseFile {
         PoseFile::parse(&text, path)
     }
 
-    /// Parses pose-file text; `path` names it in errors.
+    /// Parses pose-file text; `path` names it in errors. A UTF-8 byte-order mark
+    /// before the header is skipped.
     pub fn parse(text: &str, path: &Path) -> Result<PoseFile, PoseFileError> {
         let err = |line: usize, msg: String| PoseFileError::Parse {
             path: path.to_path_buf(),
             line,
             msg,
         };
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
             .lines()
             .enumerate()
@@ -165,57 +178,14 @@ impl PoseFile {
         let (hl, htext) = lines
             .next()
             .ok_or_else(|| err(1, "empty file: expected a header line".into()))?;
-        let hv: Value = serde_json::from_str(htext)
-            .map_err(|e| err(hl, format!("header is not JSON ({e})")))?;
-        if hv.get("format").and_then(Value::as_str) != Some(FORMAT) {
-            return Err(err(
-                hl,
-                format!(
-                    "header format is {}, expected \"{FORMAT}\"",
-                    field(&hv, "format")
-                ),
-            ));
-        }
-        match hv.get("version").and_then(Value::as_u64) {
-            Some(VERSION) => {}
-            _ => {
-                return Err(err(
-                    hl,
-                    format!(
-                        "unsupported version {}, this build reads version {VERSION}",
-                        field(&hv, "version")
-                    ),
-                ))
-            }
-        }
-        let header: Header =
-            serde_json::from_value(hv).map_err(|e| err(hl, format!("header: {e}")))?;
-        if header.units != "m" {
-            return Err(err(
-                hl,
-                format!("units \"{}\", expected \"m\"", header.units),
-            ));
-        }
-        if header.space != "world" {
-            return Err(err(
-                hl,
-                format!("space \"{}\", expected \"world\"", header.space),
-            ));
-        }
-        for d in &header.devices {
-            if !DEVICES.contains(&d.as_str()) {
-                return Err(err(
-                    hl,
-                    format!("unknown device \"{d}\", expected head, pen or panel"),
-                ));
-            }
-        }
+        let hv = strict_json(htext).map_err(|e| err(hl, format!("header is not JSON ({e})")))?;
+        let header = parse_header(hv).map_err(|m| err(hl, m))?;
         let mut samples: Vec<Sample> = Vec::new();
         for (ln, l) in lines {
-            let v: Value = serde_json::from_str(l).map_err(|e| {
+            let v = strict_json(l).map_err(|e| {
                 err(
                     ln,
-                    format!("not a JSON sample ({e}): a truncated line, a missing brace, or a non-number such as NaN?"),
+                    format!("not a JSON sample ({e}): a truncated line, a missing brace, a repeated key, or a non-number such as NaN?"),
                 )
             })?;
             let s = parse_sample(&v, &header.devices).map_err(|m| err(ln, m))?;
@@ -262,6 +232,111 @@ fn field(v: &Value, k: &str) -> String {
     v.get(k).map_or("missing".into(), |x| x.to_string())
 }
 
+/// The header line's checks: format and version first (so an old or foreign file
+/// says so), then every field, no unknown keys, devices listed once, and operations
+/// the plan can hold and parse.
+fn parse_header(hv: Value) -> Result<Header, String> {
+    if hv.get("format").and_then(Value::as_str) != Some(FORMAT) {
+        return Err(format!(
+            "header format is {}, expected \"{FORMAT}\"",
+            field(&hv, "format")
+        ));
+    }
+    if hv.get("version").and_then(Value::as_u64) != Some(VERSION) {
+        return Err(format!(
+            "unsupported version {}, this build reads version {VERSION}",
+            field(&hv, "version")
+        ));
+    }
+    let header: Header = serde_json::from_value(hv).map_err(|e| format!("header: {e}"))?;
+    if header.units != "m" {
+        return Err(format!("units \"{}\", expected \"m\"", header.units));
+    }
+    if header.space != "world" {
+        return Err(format!("space \"{}\", expected \"world\"", header.space));
+    }
+    for (i, d) in header.devices.iter().enumerate() {
+        if !DEVICES.contains(&d.as_str()) {
+            return Err(format!(
+                "unknown device \"{d}\", expected head, pen or panel"
+            ));
+        }
+        if header.devices[..i].contains(d) {
+            return Err(format!("device \"{d}\" is listed twice in \"devices\""));
+        }
+    }
+    if header.ops.len() > MAX_OPS {
+        return Err(format!(
+            "\"ops\" has {} operations; a plan holds at most {MAX_OPS}",
+            header.ops.len()
+        ));
+    }
+    for (k, op) in header.ops.iter().enumerate() {
+        Tool::parse(op).map_err(|e| format!("ops[{k}] \"{op}\": {e}"))?;
+    }
+    Ok(header)
+}
+
+/// Parses one line of JSON, refusing an object with a repeated key (serde_json keeps
+/// the last one silently).
+fn strict_json(text: &str) -> Result<Value, serde_json::Error> {
+    use serde::de::{DeserializeSeed, Error, MapAccess, SeqAccess, Visitor};
+    struct Strict;
+    impl<'de> DeserializeSeed<'de> for Strict {
+        type Value = Value;
+        fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+            d.deserialize_any(Strict)
+        }
+    }
+    impl<'de> Visitor<'de> for Strict {
+        type Value = Value;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("JSON")
+        }
+        fn visit_bool<E>(self, b: bool) -> Result<Value, E> {
+            Ok(Value::Bool(b))
+        }
+        fn visit_i64<E>(self, x: i64) -> Result<Value, E> {
+            Ok(x.into())
+        }
+        fn visit_u64<E>(self, x: u64) -> Result<Value, E> {
+            Ok(x.into())
+        }
+        fn visit_f64<E: Error>(self, x: f64) -> Result<Value, E> {
+            serde_json::Number::from_f64(x)
+                .map(Value::Number)
+                .ok_or_else(|| E::custom(format!("number {x} is out of range")))
+        }
+        fn visit_str<E>(self, s: &str) -> Result<Value, E> {
+            Ok(Value::String(s.to_owned()))
+        }
+        fn visit_unit<E>(self) -> Result<Value, E> {
+            Ok(Value::Null)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<Value, A::Error> {
+            let mut v = Vec::new();
+            while let Some(x) = a.next_element_seed(Strict)? {
+                v.push(x);
+            }
+            Ok(Value::Array(v))
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<Value, A::Error> {
+            let mut m = serde_json::Map::new();
+            while let Some(k) = a.next_key::<String>()? {
+                let x = a.next_value_seed(Strict)?;
+                if m.insert(k.clone(), x).is_some() {
+                    return Err(A::Error::custom(format!("key \"{k}\" appears twice")));
+                }
+            }
+            Ok(Value::Object(m))
+        }
+    }
+    let mut de = serde_json::Deserializer::from_str(text);
+    let v = Strict.deserialize(&mut de)?;
+    de.end()?;
+    Ok(v)
+}
+
 /// `N` finite numbers at key `key` of `v` (named `what.key` in errors).
 fn finite<const N: usize>(v: &Value, what: &str, key: &str) -> Result<[f64; N], String> {
     let x = v
@@ -281,11 +356,32 @@ fn finite<const N: usize>(v: &Value, what: &str, key: &str) -> Result<[f64; N], 
     Ok(out)
 }
 
+/// Refuses keys of an object other than `allowed` (`what` names it in the error).
+fn only_keys(v: &Value, what: &str, allowed: &[&str]) -> Result<(), String> {
+    let obj = v
+        .as_object()
+        .ok_or_else(|| format!("{what}: expected an object, found {v}"))?;
+    match obj.keys().find(|k| !allowed.contains(&k.as_str())) {
+        Some(k) => Err(format!(
+            "{what}: unknown key \"{k}\", expected {}",
+            allowed.join(" or ")
+        )),
+        None => Ok(()),
+    }
+}
+
 fn parse_pose(v: &Value, dev: &str) -> Result<Option<Pose>, String> {
     if v.is_null() {
         return Ok(None);
     }
+    only_keys(v, dev, &["p", "q"])?;
     let p: [f64; 3] = finite(v, dev, "p")?;
+    if let Some(k) = (0..3).find(|&k| p[k].abs() > MAX_POSITION_M) {
+        return Err(format!(
+            "{dev}.p[{k}] = {}: expected a position within ±{MAX_POSITION_M} m of the origin",
+            p[k]
+        ));
+    }
     let q: [f64; 4] = finite(v, dev, "q")?;
     let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
     if (n - 1.0).abs() > 1e-3 {
@@ -297,6 +393,21 @@ fn parse_pose(v: &Value, dev: &str) -> Result<Option<Pose>, String> {
         Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32),
         Quat::from_xyzw(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32).normalize(),
     )))
+}
+
+fn parse_buttons(b: &Value) -> Result<Buttons, String> {
+    only_keys(b, "buttons", &["tip", "secondary"])?;
+    let flag = |name: &str| -> Result<bool, String> {
+        match b.get(name) {
+            None => Ok(false),
+            Some(Value::Bool(x)) => Ok(*x),
+            Some(x) => Err(format!("buttons.{name}: expected true or false, found {x}")),
+        }
+    };
+    Ok(Buttons {
+        tip: flag("tip")?,
+        secondary: flag("secondary")?,
+    })
 }
 
 fn parse_sample(v: &Value, devices: &[String]) -> Result<Sample, String> {
@@ -315,11 +426,17 @@ fn parse_sample(v: &Value, devices: &[String]) -> Result<Sample, String> {
     };
     for (k, x) in obj {
         match k.as_str() {
-            "t" | "buttons" => {}
+            "t" => {}
+            "buttons" => s.buttons = parse_buttons(x)?,
             "sync" => {
                 s.sync = x
                     .as_bool()
                     .ok_or_else(|| format!("\"sync\": expected true or false, found {x}"))?
+            }
+            "commands" => {
+                s.commands = serde_json::from_value(x.clone()).map_err(|e| {
+                    format!("\"commands\": {e} (expected an array of commands such as \"undo\" or {{\"add_tool\":\"sphere\"}})")
+                })?
             }
             d if DEVICES.contains(&d) => {
                 if !devices.iter().any(|h| h == d) {
@@ -332,21 +449,8 @@ fn parse_sample(v: &Value, devices: &[String]) -> Result<Sample, String> {
                     _ => s.panel = pose,
                 }
             }
-            other => return Err(format!("unknown key \"{other}\" in a sample")),
+            other => return Err(format!("unknown key \"{other}\" in a sample, expected t, head, pen, panel, buttons, sync or commands")),
         }
-    }
-    if let Some(b) = obj.get("buttons") {
-        let flag = |name: &str| -> Result<bool, String> {
-            match b.get(name) {
-                None => Ok(false),
-                Some(Value::Bool(x)) => Ok(*x),
-                Some(x) => Err(format!("buttons.{name}: expected true or false, found {x}")),
-            }
-        };
-        s.buttons = Buttons {
-            tip: flag("tip")?,
-            secondary: flag("secondary")?,
-        };
     }
     Ok(s)
 }
@@ -391,6 +495,9 @@ impl PoseWriter {
         });
         if s.sync {
             v["sync"] = Value::Bool(true);
+        }
+        if !s.commands.is_empty() {
+            v["commands"] = serde_json::to_value(&s.commands).expect("commands serialize");
         }
         writeln!(self.out, "{v}")
     }
@@ -458,12 +565,14 @@ impl PoseSource for PoseFileSource {
     fn frame(&mut self, t: f64) -> InputFrame {
         let s = &self.file.samples;
         let mut edges = Vec::new();
+        let mut commands = Vec::new();
         let from = self.last_t.unwrap_or(f64::NEG_INFINITY);
         let start = s.partition_point(|x| x.t <= from);
         for i in start..s.len() {
             if s[i].t > t {
                 break;
             }
+            commands.extend(s[i].commands.iter().cloned());
             let prev = if i == 0 {
                 Buttons::default()
             } else {
@@ -497,6 +606,7 @@ impl PoseSource for PoseFileSource {
             panel: self.device_at(t, |x| x.panel),
             buttons,
             edges,
+            commands,
         }
     }
 
@@ -567,6 +677,42 @@ mod tests {
         let g = PoseFile::read(&path).unwrap();
         assert_eq!(f, g);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn commands_round_trip_and_reach_the_frame_once() {
+        let mut f = parse(&format!("{S0}\n{S1}\n")).unwrap();
+        f.samples[1].commands = vec![
+            Command::Undo,
+            Command::AddTool(crate::interact::ToolKind::Sphere),
+            Command::SetVisibilityMany {
+                keys: vec![1, 3],
+                mode: crate::plan::Visibility::Hidden,
+            },
+        ];
+        let dir = std::env::temp_dir().join(format!("resect-cmds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.poses");
+        f.write(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.contains(r#""commands":["undo",{"add_tool":"sphere"}"#),
+            "{text}"
+        );
+        let g = PoseFile::read(&path).unwrap();
+        assert_eq!(f, g);
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut src = PoseFileSource::new(g);
+        assert!(src.frame(0.5).commands.is_empty());
+        assert_eq!(src.frame(1.5).commands, f.samples[1].commands);
+        assert!(src.frame(2.0).commands.is_empty());
+        let m = msg(parse(
+            &S0.replace("\"buttons\"", "\"commands\":[\"jump\"],\"buttons\""),
+        ));
+        assert!(
+            m.contains("s.poses:2: \"commands\"") && m.contains("unknown variant"),
+            "{m}"
+        );
     }
 
     #[test]

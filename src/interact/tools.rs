@@ -11,7 +11,8 @@ use crate::partition::tool::Tool;
 pub const HOVER_MM: f64 = 6.0;
 
 /// Which tool a palette button makes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ToolKind {
     /// A cutting plane.
     Plane,
@@ -187,6 +188,8 @@ pub struct Grab {
     pub pen_from_tool: (DVec3, DQuat),
     /// Scale mode (secondary button held): the tip's distance from the centre then.
     pub scale_from: Option<f64>,
+    /// `mesh_from_pen` at the grab.
+    pub mesh_from_pen_at_grab: (DVec3, DQuat),
 }
 
 impl Grab {
@@ -196,6 +199,7 @@ impl Grab {
         let (po, pr) = mesh_from_pen;
         let inv = pr.inverse();
         Grab {
+            mesh_from_pen_at_grab: mesh_from_pen,
             start: tool.clone(),
             pen_from_tool: (inv * (o - po), inv * r),
             scale_from: scale_mode.then(|| (po - o).length().max(1e-6)),
@@ -206,6 +210,11 @@ impl Grab {
     /// scale mode scaled by the ratio of the tip's distances from the centre.
     pub fn follow(&self, mesh_from_pen: (DVec3, DQuat)) -> Tool {
         let (po, pr) = mesh_from_pen;
+        if mesh_from_pen == self.mesh_from_pen_at_grab {
+            // A tap: the tool stays bit for bit where it was (the rigid product
+            // below rounds), so a grab that did not move changes nothing.
+            return self.start.clone();
+        }
         match self.scale_from {
             Some(d0) => {
                 let (o, _) = tool_frame(&self.start);

@@ -119,6 +119,8 @@ pub enum Reply {
         request: u64,
         /// Index of the operation that failed.
         op: usize,
+        /// Its tool (so the client can tell whether its plan still has it there).
+        tool: Tool,
         /// Why.
         error: String,
         /// The result of the operations before `op`.
@@ -139,11 +141,26 @@ struct PreviewRequest {
     snapshot: Arc<Snapshot>,
 }
 
+/// A test hook that fails operations on the worker: given an operation's index and
+/// tool, `Some(message)` makes it fail with that message before it is applied.
+pub type FaultHook = Arc<dyn Fn(usize, &Tool) -> Option<String> + Send + Sync>;
+
 /// Options of the job threads.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Default)]
 pub struct JobOptions {
     /// Threads of the worker's rayon pool (default: cores − 1, at least 1).
     pub threads: Option<usize>,
+    /// Fails chosen operations (fault-injection tests; `None` in the client).
+    pub fault: Option<FaultHook>,
+}
+
+impl std::fmt::Debug for JobOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("JobOptions")
+            .field("threads", &self.threads)
+            .field("fault", &self.fault.as_ref().map(|_| "set"))
+            .finish()
+    }
 }
 
 /// The job threads and their channels.
@@ -170,6 +187,7 @@ impl Jobs {
         });
         let worker = {
             let (base, tx, pending) = (base.clone(), reply_tx.clone(), pending.clone());
+            let fault = options.fault.clone();
             std::thread::Builder::new()
                 .name("resect-partition".into())
                 .spawn(move || {
@@ -178,7 +196,7 @@ impl Jobs {
                         .thread_name(|i| format!("resect-partition-{i}"))
                         .build()
                         .expect("a rayon pool with at least one thread starts");
-                    let mut cache = PrefixCache::new(base);
+                    let mut cache = PrefixCache::new(base, fault);
                     for req in partition_rx {
                         let last = pool.install(|| cache.run(&req, &tx));
                         // Not pending any more once its result can be seen.
@@ -262,13 +280,15 @@ impl Drop for Jobs {
 struct PrefixCache {
     slots: Vec<Option<Arc<Snapshot>>>,
     next_id: u64,
+    fault: Option<FaultHook>,
 }
 
 impl PrefixCache {
-    fn new(base: Arc<Snapshot>) -> PrefixCache {
+    fn new(base: Arc<Snapshot>, fault: Option<FaultHook>) -> PrefixCache {
         PrefixCache {
             slots: vec![Some(base)],
             next_id: 1,
+            fault,
         }
     }
 
@@ -304,15 +324,18 @@ impl PrefixCache {
         }
         // Later prefixes belong to another branch of the plan now.
         self.slots.truncate(start + 1);
-        let mut part = (*snap.partition).clone();
+        let mut done = snap;
+        let mut part = (*done.partition).clone();
         for (k, tool) in req.tools.iter().enumerate().skip(start) {
-            if let Err(e) = part.apply(tool) {
-                let partial = self.keep(k, req.id, part, t0);
+            if let Err(e) = self.apply(&mut part, k, tool) {
+                // `part` may hold half of the failed operation: the reply carries the
+                // last completed prefix, the only kind of snapshot ever cached.
                 return Reply::Failed {
                     request: req.id,
                     op: k,
-                    error: e.to_string(),
-                    snapshot: partial,
+                    tool: tool.clone(),
+                    error: e,
+                    snapshot: done,
                 };
             }
             let _ = tx.send(Reply::Progress {
@@ -322,7 +345,7 @@ impl PrefixCache {
             });
             if k + 1 < total {
                 // Keep the intermediate prefix too: undo returns to it instantly.
-                self.keep(k + 1, req.id, part.clone(), t0);
+                done = self.keep(k + 1, req.id, part.clone(), t0);
             }
         }
         let snapshot = self.keep(total, req.id, part, t0);
@@ -330,6 +353,15 @@ impl PrefixCache {
             request: req.id,
             snapshot,
         }
+    }
+
+    /// Applies operation `k` (its tool) to `part`, or says why not; the fault hook,
+    /// when set, can fail it first.
+    fn apply(&self, part: &mut Partition, k: usize, tool: &Tool) -> Result<(), String> {
+        if let Some(msg) = self.fault.as_ref().and_then(|f| f(k, tool)) {
+            return Err(msg);
+        }
+        part.apply(tool).map(|_| ()).map_err(|e| e.to_string())
     }
 
     /// Stores the snapshot of the first `len` tools.
@@ -502,21 +534,26 @@ mod tests {
     fn a_failing_operation_returns_the_prefix_and_an_error() {
         let mesh = box_mesh([2, 2, 2], [0.0; 3], [1.0; 3]);
         let base = Partition::new(mesh, Tolerances::default()).unwrap();
-        let (mut jobs, _) = Jobs::start(base, JobOptions { threads: Some(1) });
+        let options = JobOptions {
+            threads: Some(1),
+            ..JobOptions::default()
+        };
+        let (mut jobs, _) = Jobs::start(base, options);
         let bad = Tool::Sphere {
             center: [0.5; 3],
             radius: -1.0,
         };
-        let id = jobs.request_partition(vec![plane(0.5), bad]);
+        let id = jobs.request_partition(vec![plane(0.5), bad.clone()]);
         loop {
             match jobs.wait(Duration::from_secs(60)).unwrap() {
                 Reply::Failed {
                     request,
                     op,
+                    tool,
                     error,
                     snapshot,
                 } => {
-                    assert_eq!((request, op), (id, 1));
+                    assert_eq!((request, op, tool), (id, 1, bad.clone()));
                     assert!(error.contains("radius"), "{error}");
                     assert_eq!(snapshot.partition.ops.len(), 1);
                     break;
@@ -525,6 +562,38 @@ mod tests {
                 _ => {}
             }
         }
+    }
+
+    #[test]
+    fn a_failure_replies_with_the_completed_prefix_that_is_cached() {
+        let mesh = box_mesh([3, 3, 3], [0.0; 3], [1.0; 3]);
+        let base = Partition::new(mesh, Tolerances::default()).unwrap();
+        let options = JobOptions {
+            threads: Some(1),
+            fault: Some(Arc::new(|k, _| (k == 2).then(|| "injected".to_string()))),
+        };
+        let (mut jobs, _) = Jobs::start(base, options);
+        let id = jobs.request_partition(vec![plane(0.3), plane(0.6), plane(0.9)]);
+        let failed = loop {
+            match jobs.wait(Duration::from_secs(60)).unwrap() {
+                Reply::Failed {
+                    request,
+                    op,
+                    snapshot,
+                    ..
+                } => {
+                    assert_eq!((request, op), (id, 2));
+                    break snapshot;
+                }
+                Reply::Done { .. } => panic!("must fail"),
+                _ => {}
+            }
+        };
+        assert_eq!(failed.tools(), vec![plane(0.3), plane(0.6)]);
+        // The same two operations again come from the cache: the very snapshot.
+        let again = jobs.request_partition(vec![plane(0.3), plane(0.6)]);
+        let done = wait_done(&jobs, again);
+        assert!(Arc::ptr_eq(&done, &failed));
     }
 
     #[test]

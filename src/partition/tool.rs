@@ -7,7 +7,7 @@
 
 use super::shape::{self, Shape};
 use super::PartitionError;
-use crate::geom::predicates::{self, orient, Sign};
+use crate::geom::predicates::{orient, Sign};
 use crate::geom::{add, cross, dot, norm, scale, sub, Aabb, P3};
 use serde::{Deserialize, Serialize};
 
@@ -50,6 +50,23 @@ pub enum Tool {
         /// Radius (> 0).
         radius: f64,
     },
+}
+
+/// Largest magnitude of a tool's coordinates and sizes (mesh units; 10⁹ km in
+/// millimetres). With mesh coordinates within [`crate::geom::predicates::MAX_COORD`], every
+/// value computed from a tool in this range stays finite.
+pub const TOOL_MAX: f64 = 1.0e12;
+/// Smallest radius or cylinder length a tool may have (mesh units; a nanometre in
+/// millimetres).
+pub const TOOL_MIN_LENGTH: f64 = 1.0e-6;
+
+/// A number for messages: three decimals, or scientific form when that would hide it.
+fn short(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x:.3}")
+    }
 }
 
 fn count_error(s: &str, kind: &str, want: &str, found: usize) -> PartitionError {
@@ -177,23 +194,27 @@ impl Tool {
 
     /// Short human-readable description.
     pub fn describe(&self) -> String {
+        let v = |p: &[f64]| p.iter().map(|&x| short(x)).collect::<Vec<_>>().join(", ");
         match self {
-            Tool::Plane { point, normal } => format!(
-                "plane through ({:.3}, {:.3}, {:.3}) normal ({:.3}, {:.3}, {:.3})",
-                point[0], point[1], point[2], normal[0], normal[1], normal[2]
+            Tool::Plane { point, normal } => {
+                format!("plane through ({}) normal ({})", v(point), v(normal))
+            }
+            Tool::Sphere { center, radius } => {
+                format!("sphere centre ({}) radius {}", v(center), short(*radius))
+            }
+            Tool::Ellipsoid {
+                center,
+                radii,
+                rotation,
+            } => format!(
+                "ellipsoid centre ({}) radii ({}) rotation ({})",
+                v(center),
+                v(radii),
+                v(rotation)
             ),
-            Tool::Sphere { center: c, radius } => format!(
-                "sphere centre ({:.3}, {:.3}, {:.3}) radius {:.3}",
-                c[0], c[1], c[2], radius
-            ),
-            Tool::Ellipsoid { center: c, radii: r, rotation: q } => format!(
-                "ellipsoid centre ({:.3}, {:.3}, {:.3}) radii ({:.3}, {:.3}, {:.3}) rotation ({:.3}, {:.3}, {:.3}, {:.3})",
-                c[0], c[1], c[2], r[0], r[1], r[2], q[0], q[1], q[2], q[3]
-            ),
-            Tool::Cylinder { a, b, radius } => format!(
-                "cylinder ({:.3}, {:.3}, {:.3}) → ({:.3}, {:.3}, {:.3}) radius {:.3}",
-                a[0], a[1], a[2], b[0], b[1], b[2], radius
-            ),
+            Tool::Cylinder { a, b, radius } => {
+                format!("cylinder ({}) → ({}) radius {}", v(a), v(b), short(*radius))
+            }
         }
     }
 
@@ -216,68 +237,90 @@ impl Tool {
         }
     }
 
-    /// Rejects NaN/inf and degenerate parameters.
+    /// Rejects parameters outside each tool's domain (see [`TOOL_MAX`] and
+    /// [`TOOL_MIN_LENGTH`]): NaN or infinity, coordinates beyond ±[`TOOL_MAX`],
+    /// lengths (radii, a cylinder's axis) outside [[`TOOL_MIN_LENGTH`], [`TOOL_MAX`]],
+    /// a zero plane normal or quaternion. Within the domain every value the
+    /// partitioner computes from the tool and a mesh point stays finite.
     pub fn check(&self) -> Result<(), PartitionError> {
         match self {
             Tool::Plane { point, normal } => {
-                if !predicates::valid_point(*point) || !predicates::valid_point(*normal) {
-                    return Err(PartitionError::BadTool {
-                        tool: self.describe(),
-                        msg: "plane point and normal must be finite numbers".into(),
-                    });
-                }
-                if norm(*normal) == 0.0 || !norm(*normal).is_normal() {
-                    return Err(PartitionError::BadTool {
-                        tool: self.describe(),
-                        msg: "plane normal has zero length; give a non-zero direction".into(),
-                    });
+                self.coordinates(&[*point, *normal])?;
+                if crate::geom::unit(*normal).is_none() {
+                    return Err(
+                        self.bad("plane normal has zero length; give a non-zero direction".into())
+                    );
                 }
                 Ok(())
             }
             Tool::Sphere { center, radius } => {
-                self.finite(&[*center, [*radius; 3]])?;
-                self.positive("sphere radius", &[*radius])
+                self.coordinates(&[*center, [*radius; 3]])?;
+                self.lengths("sphere radius", &[*radius])
             }
             Tool::Ellipsoid {
                 center,
                 radii,
                 rotation,
             } => {
-                self.finite(&[
+                self.coordinates(&[
                     *center,
                     *radii,
                     [rotation[0], rotation[1], rotation[2]],
                     [rotation[3]; 3],
                 ])?;
-                self.positive("ellipsoid radii", radii)?;
-                let n2: f64 = rotation.iter().map(|x| x * x).sum();
-                if !(n2.is_normal() && n2.sqrt().is_normal()) {
-                    return Err(PartitionError::BadTool {
-                        tool: self.describe(),
-                        msg: "ellipsoid rotation quaternion has zero length; give a unit quaternion x,y,z,w (identity 0,0,0,1)"
+                self.lengths("ellipsoid radii", radii)?;
+                let m = rotation.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                if m == 0.0 {
+                    return Err(self.bad(
+                        "ellipsoid rotation quaternion has zero length; give a unit quaternion x,y,z,w (identity 0,0,0,1)"
                             .into(),
-                    });
+                    ));
                 }
                 Ok(())
             }
             Tool::Cylinder { a, b, radius } => {
-                self.finite(&[*a, *b, [*radius; 3]])?;
-                self.positive("cylinder radius", &[*radius])?;
-                let l = norm(sub(*b, *a));
-                if !(l.is_normal() && l > 0.0) {
-                    return Err(PartitionError::BadTool {
-                        tool: self.describe(),
-                        msg: "cylinder axis has zero length; the two cap centres must differ"
-                            .into(),
-                    });
+                self.coordinates(&[*a, *b, [*radius; 3]])?;
+                self.lengths("cylinder radius", &[*radius])?;
+                let l = crate::geom::length(sub(*b, *a));
+                if l == 0.0 {
+                    return Err(self.bad(
+                        "cylinder axis has zero length; the two cap centres must differ".into(),
+                    ));
                 }
-                Ok(())
+                self.lengths("cylinder axis length", &[l])
             }
         }
     }
 
+    fn bad(&self, msg: String) -> PartitionError {
+        PartitionError::BadTool {
+            tool: self.describe(),
+            msg,
+        }
+    }
+
+    fn coordinates(&self, pts: &[P3]) -> Result<(), PartitionError> {
+        self.finite(pts)?;
+        match pts.iter().flatten().find(|x| x.abs() > TOOL_MAX) {
+            Some(x) => Err(self.bad(format!(
+                "parameter {x:e} is out of range: tool coordinates and sizes lie within ±{TOOL_MAX:e}"
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    fn lengths(&self, what: &str, xs: &[f64]) -> Result<(), PartitionError> {
+        self.positive(what, xs)?;
+        match xs.iter().find(|&&x| x < TOOL_MIN_LENGTH) {
+            Some(x) => Err(self.bad(format!(
+                "{what} {x:e} is below the smallest supported length {TOOL_MIN_LENGTH:e}"
+            ))),
+            None => Ok(()),
+        }
+    }
+
     fn finite(&self, pts: &[P3]) -> Result<(), PartitionError> {
-        if pts.iter().all(|p| predicates::valid_point(*p)) {
+        if pts.iter().flatten().all(|x| x.is_finite()) {
             Ok(())
         } else {
             Err(PartitionError::BadTool {
@@ -390,7 +433,7 @@ pub struct PlaneClassifier {
 impl PlaneClassifier {
     /// Builds the three defining points at distance `scale_len` from `point`.
     pub fn new(point: P3, normal: P3, scale_len: f64) -> PlaneClassifier {
-        let n = scale(normal, 1.0 / norm(normal));
+        let n = crate::geom::unit(normal).expect("a checked plane has a non-zero normal");
         // A unit vector not parallel to n.
         let helper = if n[0].abs() <= n[1].abs() && n[0].abs() <= n[2].abs() {
             [1.0, 0.0, 0.0]
@@ -443,5 +486,69 @@ impl Classifier for PlaneClassifier {
         let corner = |k: usize| [0, 1, 2].map(|a| if k >> a & 1 == 1 { hi[a] } else { lo[a] });
         let s = self.sign(corner(0));
         ((1..8).all(|k| self.sign(corner(k)) == s) && s != Sign::Zero).then_some(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(s: &str) -> String {
+        Tool::parse(s).expect_err(s).to_string()
+    }
+
+    #[test]
+    fn each_tool_states_its_domain() {
+        // Overflowing values: refused by range, not called inside or "not finite".
+        let e = refused("ellipsoid:0,0,0,50,50,1e-100");
+        assert!(
+            e.contains("below the smallest supported length 1e-6"),
+            "{e}"
+        );
+        let e = refused("sphere:0,0,0,1e200");
+        assert!(e.contains("out of range") && e.contains("1e12"), "{e}");
+        let e = refused("cylinder:0,0,0,0,0,1e-300,5");
+        assert!(
+            e.contains("axis length") && e.contains("below the smallest supported length"),
+            "{e}"
+        );
+        let e = refused("sphere:1e13,0,0,1");
+        assert!(e.contains("out of range"), "{e}");
+        let e = refused("sphere:0,0,0,NaN");
+        assert!(e.contains("finite"), "{e}");
+        // A tiny plane normal has a direction: it is scaled before normalising.
+        let p = Tool::parse("plane:0,0,0,1e-300,0,0").unwrap();
+        let c = match &p {
+            Tool::Plane { point, normal } => PlaneClassifier::new(*point, *normal, 1.0),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(c.sign([1.0, 0.0, 0.0]), Sign::Positive);
+        assert_eq!(c.sign([-1.0, 5.0, 0.0]), Sign::Negative);
+        assert!(refused("plane:0,0,0,0,0,0").contains("zero length"));
+        // The edges of the domain are accepted.
+        for ok in [
+            "sphere:0,0,0,1e-6",
+            "sphere:1e12,0,0,1e12",
+            "ellipsoid:0,0,0,1e-6,1e12,1",
+            "cylinder:0,0,0,0,0,1e-6,1",
+        ] {
+            Tool::parse(ok).expect(ok);
+        }
+    }
+
+    #[test]
+    fn values_stay_finite_across_the_domain() {
+        let far = [1.0e100, -1.0e100, 1.0e100];
+        for s in [
+            "ellipsoid:0,0,0,1e-6,1e12,1e-6,0.3,0.1,0.2,0.9",
+            "sphere:1e12,1e12,1e12,1e-6",
+            "cylinder:0,0,0,1e-6,0,0,1e12",
+        ] {
+            let shape = Tool::parse(s).unwrap().shape().unwrap();
+            for p in [far, [0.0; 3], [1e-7, 0.0, 0.0]] {
+                let v = shape.value(p);
+                assert!(v.is_finite(), "{s} at {p:?}: {v}");
+            }
+        }
     }
 }

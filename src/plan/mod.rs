@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::geom::KahanSum;
 use crate::partition::region::RegionStats;
 use crate::partition::tool::Tool;
-use crate::partition::MAX_OPS;
+pub use crate::partition::MAX_OPS;
 
 /// How a region is drawn.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,6 +90,24 @@ pub enum PlanError {
 }
 
 impl Plan {
+    /// A plan of `tools` in the trunk, in order; refused when they are more than a
+    /// plan holds.
+    pub fn from_tools(tools: Vec<Tool>) -> Result<Plan, PlanError> {
+        if tools.len() > MAX_OPS {
+            return Err(PlanError::Full);
+        }
+        Ok(Plan {
+            ops: tools
+                .into_iter()
+                .map(|tool| PlanOp {
+                    tool,
+                    strategy: None,
+                })
+                .collect(),
+            ..Plan::default()
+        })
+    }
+
     /// The operations' tools in order (what the partition applies).
     pub fn tools(&self) -> Vec<Tool> {
         self.ops.iter().map(|o| o.tool.clone()).collect()
@@ -179,16 +197,43 @@ impl Plan {
     /// Takes the last operation out and makes its tool the pending one (replacing any
     /// pending tool); false when there is none.
     pub fn edit_last(&mut self) -> bool {
-        match self.ops.pop() {
-            Some(op) => {
-                let bit = 1u64 << self.ops.len();
-                self.visibility.retain(|e| e.key & bit == 0);
-                self.active = op.strategy;
-                self.pending = Some(op.tool);
+        match self.ops.len().checked_sub(1) {
+            Some(last) => {
+                let tool = self.remove_op(last);
+                self.pending = Some(tool);
                 true
             }
             None => false,
         }
+    }
+
+    /// Removes operation `k` and returns its tool. Its bit leaves every location code:
+    /// visibility entries of regions split by it merge back (the entry of its outside
+    /// half is kept, as [`Plan::commit_pending`] made both halves inherit it), the
+    /// bits above it move down one, and the view switches to the strategy the
+    /// operation belonged to, where it was made.
+    ///
+    /// Panics if `k` is out of range (an invariant of the callers).
+    pub fn remove_op(&mut self, k: usize) -> Tool {
+        assert!(k < self.ops.len(), "remove_op: no operation {k}");
+        let op = self.ops.remove(k);
+        let low = (1u64 << k) - 1;
+        let drop_bit = |key: u64| (key & low) | (key.checked_shr(k as u32 + 1).unwrap_or(0) << k);
+        let mut kept: Vec<VisibilityEntry> = Vec::new();
+        for e in &self.visibility {
+            if e.key >> k & 1 == 1 {
+                continue;
+            }
+            kept.push(VisibilityEntry {
+                key: drop_bit(e.key),
+                ..*e
+            });
+        }
+        kept.sort_by_key(|e| (e.strategy, e.key));
+        kept.dedup_by_key(|e| (e.strategy, e.key));
+        self.visibility = kept;
+        self.active = op.strategy;
+        op.tool
     }
 
     /// Adds a strategy, makes it active and returns its index.
@@ -309,13 +354,16 @@ pub fn volumes(regions: &[ViewRegion]) -> Volumes {
 }
 
 /// The plan with undo and redo. Every change goes through [`History::edit`] (one
-/// undo step) or, for a drag, [`History::checkpoint`] once and then
-/// [`History::current_mut`] for each motion.
+/// undo step) or, for a drag, [`History::begin_drag`], then
+/// [`History::current_mut`] for each motion, then [`History::end_drag`].
 #[derive(Clone, Debug, Default)]
 pub struct History {
     current: Plan,
     undo: Vec<Plan>,
     redo: Vec<Plan>,
+    /// The redo steps set aside while a drag runs: a drag that moves nothing gives
+    /// them back.
+    drag_redo: Option<Vec<Plan>>,
 }
 
 impl History {
@@ -335,6 +383,7 @@ impl History {
     /// Applies `f` as one undoable step (nothing is recorded when it changes nothing
     /// or fails; a failed change leaves the plan as it was).
     pub fn edit<T, E>(&mut self, f: impl FnOnce(&mut Plan) -> Result<T, E>) -> Result<T, E> {
+        self.end_drag();
         let mut next = self.current.clone();
         let r = f(&mut next)?;
         if next != self.current {
@@ -344,10 +393,24 @@ impl History {
         Ok(r)
     }
 
-    /// Records the current plan as an undo step (before a drag).
-    pub fn checkpoint(&mut self) {
+    /// Changes the current plan without an undo step of its own (the correction a
+    /// failed job makes: undo then goes to the step before, not back into the
+    /// failure). Returns what `f` returns.
+    pub fn amend<T>(&mut self, f: impl FnOnce(&mut Plan) -> T) -> T {
+        f(&mut self.current)
+    }
+
+    /// Records the current plan as an undo step before a drag; the redo steps are
+    /// set aside until [`History::end_drag`].
+    pub fn begin_drag(&mut self) {
+        self.end_drag();
         self.undo.push(self.current.clone());
-        self.redo.clear();
+        self.drag_redo = Some(std::mem::take(&mut self.redo));
+    }
+
+    /// Whether a drag is open.
+    pub fn dragging(&self) -> bool {
+        self.drag_redo.is_some()
     }
 
     /// The current plan for changes not recorded on their own (during a drag).
@@ -355,8 +418,22 @@ impl History {
         &mut self.current
     }
 
+    /// Ends a drag (nothing when none is open). A drag that changed nothing leaves
+    /// no undo step and gives the redo steps back; one that moved the tool keeps its
+    /// step and the redo steps are gone, as after any edit.
+    pub fn end_drag(&mut self) {
+        let Some(redo) = self.drag_redo.take() else {
+            return;
+        };
+        if self.undo.last() == Some(&self.current) {
+            self.undo.pop();
+            self.redo = redo;
+        }
+    }
+
     /// Steps back; false when there is nothing to undo.
     pub fn undo(&mut self) -> bool {
+        self.end_drag();
         match self.undo.pop() {
             Some(p) => {
                 self.redo.push(std::mem::replace(&mut self.current, p));
@@ -368,6 +445,7 @@ impl History {
 
     /// Steps forward; false when there is nothing to redo.
     pub fn redo(&mut self) -> bool {
+        self.end_drag();
         match self.redo.pop() {
             Some(p) => {
                 self.undo.push(std::mem::replace(&mut self.current, p));
@@ -377,17 +455,24 @@ impl History {
         }
     }
 
-    /// Whether undo / redo would do something.
-    pub fn can_undo_redo(&self) -> (bool, bool) {
-        (!self.undo.is_empty(), !self.redo.is_empty())
+    /// Undo and redo steps held (the redo steps a drag set aside included).
+    pub fn depth(&self) -> (usize, usize) {
+        let redo = self.redo.len() + self.drag_redo.as_ref().map_or(0, Vec::len);
+        (self.undo.len(), redo)
     }
 
-    /// Drops the last undo step when it equals the current plan (a drag that moved
-    /// nothing).
-    pub fn drop_empty_step(&mut self) {
-        if self.undo.last() == Some(&self.current) {
-            self.undo.pop();
-        }
+    /// Whether undo / redo would do something.
+    pub fn can_undo_redo(&self) -> (bool, bool) {
+        let (undo, redo) = self.depth();
+        (undo > 0, redo > 0)
+    }
+
+    /// Pushes `plan` as the undo step just before the current plan (without
+    /// touching redo): a failed job's correction uses it to keep a tool that was
+    /// being placed reachable by Undo.
+    pub fn insert_undo_step(&mut self, plan: Plan) {
+        self.end_drag();
+        self.undo.push(plan);
     }
 }
 
@@ -498,6 +583,64 @@ mod tests {
     }
 
     #[test]
+    fn removing_an_operation_merges_its_regions_and_shifts_later_bits() {
+        let mut p = Plan {
+            pending: Some(sphere(1.0)),
+            ..Plan::default()
+        };
+        p.commit_pending().unwrap(); // bit 0
+        p.set_visibility(0b1, Visibility::Hidden);
+        p.pending = Some(sphere(2.0));
+        p.commit_pending().unwrap(); // bit 1: 0b01 and 0b11 hidden
+        p.pending = Some(sphere(3.0));
+        p.commit_pending().unwrap(); // bit 2
+        p.set_visibility(0b100, Visibility::Ghosted);
+        assert_eq!(p.remove_op(1), sphere(2.0));
+        // Bit 1's halves merge back into one entry; bit 2 became bit 1.
+        assert_eq!(p.visibility_of(0b01), Visibility::Hidden);
+        assert_eq!(p.visibility_of(0b11), Visibility::Hidden);
+        assert_eq!(p.visibility_of(0b10), Visibility::Ghosted);
+        assert_eq!(p.visibility_of(0b00), Visibility::Shown);
+        assert_eq!(p.visibility.len(), 3, "{:?}", p.visibility);
+        // The last of 64 operations: no shift overflows.
+        let mut full = Plan::from_tools(vec![sphere(1.0); MAX_OPS]).unwrap();
+        full.set_visibility(1 << 63, Visibility::Hidden);
+        full.remove_op(MAX_OPS - 1);
+        assert!(full.visibility.is_empty());
+        assert_eq!(
+            Plan::from_tools(vec![sphere(1.0); MAX_OPS + 1]),
+            Err(PlanError::Full)
+        );
+    }
+
+    #[test]
+    fn a_drag_that_moves_nothing_keeps_redo() {
+        let mut h = History::new(Plan::default());
+        h.edit(|p| {
+            p.pending = Some(sphere(1.0));
+            Ok::<_, PlanError>(())
+        })
+        .unwrap();
+        assert!(h.undo());
+        assert!(h.redo());
+        assert!(h.undo());
+        h.edit(|p| {
+            p.pending = Some(sphere(2.0));
+            Ok::<_, PlanError>(())
+        })
+        .unwrap();
+        assert!(h.undo());
+        assert_eq!(h.depth(), (0, 1));
+        h.begin_drag();
+        h.end_drag();
+        assert_eq!(h.depth(), (0, 1), "a tap keeps redo");
+        h.begin_drag();
+        h.current_mut().pending = Some(sphere(3.0));
+        h.end_drag();
+        assert_eq!(h.depth(), (1, 0), "a move is a step and clears redo");
+    }
+
+    #[test]
     fn undo_redo_and_failed_edits() {
         let mut h = History::new(Plan::default());
         assert_eq!(
@@ -532,8 +675,8 @@ mod tests {
             (0, Some(sphere(1.0)))
         );
         assert!(h.undo());
-        h.checkpoint();
-        h.drop_empty_step();
+        h.begin_drag();
+        h.end_drag();
         assert!(h.undo() && h.undo() && !h.undo());
     }
 }
