@@ -14,8 +14,17 @@ fn main() {
 mod shaders {
     use std::path::{Path, PathBuf};
 
+    /// The package directory, read when the script runs: `env!` would bake in the
+    /// directory the script was compiled in, and a target directory copied from
+    /// another checkout would then compile (and watch) that checkout's shaders.
+    fn manifest_dir() -> PathBuf {
+        PathBuf::from(
+            std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+        )
+    }
+
     pub fn compile_all() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+        let dir = manifest_dir().join("shaders");
         println!("cargo:rerun-if-changed={}", dir.display());
         let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
         let mut sources: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -37,7 +46,7 @@ mod shaders {
 
     fn compile(path: &Path) -> Vec<u32> {
         let shown = path
-            .strip_prefix(env!("CARGO_MANIFEST_DIR"))
+            .strip_prefix(manifest_dir())
             .unwrap_or(path)
             .display()
             .to_string();
