@@ -22,7 +22,9 @@ struct PushConstants {
     eye: vec4<f32>,
     style_base: u32,
     pass_mode: u32,
-    _pad0: u32,
+    // The ghost pass draws vertices this fraction of their distance nearer the eye
+    // (GHOST_PULL in pipeline.rs: translucent surfaces lying on opaque ones win evenly).
+    ghost_pull: f32,
     _pad1: u32,
 }
 
@@ -50,7 +52,11 @@ fn vs_main(v: VertexIn) -> VertexOut {
     out.world = v.position;
     out.normal = v.normal;
     if styles[style].mode == pc.pass_mode {
-        out.clip = pc.clip_from_world * vec4<f32>(v.position, 1.0);
+        var p = v.position;
+        if pc.pass_mode == MODE_GHOST {
+            p = pc.eye.xyz + (p - pc.eye.xyz) * (1.0 - pc.ghost_pull);
+        }
+        out.clip = pc.clip_from_world * vec4<f32>(p, 1.0);
     } else {
         // Every vertex of the triangle lands on the same point outside the clip volume.
         out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);

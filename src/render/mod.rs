@@ -703,7 +703,8 @@ impl Renderer {
             eye: view.eye.extend(1.0).into(),
             style_base: 0,
             pass_mode: PASS_OPAQUE,
-            _pad: [0; 2],
+            ghost_pull: pipeline::GHOST_PULL,
+            _pad: 0,
         };
         Ok(FramePlan {
             slot_index,

@@ -31,8 +31,21 @@ pub(crate) struct PushConstants {
     pub eye: [f32; 4],
     pub style_base: u32,
     pub pass_mode: u32,
-    pub _pad: [u32; 2],
+    /// The ghost pass draws every vertex this fraction of its distance nearer the eye
+    /// (see [`GHOST_PULL`]).
+    pub ghost_pull: f32,
+    pub _pad: u32,
 }
+
+/// How much nearer the eye the ghost pass draws translucent surfaces, as a fraction
+/// of their distance (0.4 %, about 2 mm at half a metre). A translucent surface on an
+/// opaque one, such as a plane's gizmo on its own cut face, then lies evenly in front
+/// of it: without the pull the two triangulations' depths, rounded differently and
+/// apart by the snapping of cut vertices (which stay where they were, within a tenth
+/// of an edge of the plane), let the face poke through in patches. The pull moves
+/// along the ray to the eye, so nothing shifts on screen; it is relative, so it works
+/// in any unit and at any distance.
+pub(crate) const GHOST_PULL: f32 = 0.004;
 
 /// One entry of the style table (`Style` in `surface.wgsl`).
 #[repr(C)]
