@@ -12,7 +12,9 @@ use std::sync::Arc;
 use glam::Vec3;
 
 use super::gizmo;
-use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR};
+use super::scene::{
+    compact, draw_mode, region_color, tool_gizmo, InnerSurface, GIZMO_COLOR, TUMOUR_COLOR,
+};
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{Interaction, PanelGeometry, Pose, WorldFromMesh};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
@@ -68,7 +70,8 @@ pub struct Client {
     preview: Option<Preview>,
     preview_sent: Option<(Tool, u64, f64)>,
     organ: Option<OrganCache>,
-    tumours: (u64, Vec<SurfaceMesh>),
+    /// Tumours and vessels of the snapshot with this id, each piece coded by region.
+    inner: (u64, Vec<InnerSurface>),
     textures_set: Vec<(egui::TextureId, egui::epaint::ImageDelta)>,
     textures_free: Vec<egui::TextureId>,
     hovered: bool,
@@ -88,10 +91,12 @@ impl Client {
         c
     }
 
-    /// Adds a surface drawn every frame (vessels, for instance).
+    /// Adds a surface inside the organ drawn every frame (vessels, for instance): each
+    /// piece follows the visibility of the region it lies in.
     pub fn add_surface(&mut self, s: &crate::geom::TriSurface, color: [f32; 4]) {
         self.surfaces
             .push((compact(&s.positions, &s.triangles, |_| 0), color));
+        self.inner.0 = u64::MAX; // coded with the next frame's snapshot
     }
 
     /// Sets how the regions matching `pred` (a test on leaf codes) are drawn in the
@@ -130,7 +135,7 @@ impl Client {
             preview: None,
             preview_sent: None,
             organ: None,
-            tumours: (u64::MAX, Vec::new()),
+            inner: (u64::MAX, Vec::new()),
             textures_set: Vec::new(),
             textures_free: Vec::new(),
             hovered: false,
@@ -490,24 +495,22 @@ impl Client {
                 .collect();
             self.organ = Some(OrganCache { key, organ, styles });
         }
-        if self.tumours.0 != self.snapshot.id {
+        if self.inner.0 != self.snapshot.id {
             let p = &self.snapshot.partition;
-            self.tumours = (
-                self.snapshot.id,
-                self.snapshot
-                    .tumours
-                    .iter()
-                    .map(|(_, tris)| compact(&p.mesh.positions, tris, |_| 0))
-                    .collect(),
-            );
+            let tumours = self.snapshot.tumours.iter();
+            let vessels = self.surfaces.iter();
+            let inner = tumours
+                .map(|t| InnerSurface::of_material(p, t, TUMOUR_COLOR))
+                .chain(vessels.map(|(m, c)| InnerSurface::placed(p, m.clone(), *c)));
+            self.inner = (self.snapshot.id, inner.collect());
         }
+        let mode_of = |code| draw_mode(plan.visibility_of(plan.key(code)), GHOST_ALPHA);
         let mut extra: Vec<(SurfaceMesh, [f32; 4])> = self
-            .tumours
+            .inner
             .1
             .iter()
-            .map(|t| (t.clone(), TUMOUR_COLOR))
+            .flat_map(|s| s.styled(mode_of))
             .collect();
-        extra.extend(self.surfaces.iter().cloned());
         if let Some(tool) = &plan.pending {
             let color = if self.hovered {
                 HOVER_COLOR

@@ -1,12 +1,18 @@
 //! Scene building: the per-region interfaces of a partition (extracted from its
 //! candidate list, so the cost follows the interface size), tumour surfaces and
 //! extra surfaces, as a [`render::Scene`](crate::render::Scene).
+//!
+//! Surfaces inside the organ (tumours, vessels) are [`InnerSurface`]s: each triangle
+//! knows the region it lies in and is drawn as that region is (hidden, ghosted or
+//! shown), in `resect render` and in the client alike. Tool gizmos are not inside a
+//! region and stay whatever is hidden: they show where the cuts are.
 
 use crate::geom::TriSurface;
-use crate::partition::interface::{extract_regions_where, material_surface};
-use crate::partition::region::RegionSet;
+use crate::partition::interface::{extract_regions_where, material_surface, MaterialSurface};
+use crate::partition::region::{point_codes, RegionSet};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
+use crate::plan::Visibility;
 use crate::render::{Camera, DrawMode, RegionStyle, Scene, SurfaceMesh};
 use std::collections::BTreeMap;
 
@@ -34,6 +40,30 @@ impl Default for View {
             tumours: true,
             gizmos: true,
         }
+    }
+}
+
+impl View {
+    /// How the region with leaf code `code` is drawn: hidden wins over ghosted.
+    pub fn mode_of(&self, code: u64) -> DrawMode {
+        if self.hidden.contains(code) {
+            DrawMode::Hidden
+        } else if self.ghosted.contains(code) {
+            DrawMode::Ghost {
+                alpha: self.ghost_alpha,
+            }
+        } else {
+            DrawMode::Opaque
+        }
+    }
+}
+
+/// The draw mode of a plan's visibility (ghosted regions at opacity `ghost_alpha`).
+pub fn draw_mode(v: Visibility, ghost_alpha: f32) -> DrawMode {
+    match v {
+        Visibility::Shown => DrawMode::Opaque,
+        Visibility::Ghosted => DrawMode::Ghost { alpha: ghost_alpha },
+        Visibility::Hidden => DrawMode::Hidden,
     }
 }
 
@@ -109,12 +139,110 @@ pub fn region_ids(p: &Partition) -> BTreeMap<u64, u32> {
         .collect()
 }
 
+/// A surface inside the organ (a tumour, a vessel) whose triangles each carry the
+/// leaf code of the region they lie in, so that every piece is drawn as its region.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct InnerSurface {
+    /// The triangles.
+    pub mesh: SurfaceMesh,
+    /// Leaf code per triangle.
+    pub codes: Vec<u64>,
+    /// Colour where drawn opaque (ghosted pieces take the ghost opacity).
+    pub color: [f32; 4],
+}
+
+impl InnerSurface {
+    /// A material's surface (tumour): each triangle has the code of its tet.
+    pub fn of_material(p: &Partition, s: &MaterialSurface, color: [f32; 4]) -> InnerSurface {
+        InnerSurface {
+            mesh: compact(&p.mesh.positions, &s.triangles, |_| 0),
+            codes: s.tets.iter().map(|&t| p.codes[t as usize]).collect(),
+            color,
+        }
+    }
+
+    /// A surface that is not made of the mesh's faces (vessels): each triangle has
+    /// the code of its centre (see [`point_codes`]).
+    pub fn placed(p: &Partition, mesh: SurfaceMesh, color: [f32; 4]) -> InnerSurface {
+        let centres: Vec<crate::geom::P3> = mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                let q = |k: usize| glam::Vec3::from(mesh.positions[t[k] as usize]);
+                let c = (q(0) + q(1) + q(2)) / 3.0;
+                [c.x as f64, c.y as f64, c.z as f64]
+            })
+            .collect();
+        InnerSurface {
+            codes: point_codes(p, &centres),
+            mesh,
+            color,
+        }
+    }
+
+    /// What to draw: the pieces in shown regions opaque, those in ghosted regions
+    /// translucent, none of those in hidden regions (`mode_of` gives a code's mode).
+    pub fn styled(&self, mode_of: impl Fn(u64) -> DrawMode) -> Vec<(SurfaceMesh, [f32; 4])> {
+        let mut modes: Vec<(u64, DrawMode)> = Vec::new();
+        let mut mode = |code: u64| match modes.binary_search_by_key(&code, |e| e.0) {
+            Ok(i) => modes[i].1,
+            Err(i) => {
+                let m = mode_of(code);
+                modes.insert(i, (code, m));
+                m
+            }
+        };
+        let per_tri: Vec<DrawMode> = self.codes.iter().map(|&c| mode(c)).collect();
+        if per_tri.iter().all(|m| *m == DrawMode::Opaque) {
+            return vec![(self.mesh.clone(), self.color)];
+        }
+        let pick = |keep: &dyn Fn(DrawMode) -> bool| {
+            let mut m = SurfaceMesh {
+                positions: self.mesh.positions.clone(),
+                normals: self.mesh.normals.clone(),
+                ..SurfaceMesh::default()
+            };
+            for (k, &mode) in per_tri.iter().enumerate() {
+                if keep(mode) {
+                    m.indices
+                        .extend_from_slice(&self.mesh.indices[3 * k..3 * k + 3]);
+                    if let Some(&r) = self.mesh.tri_region.get(k) {
+                        m.tri_region.push(r);
+                    }
+                }
+            }
+            m
+        };
+        let mut out = Vec::new();
+        let opaque = pick(&|m| m == DrawMode::Opaque);
+        if opaque.triangle_count() > 0 {
+            out.push((opaque, self.color));
+        }
+        // One translucent piece per ghost opacity (normally just one).
+        let mut alphas: Vec<f32> = per_tri
+            .iter()
+            .filter_map(|m| match m {
+                DrawMode::Ghost { alpha } => Some(*alpha),
+                DrawMode::Opaque | DrawMode::Hidden => None,
+            })
+            .collect();
+        alphas.sort_by(f32::total_cmp);
+        alphas.dedup();
+        for a in alphas {
+            let ghost = pick(&|m| m == DrawMode::Ghost { alpha: a });
+            let [r, g, b, _] = self.color;
+            out.push((ghost, [r, g, b, a]));
+        }
+        out
+    }
+}
+
 /// What a snapshot shows whatever the visibility: tumour surfaces. Computed once per
 /// snapshot (a pass over all tets) and reused by every [`build_scene_with`].
 #[derive(Clone, Debug, Default)]
 pub struct SnapshotParts {
     /// One surface per tumour material.
-    pub tumours: Vec<SurfaceMesh>,
+    pub tumours: Vec<InnerSurface>,
 }
 
 /// Computes the [`SnapshotParts`] of a partition.
@@ -124,7 +252,7 @@ pub fn snapshot_parts(p: &Partition) -> SnapshotParts {
         .material_counts()
         .into_iter()
         .filter(|&(mat, _)| mat >= crate::mesh::phantom::MAT_TUMOUR)
-        .map(|(mat, _)| compact(&p.mesh.positions, &material_surface(p, mat), |_| 0))
+        .map(|(mat, _)| InnerSurface::of_material(p, &material_surface(p, mat), TUMOUR_COLOR))
         .collect();
     SnapshotParts { tumours }
 }
@@ -157,8 +285,9 @@ pub(crate) fn compact(
     m
 }
 
-/// Builds the scene of a partition. `extras` are drawn with their colours
-/// (vessels, tool gizmos); `camera` defaults to one that fits the organ.
+/// Builds the scene of a partition. `extras` (vessels) lie inside the organ: each
+/// piece is drawn with its colour as the region it lies in ([`InnerSurface::placed`]);
+/// `camera` defaults to one that fits the organ.
 pub fn build_scene(
     p: &Partition,
     view: &View,
@@ -187,28 +316,21 @@ pub fn build_scene_with(
         .map(|(&code, &id)| RegionStyle {
             id,
             color: region_color(id as usize),
-            mode: if view.hidden.contains(code) {
-                DrawMode::Hidden
-            } else if view.ghosted.contains(code) {
-                DrawMode::Ghost {
-                    alpha: view.ghost_alpha,
-                }
-            } else {
-                DrawMode::Opaque
-            },
+            mode: view.mode_of(code),
         })
         .collect();
     let mut extra = Vec::new();
     if view.tumours {
         for t in &parts.tumours {
-            extra.push((t.clone(), TUMOUR_COLOR));
+            extra.extend(t.styled(|c| view.mode_of(c)));
         }
     }
     if view.gizmos {
         extra.extend(tool_gizmos(p).into_iter().map(|m| (m, GIZMO_COLOR)));
     }
     for (s, color) in extras {
-        extra.push((compact(&s.positions, &s.triangles, |_| 0), *color));
+        let mesh = compact(&s.positions, &s.triangles, |_| 0);
+        extra.extend(InnerSurface::placed(p, mesh, *color).styled(|c| view.mode_of(c)));
     }
     let bb = p.mesh.bounds();
     let f = |x: crate::geom::P3| [x[0] as f32, x[1] as f32, x[2] as f32];
@@ -301,5 +423,122 @@ mod tests {
             (far.x.abs() - far.y.abs()).abs() < 0.02 && far.z.abs() < 1e-3,
             "{far}"
         );
+    }
+
+    /// A 6³ box with a tumour (material 2) in the corner x, y, z < 1/3, cut by the
+    /// plane z = 0.5 (inside = below) and by the plane x = 0.5 (inside = left): the
+    /// tumour lies in region "11", vessels are placed by the tests.
+    fn box_with_tumour() -> Partition {
+        let mut mesh = box_mesh([6, 6, 6], [0.0; 3], [1.0; 3]);
+        for t in 0..mesh.tets.len() {
+            let q = mesh.tets[t].map(|v| mesh.positions[v as usize]);
+            if q.iter().all(|x| x.iter().all(|&c| c <= 1.0 / 3.0 + 1e-9)) {
+                mesh.materials[t] = crate::mesh::phantom::MAT_TUMOUR;
+            }
+        }
+        let mut p = Partition::new(mesh, Tolerances::default()).unwrap();
+        for normal in [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]] {
+            p.apply(&Tool::Plane {
+                point: [0.5; 3],
+                normal,
+            })
+            .unwrap();
+        }
+        p
+    }
+
+    /// Triangles of the extras drawn in `color` with opacity `alpha`.
+    fn drawn(scene: &Scene, color: [f32; 4], alpha: f32) -> usize {
+        scene
+            .extra
+            .iter()
+            .filter(|(_, c)| c[..3] == color[..3] && c[3] == alpha)
+            .map(|(m, _)| m.triangle_count())
+            .sum()
+    }
+
+    #[test]
+    fn tumours_and_vessels_follow_the_visibility_of_their_region() {
+        let p = box_with_tumour();
+        let tumour_tris = snapshot_parts(&p).tumours[0].mesh.triangle_count();
+        assert!(tumour_tris > 0);
+        // A "vessel": one triangle in region 11 (the tumour's), one in region 00.
+        let vessel = TriSurface {
+            positions: vec![
+                [0.1, 0.1, 0.1],
+                [0.2, 0.1, 0.1],
+                [0.1, 0.2, 0.1],
+                [0.8, 0.8, 0.8],
+                [0.9, 0.8, 0.8],
+                [0.8, 0.9, 0.8],
+            ],
+            triangles: vec![[0, 1, 2], [3, 4, 5]],
+        };
+        let extras = [(vessel, VESSEL_COLOR)];
+        let scene = |view: View| build_scene(&p, &view, &extras, None);
+        let shown = scene(View::default());
+        assert_eq!(drawn(&shown, TUMOUR_COLOR, 1.0), tumour_tris);
+        assert_eq!(drawn(&shown, VESSEL_COLOR, 1.0), 2);
+        // Hiding the tumour's region hides the tumour and that piece of the vessel.
+        let hidden = scene(View {
+            hidden: RegionSet::parse("11").unwrap(),
+            ..View::default()
+        });
+        assert_eq!(drawn(&hidden, TUMOUR_COLOR, 1.0), 0);
+        assert_eq!(drawn(&hidden, TUMOUR_COLOR, 0.3), 0);
+        assert_eq!(drawn(&hidden, VESSEL_COLOR, 1.0), 1);
+        // Hiding another region leaves it alone.
+        let other = scene(View {
+            hidden: RegionSet::parse("0x").unwrap(),
+            ..View::default()
+        });
+        assert_eq!(drawn(&other, TUMOUR_COLOR, 1.0), tumour_tris);
+        assert_eq!(drawn(&other, VESSEL_COLOR, 1.0), 1);
+        // Ghosting it ghosts them, at the view's ghost opacity.
+        let ghosted = scene(View {
+            ghosted: RegionSet::parse("1x").unwrap(),
+            ..View::default()
+        });
+        assert_eq!(drawn(&ghosted, TUMOUR_COLOR, 1.0), 0);
+        assert_eq!(drawn(&ghosted, TUMOUR_COLOR, 0.3), tumour_tris);
+        assert_eq!(drawn(&ghosted, VESSEL_COLOR, 0.3), 1);
+        assert_eq!(drawn(&ghosted, VESSEL_COLOR, 1.0), 1);
+        // Hidden wins over ghosted; the gizmos stay (they are the tools, not regions).
+        let all_hidden = scene(View {
+            hidden: RegionSet::all(),
+            ghosted: RegionSet::all(),
+            ..View::default()
+        });
+        let all: usize = all_hidden
+            .extra
+            .iter()
+            .filter(|(_, c)| *c != GIZMO_COLOR)
+            .map(|(m, _)| m.triangle_count())
+            .sum();
+        assert_eq!(all, 0);
+        let gizmo_tris: usize = tool_gizmos(&p).iter().map(|m| m.triangle_count()).sum();
+        assert!(gizmo_tris > 0);
+        assert_eq!(drawn(&all_hidden, GIZMO_COLOR, GIZMO_COLOR[3]), gizmo_tris);
+    }
+
+    #[test]
+    fn a_tumour_cut_by_a_plane_is_split_with_its_regions() {
+        let mut p = box_with_tumour();
+        // A third plane through the tumour (x = 1/6): part of it on each side.
+        p.apply(&Tool::Plane {
+            point: [1.0 / 6.0, 0.5, 0.5],
+            normal: [1.0, 0.0, 0.0],
+        })
+        .unwrap();
+        let t = &snapshot_parts(&p).tumours[0];
+        let left = t.codes.iter().filter(|&&c| c == 0b111).count();
+        let right = t.codes.iter().filter(|&&c| c == 0b011).count();
+        assert!(left > 0 && right > 0 && left + right == t.codes.len());
+        let view = View {
+            hidden: RegionSet::parse("111").unwrap(),
+            ..View::default()
+        };
+        let s = build_scene(&p, &view, &[], None);
+        assert_eq!(drawn(&s, TUMOUR_COLOR, 1.0), right);
     }
 }

@@ -22,7 +22,7 @@ use std::time::Instant;
 use crossbeam_channel::{unbounded, Receiver, Sender};
 
 use crate::geom::KahanSum;
-use crate::partition::interface::material_surface;
+use crate::partition::interface::{material_surface, MaterialSurface};
 use crate::partition::region::{region_stats, RegionStats};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -41,8 +41,8 @@ pub struct Snapshot {
     pub partition: Arc<Partition>,
     /// Leaf regions with their figures.
     pub regions: Vec<RegionStats>,
-    /// Tumour surfaces (material, triangles into the partition's vertices).
-    pub tumours: Vec<(u32, Vec<[u32; 3]>)>,
+    /// Tumour surfaces, one per tumour material.
+    pub tumours: Vec<MaterialSurface>,
     /// Milliseconds the job took (partition and figures).
     pub job_ms: f64,
 }
@@ -57,7 +57,7 @@ impl Snapshot {
             .material_counts()
             .into_iter()
             .filter(|&(m, _)| m >= crate::mesh::phantom::MAT_TUMOUR)
-            .map(|(m, _)| (m, material_surface(&partition, m)))
+            .map(|(m, _)| material_surface(&partition, m))
             .collect();
         Snapshot {
             id,

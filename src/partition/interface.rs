@@ -230,10 +230,22 @@ pub fn extract_regions_where(p: &Partition, visible: impl Fn(u64) -> bool + Sync
     p.candidate_index().select(p, |(c, _)| visible(c))
 }
 
+/// The surface of one material (e.g. a tumour): its triangles and, per triangle,
+/// the tet it bounds (whose code says which region that piece lies in).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MaterialSurface {
+    /// The material.
+    pub material: u32,
+    /// Triangles into the partition's vertices, oriented out of the material.
+    pub triangles: Vec<[u32; 3]>,
+    /// The material's tet behind each triangle.
+    pub tets: Vec<u32>,
+}
+
 /// Faces between tets of material `material` and tets of any other material or
 /// the organ boundary, oriented out of the material (e.g. a tumour's surface).
-pub fn material_surface(p: &Partition, material: u32) -> Vec<[u32; 3]> {
-    let parts: Vec<Vec<[u32; 3]>> = crate::mesh::chunk_ranges(p.mesh.tets.len())
+pub fn material_surface(p: &Partition, material: u32) -> MaterialSurface {
+    let parts: Vec<Vec<([u32; 3], u32)>> = crate::mesh::chunk_ranges(p.mesh.tets.len())
         .map(|r| {
             let mut v = Vec::new();
             for t in r {
@@ -243,12 +255,17 @@ pub fn material_surface(p: &Partition, material: u32) -> Vec<[u32; 3]> {
                 for f in 0..4 {
                     let x = p.adjacency.neighbours[t][f];
                     if x == NONE || p.mesh.materials[(x / 4) as usize] != material {
-                        v.push(p.mesh.face(t, f));
+                        v.push((p.mesh.face(t, f), t as u32));
                     }
                 }
             }
             v
         })
         .collect();
-    parts.concat()
+    let (triangles, tets) = parts.concat().into_iter().unzip();
+    MaterialSurface {
+        material,
+        triangles,
+        tets,
+    }
 }

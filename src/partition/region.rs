@@ -109,11 +109,61 @@ impl RegionSet {
         })
     }
 
+    /// Parses a pattern that names a side (or `x`) for each of exactly `ops`
+    /// operations: a shorter or longer pattern is refused instead of being read as
+    /// padded or cut, and so is the empty pattern (`x…x` says "every region").
+    pub fn parse_for_ops(s: &str, ops: usize) -> Result<RegionSet, String> {
+        let len = s.chars().count();
+        if ops == 0 {
+            return Err(format!(
+                "region code '{s}': there are no operations, so there are no regions to pick"
+            ));
+        }
+        if len != ops {
+            return Err(format!(
+                "region code '{s}' has {len} characters, expected {ops} (one 0, 1 or x per operation, e.g. '{}')",
+                "1".to_string() + &"x".repeat(ops - 1)
+            ));
+        }
+        RegionSet::parse(s)
+    }
+
     /// Whether `code` is in the set.
     #[inline]
     pub fn contains(&self, code: u64) -> bool {
         self.terms.iter().any(|&(m, v)| code & m == v)
     }
+}
+
+/// Leaf codes of arbitrary points (say, the centres of a vessel's triangles; not
+/// mesh vertices): bit k is set when the point is inside operation k's tool by the
+/// tool's own floating-point test (inside a shape, or on the side of a plane opposite
+/// its normal), so a point on a cut may fall either way.
+pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
+    use super::tool::Tool;
+    use crate::geom::{dot, sub};
+    let mut codes = vec![0u64; points.len()];
+    for (k, op) in p.ops.iter().enumerate() {
+        let inside: Box<dyn Fn(crate::geom::P3) -> bool + Sync> = match &op.tool {
+            Tool::Plane { point, normal } => {
+                let (point, normal) = (*point, *normal);
+                Box::new(move |x| dot(normal, sub(x, point)) < 0.0)
+            }
+            Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
+                let shape = op.tool.shape().expect("shape tools have a shape");
+                Box::new(move |x| shape.value(x) < 0.0)
+            }
+        };
+        codes
+            .par_iter_mut()
+            .zip(points.par_iter())
+            .for_each(|(c, &x)| {
+                if inside(x) {
+                    *c |= 1 << k;
+                }
+            });
+    }
+    codes
 }
 
 /// Bits 0..ops set.
@@ -439,5 +489,59 @@ mod tests {
         assert!(RegionSet::parse("12").is_err());
         let i = RegionSet::side(0, true).intersect(&RegionSet::side(1, false));
         assert!(i.contains(0b01) && !i.contains(0b11) && !i.contains(0b00));
+    }
+
+    #[test]
+    fn patterns_for_a_plan_name_every_operation() {
+        assert_eq!(
+            RegionSet::parse_for_ops("1x0", 3).unwrap(),
+            RegionSet::parse("1x0").unwrap()
+        );
+        for (bad, why) in [
+            ("1", "1 characters, expected 3"),
+            ("1000", "4 characters, expected 3"),
+        ] {
+            let e = RegionSet::parse_for_ops(bad, 3).unwrap_err();
+            assert!(e.contains(why), "{bad}: {e}");
+        }
+        let e = RegionSet::parse_for_ops("", 3).unwrap_err();
+        assert!(e.contains("0 characters"), "{e}");
+        assert!(RegionSet::parse_for_ops("", 0).is_err());
+        assert!(RegionSet::parse_for_ops("1y", 2)
+            .unwrap_err()
+            .contains("'y'"));
+    }
+
+    #[test]
+    fn point_codes_agree_with_the_tets_around_the_points() {
+        use crate::partition::Tool;
+        let mesh = crate::mesh::grid::box_mesh([5, 5, 5], [0.0; 3], [1.0; 3]);
+        let mut p = Partition::new(mesh, crate::geom::Tolerances::default()).unwrap();
+        p.apply(&Tool::Plane {
+            point: [0.45, 0.5, 0.5],
+            normal: [1.0, 0.0, 0.0],
+        })
+        .unwrap();
+        p.apply(&Tool::Sphere {
+            center: [0.5; 3],
+            radius: 0.3,
+        })
+        .unwrap();
+        let centres: Vec<_> = p
+            .mesh
+            .tets
+            .iter()
+            .map(|t| {
+                let q = t.map(|v| p.mesh.positions[v as usize]);
+                [0, 1, 2].map(|a| q.iter().map(|x| x[a]).sum::<f64>() / 4.0)
+            })
+            .collect();
+        let codes = point_codes(&p, &centres);
+        // The plane cut is exact: every centre is on its tet's side.
+        assert!(codes.iter().zip(&p.codes).all(|(a, b)| a & 1 == b & 1));
+        // The sphere's cut follows the sphere within a tolerance: nearly all agree.
+        let same = codes.iter().zip(&p.codes).filter(|(a, b)| a == b).count();
+        assert!(same * 100 >= codes.len() * 99, "{same} of {}", codes.len());
+        assert!(codes.iter().any(|c| c & 2 != 0) && codes.iter().any(|c| c & 2 == 0));
     }
 }
