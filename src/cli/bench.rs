@@ -101,7 +101,7 @@ fn bench_render(p: &Partition, reps: usize) -> Result<serde_json::Value> {
     let (f, c, u) = (median(frames), median(cached.clone()), median(upload));
     let c_thread = median(thread.clone());
     let changed = build_ms + u;
-    println!(
+    say!(
         "  render: frame CPU, nothing changed {c:.3} ms (min {c_min:.3}, thread CPU clock {c_thread:.3}; prepare {:.3}, record + submit {:.3}); \
          visibility change {changed:.2} ms (extract + build {build_ms:.2}, upload {u:.2}); \
          offscreen frame 1280x720 {f:.1} ms = {:.1} fps on {} ({} triangles)",
@@ -272,7 +272,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
     }
     let reps = a.reps.max(1);
     let mut rows = Vec::new();
-    println!(
+    say!(
         "{:<28} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8}",
         "mesh",
         "tets",
@@ -326,7 +326,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         // The partition proper: every step but the report figures.
         let plane_t = step_per_rep(&all_steps, "partition");
         let plane_steps = step_medians(&all_steps);
-        println!(
+        say!(
             "{spec}: plane steps, median ms: {}",
             show_steps(&plane_steps)
         );
@@ -360,14 +360,14 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         // plane column's definition), without the report figures.
         let sphere_part = step_per_rep(&sphere_all, "partition");
         let spm = median(sphere_part.clone());
-        println!(
+        say!(
             "{spec}: sphere r {sphere_r:.2}: median {sm:.2} ms over {reps} (min {:.2}), split {}, refine {:?}, volume error {:+.4} %",
             sphere_t.iter().cloned().fold(f64::INFINITY, f64::min),
             sphere_stats.tets_split,
             sphere_stats.refine,
             sphere_err * 100.0
         );
-        println!(
+        say!(
             "{spec}: sphere steps, median ms: {}",
             show_steps(&sphere_steps)
         );
@@ -426,7 +426,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 )
             })
             .collect();
-        println!(
+        say!(
             "{spec}: extraction per set (median / max ms, triangles): {}",
             per_set
                 .iter()
@@ -473,7 +473,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let name = std::path::Path::new(spec)
             .file_name()
             .map_or(spec.clone(), |f| f.to_string_lossy().into_owned());
-        println!(
+        say!(
             "{:<28} {:>9} {:>9} {:>9.2} {:>10.2} {:>10.2} {:>9.3} {:>9.2} {:>8.1} {:>8.1}",
             name,
             n,
@@ -499,7 +499,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let vtk_sph = vtk_sphere
             .as_ref()
             .and_then(|v| v["table_based"]["median_ms"].as_f64());
-        println!(
+        say!(
             "  sphere r={:.1}: partition {spm:.2} ms (refinement and every step, as the plane column), with figures {:.2} ms{}",
             match sphere {
                 Tool::Sphere { radius, .. } => radius,
@@ -513,7 +513,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             ))
         );
         if let (Some(tb), Some(cd)) = (vtk_tb, vtk_cd) {
-            println!(
+            say!(
                 "  vtk: table-based {:.2} ms (resect/vtk {:.2}), vtkClipDataSet {:.2} ms (resect/vtk {:.3}); vtk inside volume {:.1}",
                 tb,
                 pm / tb,
@@ -540,7 +540,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         drop(base);
     }
     if a.render {
-        println!(
+        say!(
             "\n{:<28} {:>10} {:>14} {:>10} {:>12} {:>14} {:>10} {:>7}",
             "frames 1280x720",
             "triangles",
@@ -554,7 +554,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         for row in &rows {
             let r = &row["render"];
             let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
-            println!(
+            say!(
                 "{:<28} {:>10} {:>14.3} {:>10.3} {:>12.3} {:>14.2} {:>10.1} {:>7.2}",
                 row["mesh"].as_str().unwrap_or("?"),
                 r["triangles"],
@@ -568,7 +568,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         }
     }
     let out = json!({ "benchmark": "resect bench", "rows": rows });
-    println!("{}", serde_json::to_string(&out)?);
+    say!("{}", serde_json::to_string(&out)?);
     if let Some(p) = a.json {
         std::fs::write(&p, serde_json::to_string_pretty(&out)?)?;
         eprintln!("wrote {}", p.display());

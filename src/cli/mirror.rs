@@ -206,9 +206,9 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     }
     if let (Some(w), Some(p)) = (m.writer.take(), &record) {
         w.finish().with_context(|| p.display().to_string())?;
-        println!("recorded {} frames to {}", stats.frames, p.display());
+        say!("recorded {} frames to {}", stats.frames, p.display());
     }
-    println!(
+    say!(
         "mirror: {} frames presented, {} operations in the plan",
         stats.frames,
         m.client.plan().ops.len()

@@ -1,4 +1,11 @@
 //! Command-line interface: `resect mesh …`, `resect partition`, `resect bench`.
+//!
+//! Commands print through `say!` (see [`out`]), never `println!`, so a closed pipe
+//! does not panic; clippy's `print_stdout` keeps it that way.
+#![deny(clippy::print_stdout)]
+
+#[macro_use]
+mod out;
 
 mod bench;
 #[cfg(feature = "gpu")]
@@ -138,10 +145,17 @@ pub fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
-    match run(cli) {
+    let code = match run(cli) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    };
+    match out::finish() {
+        None => code,
+        Some(e) => {
+            eprintln!("error: writing to standard output: {e}");
             ExitCode::FAILURE
         }
     }
@@ -174,10 +188,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
                         path.display()
                     );
                 }
-                println!("{} is up to date", path.display());
+                say!("{} is up to date", path.display());
             } else {
                 std::fs::write(&path, src).with_context(|| path.display().to_string())?;
-                println!("wrote {}", path.display());
+                say!("wrote {}", path.display());
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -226,7 +240,7 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             let mesh = load_mesh(&file)?;
             let info = mesh_info(&mesh);
             if json {
-                println!("{}", serde_json::to_string_pretty(&info)?);
+                say!("{}", serde_json::to_string_pretty(&info)?);
             } else {
                 print_info(&file, &info);
             }
@@ -236,9 +250,9 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             let (mesh, _) = io::read_tet_mesh(&file)?;
             let rep = mesh::validate::validate(&mesh);
             if json {
-                println!("{}", serde_json::to_string_pretty(&rep)?);
+                say!("{}", serde_json::to_string_pretty(&rep)?);
             } else if rep.is_valid() {
-                println!(
+                say!(
                     "{}: valid — {} vertices, {} tets, {} boundary triangles, volume {:.6}",
                     file.display(),
                     rep.vertices,
@@ -247,9 +261,9 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
                     rep.volume
                 );
             } else {
-                println!("{}: INVALID", file.display());
+                say!("{}: INVALID", file.display());
                 for p in &rep.problems {
-                    println!("  - {p}");
+                    say!("  - {p}");
                 }
             }
             Ok(if rep.is_valid() {
@@ -261,7 +275,7 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
         MeshCmd::Phantom { tets, out, vessels } => {
             let p = phantom::generate(&phantom::PhantomParams { target_tets: tets })?;
             io::write_tet_mesh(&out, &p.mesh, io::CellData::default())?;
-            println!(
+            say!(
                 "wrote {}: {} vertices, {} tets, {:.1} mL",
                 out.display(),
                 p.mesh.positions.len(),
@@ -274,7 +288,7 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
                     all.append(s);
                 }
                 io::write_surface(&v, &all)?;
-                println!(
+                say!(
                     "wrote {} ({} vessel surfaces)",
                     v.display(),
                     p.vessels.len()
@@ -285,7 +299,7 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
         MeshCmd::Convert { input, output } => {
             let (mesh, _) = io::read_tet_mesh(&input)?;
             io::write_tet_mesh(&output, &mesh, io::CellData::default())?;
-            println!("wrote {}", output.display());
+            say!("wrote {}", output.display());
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -311,30 +325,30 @@ pub fn mesh_info(mesh: &TetMesh) -> serde_json::Value {
 }
 
 fn print_info(file: &Path, v: &serde_json::Value) {
-    println!("{}", file.display());
-    println!("  vertices            {}", v["vertices"]);
-    println!("  tets                {}", v["tets"]);
-    println!("  boundary triangles  {}", v["boundary_triangles"]);
-    println!("  bounds min          {}", v["bounds"]["min"]);
-    println!("  bounds max          {}", v["bounds"]["max"]);
-    println!(
+    say!("{}", file.display());
+    say!("  vertices            {}", v["vertices"]);
+    say!("  tets                {}", v["tets"]);
+    say!("  boundary triangles  {}", v["boundary_triangles"]);
+    say!("  bounds min          {}", v["bounds"]["min"]);
+    say!("  bounds max          {}", v["bounds"]["max"]);
+    say!(
         "  volume              {:.3} mm³ = {:.3} mL (if units are mm)",
         v["volume"].as_f64().unwrap_or(0.0),
         v["volume_ml"].as_f64().unwrap_or(0.0)
     );
-    println!(
+    say!(
         "  boundary area       {:.3}",
         v["boundary_area"].as_f64().unwrap_or(0.0)
     );
-    println!("  materials (id, tets) {}", v["materials"]);
+    say!("  materials (id, tets) {}", v["materials"]);
     let q = &v["quality"];
-    println!(
+    say!(
         "  dihedral angles     {:.3}° … {:.3}°",
         q["min_dihedral_deg"].as_f64().unwrap_or(0.0),
         q["max_dihedral_deg"].as_f64().unwrap_or(0.0)
     );
-    println!("  quality ({})", q["measure"].as_str().unwrap_or(""));
-    println!(
+    say!("  quality ({})", q["measure"].as_str().unwrap_or(""));
+    say!(
         "    min {:.4}  mean {:.4}",
         q["min_quality"].as_f64().unwrap_or(0.0),
         q["mean_quality"].as_f64().unwrap_or(0.0)
@@ -344,7 +358,7 @@ fn print_info(file: &Path, v: &serde_json::Value) {
         for (i, c) in h.iter().enumerate() {
             let c = c.as_u64().unwrap_or(0);
             let bar = "#".repeat(((c as f64 / total as f64) * 50.0).round() as usize);
-            println!(
+            say!(
                 "    [{:.1}, {:.1}) {:>9} {}",
                 i as f64 / 10.0,
                 (i + 1) as f64 / 10.0,
@@ -353,7 +367,7 @@ fn print_info(file: &Path, v: &serde_json::Value) {
             );
         }
     }
-    println!(
+    say!(
         "  slivers (dihedral < {}°) {}",
         mesh::quality::SLIVER_DIHEDRAL_DEG,
         q["slivers"]
@@ -388,7 +402,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
             .iter()
             .find(|(n, _)| n == "total")
             .map_or(0.0, |x| x.1);
-        println!(
+        say!(
             "op {k}: {} — split {} tets into {}, {} new vertices, {} snapped, degenerate {:.2} %, inside {:.2} mL, {:.1} ms{}",
             tool.describe(),
             st.tets_split,
@@ -401,7 +415,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
             if st.misses_mesh { format!(" ({})", st.note) } else { String::new() }
         );
         if st.refine.edges_split > 0 || st.refine.limit_hit {
-            println!(
+            say!(
                 "op {k}: refined {} edges in {} rounds{}",
                 st.refine.edges_split,
                 st.refine.rounds,
@@ -424,7 +438,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         ("extract_all".to_string(), extract_ms),
     ];
     for r in partition::region::region_stats(&part) {
-        println!(
+        say!(
             "region {}: {} tets, {:.3} mL",
             partition::region::code_string(r.code, part.ops.len()),
             r.tets,
@@ -445,13 +459,13 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
             },
         )?;
         timings.push(("write".into(), t.elapsed().as_secs_f64() * 1e3));
-        println!("wrote {}", out.display());
+        say!("wrote {}", out.display());
     }
     if let Some(r) = &a.report {
         let rep = partition::report::build(&part, input, &timings);
         std::fs::write(r, serde_json::to_string_pretty(&rep)?)
             .with_context(|| r.display().to_string())?;
-        println!("wrote {}", r.display());
+        say!("wrote {}", r.display());
     }
     Ok(ExitCode::SUCCESS)
 }

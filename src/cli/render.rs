@@ -142,7 +142,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
     let mut r = render::Renderer::new(renderer_options(&a.scene.gpu))?;
     let frame = r.render_offscreen(&scene, w, h)?;
     frame.save_png(&a.out)?;
-    println!(
+    say!(
         "wrote {} ({}x{}, {})",
         a.out.display(),
         w,
@@ -158,7 +158,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
         );
     }
     for (code, n) in &counts {
-        println!("region {code}: {n} pixels");
+        say!("region {code}: {n} pixels");
     }
     if let Some(p) = &a.ids {
         std::fs::write(

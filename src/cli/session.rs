@@ -171,7 +171,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     std::fs::write(&frames_path, serde_json::to_string_pretty(&outcome.drawn)?)
         .with_context(|| frames_path.display().to_string())?;
     let v = client.volumes();
-    println!(
+    say!(
         "{}: {} frames ({} held for jobs), {} operations, {} drawn",
         a.session.display(),
         outcome.frames,
@@ -179,7 +179,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         plan.ops.len(),
         outcome.drawn.len()
     );
-    println!(
+    say!(
         "resected {:.1} mL, remnant {:.1} mL ({:.1} %), tumour left {:.2} mL",
         v.resected / 1000.0,
         v.remnant / 1000.0,
@@ -187,16 +187,18 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         v.tumour_in_remnant / 1000.0
     );
     let ft = outcome.frame_times_ms;
-    println!(
+    say!(
         "client frame ms: idle p50 {:.2} p99 {:.2} ({} frames); during jobs p50 {:.2} p99 {:.2} ({} frames)",
         ft.idle.p50, ft.idle.p99, ft.idle.frames, ft.busy.p50, ft.busy.p99, ft.busy.frames
     );
     let pv = outcome.preview_ms;
-    println!(
+    say!(
         "live previews: {} computed, p50 {:.1} ms, p99 {:.1} ms on the preview thread",
-        pv.frames, pv.p50, pv.p99
+        pv.frames,
+        pv.p50,
+        pv.p99
     );
-    println!(
+    say!(
         "wrote {} and {}",
         report_path.display(),
         frames_path.display()
@@ -214,7 +216,7 @@ pub fn synth_cmd(a: SynthArgs) -> Result<ExitCode> {
         let (file, client) = robot.finish(SESSION_MESH, note);
         let path = a.out.join(name);
         file.write(&path)?;
-        println!(
+        say!(
             "wrote {} ({:.1} s, {} operations: {})",
             path.display(),
             file.duration(),
