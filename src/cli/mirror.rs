@@ -17,7 +17,7 @@ use resect::partition::region::RegionSet;
 use resect::plan::{Plan, PlanOp, Visibility};
 use resect::render::{self, Scene};
 
-use super::render::{load_scene_base, renderer_options, SceneArgs};
+use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
 
 /// Arguments of `resect mirror`.
 #[derive(Args, Debug)]
@@ -41,6 +41,30 @@ pub struct RecordArgs {
 
 const TITLE: &str = "resect — mirror (left: pen tip · right: scale · Shift/middle drag: orbit · wheel: pen depth · Ctrl+wheel: zoom · 1–4: tools · P: partition · Ctrl+Z/Y: undo/redo · Esc: quit)";
 
+/// The `--hide` and `--ghost` options: their sets and, to report patterns that match
+/// no region, their text.
+struct InitialView {
+    hidden: RegionSet,
+    ghosted: RegionSet,
+    args: SceneArgs,
+}
+
+impl InitialView {
+    /// Applies the sets to the client's first partition; a pattern that matches no
+    /// region is reported on stderr (the window stays open: the panel can fix it).
+    fn apply(self, client: &mut Client) {
+        let ops = client.plan().ops.len();
+        let codes: Vec<u64> = client.snapshot().regions.iter().map(|r| r.code).collect();
+        for p in visibility_patterns(&self.args) {
+            for msg in p.unmatched(&codes, ops) {
+                tracing::warn!("{msg}");
+            }
+        }
+        client.set_visibility_where(|c| self.hidden.contains(c), Visibility::Hidden);
+        client.set_visibility_where(|c| self.ghosted.contains(c), Visibility::Ghosted);
+    }
+}
+
 struct Mirror {
     client: Client,
     emu: DesktopEmulation,
@@ -50,8 +74,8 @@ struct Mirror {
     quit: bool,
     writer: Option<PoseWriter>,
     last_t: f64,
-    /// `--hide` / `--ghost` sets, applied once the first partition is in.
-    initial: Option<(RegionSet, RegionSet)>,
+    /// `--hide` / `--ghost`, applied once the first partition is in.
+    initial: Option<InitialView>,
     error: Option<std::io::Error>,
 }
 
@@ -81,11 +105,8 @@ impl render::SceneProvider for Mirror {
         let out = self.client.frame(&input, true);
         self.scene = out.scene;
         if self.client.up_to_date() {
-            if let Some((hide, ghost)) = self.initial.take() {
-                self.client
-                    .set_visibility_where(|c| hide.contains(c), Visibility::Hidden);
-                self.client
-                    .set_visibility_where(|c| ghost.contains(c), Visibility::Ghosted);
+            if let Some(initial) = self.initial.take() {
+                initial.apply(&mut self.client);
             }
         }
         Some(&self.scene)
@@ -145,6 +166,13 @@ impl render::SceneProvider for Mirror {
 }
 
 fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
+    let [hide, ghost] = visibility_patterns(&a.scene);
+    let ops = a.scene.ops.len();
+    let initial = InitialView {
+        hidden: hide.parse(ops)?,
+        ghosted: ghost.parse(ops)?,
+        args: a.scene.clone(),
+    };
     let (base, vessels) = load_scene_base(&a.scene)?;
     let tools = a
         .scene
@@ -181,8 +209,6 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         }
         None => None,
     };
-    let hide = super::render::parse_set(&a.scene.hide)?;
-    let ghost = super::render::parse_set(&a.scene.ghost)?;
     let mut m = Mirror {
         client,
         emu: DesktopEmulation::default(),
@@ -192,7 +218,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         quit: false,
         writer,
         last_t: -1.0,
-        initial: Some((hide, ghost)),
+        initial: Some(initial),
         error: None,
     };
     let opts = render::WindowOptions {

@@ -198,6 +198,23 @@ fn run(cli: Cli) -> Result<ExitCode> {
     }
 }
 
+/// An image size `WxH` given to `option` (`--size`); each side a whole number ≥ 1.
+/// (Upper bounds depend on the device: see `Renderer::check_offscreen_size`.)
+pub fn parse_size(option: &str, s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once('x')
+        .with_context(|| format!("{option} {s}: expected WxH, e.g. 1280x720"))?;
+    let side = |name: &str, v: &str| {
+        v.parse::<u32>()
+            .ok()
+            .filter(|&n| n > 0)
+            .with_context(|| {
+                format!("{option} {s}: the {name} '{v}' is not a whole number of pixels ≥ 1 (expected WxH, e.g. 1280x720)")
+            })
+    };
+    Ok((side("width", w)?, side("height", h)?))
+}
+
 /// Loads a mesh file, logging what was repaired, and reorders large meshes.
 pub fn load_mesh(path: &Path) -> Result<TetMesh> {
     let t = Instant::now();

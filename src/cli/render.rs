@@ -7,7 +7,7 @@ use resect::app::scene::{build_scene, region_ids, View, VESSEL_COLOR};
 use resect::geom::{Tolerances, TriSurface};
 use resect::partition::region::{code_string, RegionSet};
 use resect::partition::{Partition, Tool};
-use resect::render::{self, Camera, RendererOptions, Validation};
+use resect::render::{self, Camera, RendererOptions, Scene, Validation};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -19,10 +19,13 @@ pub struct SceneArgs {
     /// Tools applied in order (see `resect partition --help`).
     #[arg(long = "op")]
     pub ops: Vec<String>,
-    /// Hide regions matching a code pattern (`1x`: inside op 0, any side of op 1). Repeatable.
+    /// Hide regions matching a code pattern, one 0, 1 or x per operation (`1x`: inside
+    /// op 0, either side of op 1). Tumours and vessels in them are hidden too; tool
+    /// gizmos stay. Repeatable.
     #[arg(long)]
     pub hide: Vec<String>,
-    /// Draw regions matching a code pattern translucent. Repeatable.
+    /// Draw regions matching a code pattern translucent (with the tumours and vessels
+    /// in them). Repeatable.
     #[arg(long)]
     pub ghost: Vec<String>,
     /// Size of the phantom when no mesh is given.
@@ -31,7 +34,8 @@ pub struct SceneArgs {
     /// Vulkan device name substring (default: discrete, then integrated, then CPU).
     #[arg(long)]
     pub gpu: Option<String>,
-    /// Camera as EX,EY,EZ,TX,TY,TZ (eye and target); default fits the organ.
+    /// Camera as EX,EY,EZ,TX,TY,TZ (eye and target, mesh units); near and far follow
+    /// from the eye and what is drawn. Default: fits the organ into the image.
     #[arg(long)]
     pub camera: Option<String>,
 }
@@ -52,42 +56,85 @@ pub struct RenderArgs {
     pub size: String,
 }
 
-pub(super) fn parse_set(patterns: &[String]) -> Result<RegionSet> {
-    let mut s = RegionSet::none();
-    for p in patterns {
-        s = s.union(&RegionSet::parse(p).map_err(anyhow::Error::msg)?);
-    }
-    Ok(s)
+/// A region-code option (`--hide`, `--ghost`): its name and its patterns.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Patterns<'a> {
+    /// The option, e.g. `--hide`.
+    pub option: &'a str,
+    /// Its values.
+    pub values: &'a [String],
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .with_context(|| format!("--size {s}: expected WxH, e.g. 1280x720"))?;
-    let (w, h): (u32, u32) = (w.parse()?, h.parse()?);
-    if w == 0 || h == 0 || w > 16384 || h > 16384 {
-        bail!("--size {s}: width and height must be 1 to 16384");
+impl Patterns<'_> {
+    /// The union of the patterns, each of which must name exactly `ops` operations.
+    pub fn parse(&self, ops: usize) -> Result<RegionSet> {
+        let mut s = RegionSet::none();
+        for p in self.values {
+            let one = RegionSet::parse_for_ops(p, ops)
+                .map_err(|e| anyhow::anyhow!("{} '{p}': {e}", self.option))?;
+            s = s.union(&one);
+        }
+        Ok(s)
     }
-    Ok((w, h))
+
+    /// One message per pattern that matches none of the regions `codes` (leaf codes of
+    /// a partition with `ops` operations), naming the regions there are.
+    pub fn unmatched(&self, codes: &[u64], ops: usize) -> Vec<String> {
+        let present = || {
+            codes
+                .iter()
+                .map(|&c| code_string(c, ops))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        self.values
+            .iter()
+            .filter(|p| {
+                let set = RegionSet::parse_for_ops(p, ops).unwrap_or_else(|_| RegionSet::none());
+                !codes.iter().any(|&c| set.contains(c))
+            })
+            .map(|p| {
+                format!(
+                    "{} '{p}' matches no region (the regions are {})",
+                    self.option,
+                    present()
+                )
+            })
+            .collect()
+    }
 }
 
-fn parse_camera(s: &str, base: Camera) -> Result<Camera> {
+/// The `--hide` and `--ghost` patterns of `a`.
+pub(super) fn visibility_patterns(a: &SceneArgs) -> [Patterns<'_>; 2] {
+    [
+        Patterns {
+            option: "--hide",
+            values: &a.hide,
+        },
+        Patterns {
+            option: "--ghost",
+            values: &a.ghost,
+        },
+    ]
+}
+
+/// Eye and target of `--camera EX,EY,EZ,TX,TY,TZ`.
+fn parse_camera(s: &str) -> Result<([f32; 3], [f32; 3])> {
+    let bad = || anyhow::anyhow!("--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ");
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
     if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-        bail!("--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ");
+        return Err(bad());
     }
-    Ok(Camera {
-        eye: [v[0], v[1], v[2]],
-        target: [v[3], v[4], v[5]],
-        ..base
-    })
+    let (eye, target) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    if eye == target {
+        bail!("--camera {s}: the eye and the target are the same point, so there is no view direction");
+    }
+    Ok((eye, target))
 }
-
-/// A partition, its view, extra surfaces with colours, and an optional camera.
-type Prepared = (Partition, View, Vec<(TriSurface, [f32; 4])>, Option<Camera>);
 
 /// The unpartitioned mesh of `a` and, for the phantom, its vessel surfaces.
 pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurface>)> {
@@ -103,27 +150,71 @@ pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurfac
     Ok((Partition::new(mesh, Tolerances::default())?, vessels))
 }
 
-/// Loads, partitions and builds the first scene.
-fn prepare(a: &SceneArgs) -> Result<Prepared> {
-    let (mut part, vessels) = load_scene_base(a)?;
-    let extras = vessels.into_iter().map(|s| (s, VESSEL_COLOR)).collect();
-    for s in &a.ops {
-        part.apply(&Tool::parse(s)?)?;
+/// A surface drawn with the organ, with its colour (vessels).
+type Extra = (TriSurface, [f32; 4]);
+
+/// What `a` asks to cut and to show, checked before anything is loaded.
+struct Request {
+    tools: Vec<Tool>,
+    view: View,
+}
+
+impl Request {
+    fn parse(a: &SceneArgs) -> Result<Request> {
+        let tools: Vec<Tool> = a
+            .ops
+            .iter()
+            .map(|s| Tool::parse(s))
+            .collect::<Result<_, _>>()?;
+        let [hide, ghost] = visibility_patterns(a);
+        let view = View {
+            hidden: hide.parse(tools.len())?,
+            ghosted: ghost.parse(tools.len())?,
+            ..View::default()
+        };
+        Ok(Request { tools, view })
     }
-    let view = View {
-        hidden: parse_set(&a.hide)?,
-        ghosted: parse_set(&a.ghost)?,
-        ..View::default()
-    };
-    let camera = match &a.camera {
-        Some(c) => {
-            let bb = part.mesh.bounds();
-            let f = |x: [f64; 3]| [x[0] as f32, x[1] as f32, x[2] as f32];
-            Some(parse_camera(c, Camera::fit(f(bb.min), f(bb.max)))?)
+
+    /// Loads and partitions the mesh; returns it with its extra surfaces. A pattern
+    /// that matches no region is an error (the picture would not show what was asked).
+    fn prepare(&self, a: &SceneArgs) -> Result<(Partition, Vec<Extra>)> {
+        let (mut part, vessels) = load_scene_base(a)?;
+        for t in &self.tools {
+            part.apply(t)?;
         }
-        None => None,
+        let codes: Vec<u64> = region_ids(&part).into_keys().collect();
+        let unmatched: Vec<String> = visibility_patterns(a)
+            .iter()
+            .flat_map(|p| p.unmatched(&codes, self.tools.len()))
+            .collect();
+        if !unmatched.is_empty() {
+            bail!("{}", unmatched.join("; "));
+        }
+        let extras = vessels.into_iter().map(|s| (s, VESSEL_COLOR)).collect();
+        Ok((part, extras))
+    }
+}
+
+/// The camera of the picture: `--camera`'s eye and target with near and far planes
+/// around what is drawn, or one that fits the organ into a `w`×`h` image.
+fn picture_camera(
+    a: &SceneArgs,
+    part: &Partition,
+    scene: &Scene,
+    (w, h): (u32, u32),
+) -> Result<Camera> {
+    let bb = part.mesh.bounds();
+    let f = |x: [f64; 3]| [x[0] as f32, x[1] as f32, x[2] as f32];
+    let Some(spec) = &a.camera else {
+        return Ok(Camera::fit_aspect(
+            f(bb.min),
+            f(bb.max),
+            w as f32 / h as f32,
+        ));
     };
-    Ok((part, view, extras, camera))
+    let (eye, target) = parse_camera(spec)?;
+    let (lo, hi) = scene.bounds().unwrap_or((f(bb.min), f(bb.max)));
+    Camera::looking_at(eye, target, lo, hi).with_context(|| format!("--camera {spec}"))
 }
 
 pub(super) fn renderer_options(gpu: &Option<String>) -> RendererOptions {
@@ -136,12 +227,27 @@ pub(super) fn renderer_options(gpu: &Option<String>) -> RendererOptions {
 
 /// `resect render`.
 pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
-    let (w, h) = parse_size(&a.size)?;
-    let (part, view, extras, camera) = prepare(&a.scene)?;
-    let scene = build_scene(&part, &view, &extras, camera);
+    let (w, h) = super::parse_size("--size", &a.size)?;
+    let request = Request::parse(&a.scene)?;
+    if let Some(c) = &a.scene.camera {
+        parse_camera(c)?;
+    }
     let mut r = render::Renderer::new(renderer_options(&a.scene.gpu))?;
+    r.check_offscreen_size(w, h)
+        .with_context(|| format!("--size {}", a.size))?;
+    let (part, extras) = request.prepare(&a.scene)?;
+    let mut scene = build_scene(&part, &request.view, &extras, None);
+    scene.camera = picture_camera(&a.scene, &part, &scene, (w, h))?;
     let frame = r.render_offscreen(&scene, w, h)?;
     frame.save_png(&a.out)?;
+    let counts = pixel_counts(&part, &frame);
+    if let Some(p) = &a.ids {
+        std::fs::write(
+            p,
+            serde_json::to_string_pretty(&serde_json::Value::Object(counts.clone()))?,
+        )
+        .with_context(|| p.display().to_string())?;
+    }
     say!(
         "wrote {} ({}x{}, {})",
         a.out.display(),
@@ -149,22 +255,39 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
         h,
         r.device_info().name
     );
-    let ids = region_ids(&part);
-    let mut counts = serde_json::Map::new();
-    for (code, id) in &ids {
-        counts.insert(
-            code_string(*code, part.ops.len()),
-            serde_json::json!(frame.region_pixels(*id)),
-        );
-    }
-    for (code, n) in &counts {
-        say!("region {code}: {n} pixels");
-    }
-    if let Some(p) = &a.ids {
-        std::fs::write(
-            p,
-            serde_json::to_string_pretty(&serde_json::Value::Object(counts))?,
-        )?;
+    for (what, n) in &counts {
+        let region = if what.starts_with(['0', '1']) {
+            "region "
+        } else {
+            ""
+        };
+        say!("{region}{what}: {n} pixels");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Pixels per region (keyed by its code), plus `extra` (pixels where a tumour or a
+/// vessel is in front) and `background`.
+fn pixel_counts(
+    part: &Partition,
+    frame: &render::Frame,
+) -> serde_json::Map<String, serde_json::Value> {
+    let mut counts = serde_json::Map::new();
+    for (code, id) in region_ids(part) {
+        counts.insert(
+            code_string(code, part.ops.len()),
+            serde_json::json!(frame.region_pixels(id)),
+        );
+    }
+    let histogram = frame.id_histogram();
+    for (name, value) in [
+        ("extra", render::ID_EXTRA),
+        ("background", render::ID_BACKGROUND),
+    ] {
+        counts.insert(
+            name.into(),
+            serde_json::json!(histogram.get(&value).copied().unwrap_or(0)),
+        );
+    }
+    counts
 }

@@ -64,15 +64,9 @@ pub fn base_partition(spec: &str) -> Result<Partition> {
     Ok(Partition::new(mesh, Tolerances::default())?)
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .with_context(|| format!("size '{s}': expected WxH"))?;
-    Ok((w.parse()?, h.parse()?))
-}
-
 /// `resect replay`.
 pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
+    let size = super::parse_size("--size", &a.size)?;
     let file = PoseFile::read(&a.session)?;
     let spec = a
         .mesh
@@ -95,6 +89,10 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
             ..RendererOptions::default()
         })?)
     };
+    if let Some(r) = &renderer {
+        r.check_offscreen_size(size.0, size.1)
+            .with_context(|| format!("--size {}", a.size))?;
+    }
     let seed = file
         .header
         .ops
@@ -118,7 +116,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         fps: a.fps,
         every: a.every,
         out: Some(a.out.clone()),
-        size: parse_size(&a.size)?,
+        size,
     };
     let t = std::time::Instant::now();
     let outcome = replay(&mut client, &mut source, renderer.as_mut(), &opts)?;

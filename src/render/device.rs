@@ -121,6 +121,14 @@ fn kind_name(kind: vk::PhysicalDeviceType) -> &'static str {
     }
 }
 
+/// `MemAvailable` of `/proc/meminfo` in bytes (Linux), or `None`.
+fn available_system_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 fn version_string(v: u32) -> String {
     format!(
         "{}.{}.{}",
@@ -316,6 +324,33 @@ impl Gpu {
             info,
             limits,
         })
+    }
+
+    /// The memory frames are allocated from, in bytes, and what it is: the largest
+    /// device-local heap, or on a CPU device (lavapipe) the system memory available
+    /// now, which is where it allocates (its heap size is nominal and not enforced).
+    pub fn frame_memory(&self) -> (u64, &'static str) {
+        if self.info.kind == kind_name(vk::PhysicalDeviceType::CPU) {
+            if let Some(bytes) = available_system_memory() {
+                return (bytes, "available system memory");
+            }
+        }
+        (self.largest_device_heap(), "device-local memory")
+    }
+
+    /// Size in bytes of the largest device-local memory heap.
+    fn largest_device_heap(&self) -> u64 {
+        // SAFETY: a query on the live physical device of this instance.
+        let props = unsafe {
+            self.instance
+                .get_physical_device_memory_properties(self.physical)
+        };
+        props.memory_heaps[..props.memory_heap_count as usize]
+            .iter()
+            .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0)
     }
 
     /// Whether the validation layer is loaded.

@@ -41,8 +41,9 @@ pub use device::{DeviceInfo, RendererOptions, Validation, ValidationReport};
 pub use egui;
 pub use external::{ExternalTarget, ExternalTestImages};
 pub use scene::{
-    decode_region_id, encode_region_id, Camera, DrawMode, EyeView, PanelQuad, PanelUi, RegionStyle,
-    Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, PANEL_BACKGROUND,
+    decode_region_id, encode_region_id, Camera, CameraError, DrawMode, EyeView, PanelQuad, PanelUi,
+    RegionStyle, Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA,
+    PANEL_BACKGROUND,
 };
 pub use window::{
     run_window, screenshot_x11, FrameInfo, SceneProvider, WindowOptions, WindowStats,
@@ -113,6 +114,26 @@ pub enum RenderError {
         height: u32,
         /// Device limit per side.
         max: u32,
+    },
+    /// An offscreen frame of this size would take more memory than the device has
+    /// to spare (see [`Renderer::check_offscreen_size`]).
+    #[error(
+        "image size {width}×{height} needs about {:.1} GB, more than the {:.1} GB allowed (half of the {:.1} GB of {memory})",
+        *needed as f64 / 1e9, *allowed as f64 / 1e9, *total as f64 / 1e9
+    )]
+    TooLarge {
+        /// Requested width.
+        width: u32,
+        /// Requested height.
+        height: u32,
+        /// Estimated bytes of the frame's images and read-back buffers.
+        needed: u64,
+        /// The most one frame may take.
+        allowed: u64,
+        /// The memory frames come from.
+        total: u64,
+        /// What that memory is.
+        memory: &'static str,
     },
     /// The embedded SPIR-V could not be used.
     #[error("shader error: {detail}")]
@@ -540,7 +561,16 @@ impl Renderer {
         height: u32,
         view: &EyeView,
     ) -> Result<Frame, RenderError> {
-        self.check_size(width, height)?;
+        // The memory estimate reads the system's figures: only for a new target size.
+        let same_size = self
+            .target
+            .as_ref()
+            .is_some_and(|t| (t.width, t.height) == (width, height));
+        if same_size {
+            self.check_size(width, height)?;
+        } else {
+            self.check_offscreen_size(width, height)?;
+        }
         let plan = self.prepare_frame_view(scene, width, height, view)?;
         let slot_index = self.record_submit(plan, &Output::Readback)?;
         self.wait_slot(slot_index)?;
@@ -630,6 +660,36 @@ impl Renderer {
         let max = self.gpu.limits.max_image_dimension2_d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(RenderError::InvalidSize { width, height, max });
+        }
+        Ok(())
+    }
+
+    /// The most memory one offscreen frame may take, in bytes (see
+    /// [`Renderer::check_offscreen_size`]).
+    pub fn frame_memory_allowed(&self) -> u64 {
+        self.gpu.frame_memory().0 / 2
+    }
+
+    /// Whether an offscreen frame of `width`×`height` can be drawn: each side within
+    /// the device's `maxImageDimension2D`, and the frame's images and read-back
+    /// buffers (estimated from their formats: about 110 bytes per pixel at 4× MSAA)
+    /// within half the memory frames come from (the largest device-local heap; on a
+    /// CPU device the system memory available now). The other half is left to the
+    /// meshes, the driver and everything else running.
+    pub fn check_offscreen_size(&self, width: u32, height: u32) -> Result<(), RenderError> {
+        self.check_size(width, height)?;
+        let needed = target::estimated_bytes(width, height, self.pipelines.samples.as_raw());
+        let (total, memory) = self.gpu.frame_memory();
+        let allowed = total / 2;
+        if needed > allowed {
+            return Err(RenderError::TooLarge {
+                width,
+                height,
+                needed,
+                allowed,
+                total,
+                memory,
+            });
         }
         Ok(())
     }

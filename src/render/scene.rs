@@ -121,6 +121,20 @@ pub struct Scene {
     pub panel: Option<PanelQuad>,
 }
 
+impl Scene {
+    /// Bounds of everything drawn (the organ's triangles and every extra mesh; the
+    /// panel is not counted), or `None` when the scene is empty.
+    pub fn bounds(&self) -> Option<([f32; 3], [f32; 3])> {
+        std::iter::once(&self.organ)
+            .chain(self.extra.iter().map(|(m, _)| m))
+            .filter_map(SurfaceMesh::bounds)
+            .reduce(|(a, b), (c, d)| {
+                let (lo, hi) = (Vec3::from(a).min(c.into()), Vec3::from(b).max(d.into()));
+                (lo.into(), hi.into())
+            })
+    }
+}
+
 /// A UI panel in the scene: an egui frame drawn into its own RGBA8 UNORM image of
 /// `pixels`, then shown on a quad in the opaque pass (lit by nothing, depth-tested,
 /// depth-writing). The panel does not write the id buffer: its pixels keep the id of
@@ -236,9 +250,17 @@ impl Default for Camera {
 
 impl Camera {
     /// A camera on the +Z side of the box looking down −Z with +Y up, far enough that
-    /// the box's bounding sphere fits the vertical field of view (45°).
+    /// the box's bounding sphere fits the vertical field of view (45°): the whole box
+    /// is seen in images at least as wide as they are tall (see [`Camera::fit_aspect`]).
     pub fn fit(bounds_min: [f32; 3], bounds_max: [f32; 3]) -> Camera {
-        Camera::fit_from(bounds_min, bounds_max, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
+        Camera::fit_aspect(bounds_min, bounds_max, 1.0)
+    }
+
+    /// Like [`Camera::fit`], for images of width/height `aspect`: the bounding sphere
+    /// fits the narrower of the vertical and the horizontal field of view.
+    pub fn fit_aspect(bounds_min: [f32; 3], bounds_max: [f32; 3], aspect: f32) -> Camera {
+        let dir = [0.0, 0.0, 1.0];
+        fit_sphere(bounds_min, bounds_max, dir, [0.0, 1.0, 0.0], aspect)
     }
 
     /// Like [`Camera::fit`], with the eye on the side of `direction` (from the centre).
@@ -248,21 +270,54 @@ impl Camera {
         direction: [f32; 3],
         up: [f32; 3],
     ) -> Camera {
-        let lo = Vec3::from(bounds_min);
-        let hi = Vec3::from(bounds_max);
-        let center = (lo + hi) * 0.5;
-        let radius = ((hi - lo).length() * 0.5).max(1e-6);
-        let fov_y = 45f32.to_radians();
-        let distance = radius / (fov_y * 0.5).sin() * 1.05;
-        let dir = Vec3::from(direction).try_normalize().unwrap_or(Vec3::Z);
-        Camera {
-            eye: (center + dir * distance).into(),
-            target: center.into(),
-            up,
-            fov_y,
-            near: (distance - radius * 1.5).max(distance * 0.01),
-            far: distance + radius * 1.5,
+        fit_sphere(bounds_min, bounds_max, direction, up, 1.0)
+    }
+
+    /// A camera at `eye` looking at `target` (45° vertical field of view), its near
+    /// and far planes around the box `bounds_min`..`bounds_max` (what is drawn) as
+    /// seen from that eye, so the whole box is inside the depth range.
+    pub fn looking_at(
+        eye: [f32; 3],
+        target: [f32; 3],
+        bounds_min: [f32; 3],
+        bounds_max: [f32; 3],
+    ) -> Result<Camera, CameraError> {
+        let (e, t) = (Vec3::from(eye), Vec3::from(target));
+        if !e.is_finite() || !t.is_finite() {
+            return Err(CameraError::NotFinite);
         }
+        let forward = (t - e).try_normalize().ok_or(CameraError::EyeIsTarget)?;
+        let (lo, hi) = (Vec3::from(bounds_min), Vec3::from(bounds_max));
+        let depth = |k: usize| {
+            let corner = Vec3::select(glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0), hi, lo);
+            (corner - e).dot(forward)
+        };
+        let (nearest, farthest) = (0..8)
+            .map(depth)
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), d| {
+                (a.min(d), b.max(d))
+            });
+        let size = (hi - lo).length().max(1e-6);
+        if farthest <= 0.0 {
+            return Err(CameraError::LooksAway);
+        }
+        // A little slack both ways; an eye inside the box gets a near plane at a
+        // thousandth of the far one (the depth buffer's precision).
+        let far = farthest + 0.01 * size;
+        let near = (nearest - 0.01 * size).max(far * 1e-3);
+        let up = if forward.cross(Vec3::Y).length_squared() < 1e-6 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
+        Ok(Camera {
+            eye,
+            target,
+            up: up.into(),
+            fov_y: FIT_FOV_Y_DEG.to_radians(),
+            near,
+            far,
+        })
     }
 
     /// Rigid transform from world to view space (right-handed, camera looks down −Z).
@@ -333,6 +388,57 @@ impl Camera {
     }
 }
 
+/// Vertical field of view of the fitted cameras (degrees).
+const FIT_FOV_Y_DEG: f32 = 45.0;
+
+/// A camera looking from `direction` at the box's centre, far enough that the box's
+/// bounding sphere fits both fields of view of an image of width/height `aspect`.
+fn fit_sphere(
+    bounds_min: [f32; 3],
+    bounds_max: [f32; 3],
+    direction: [f32; 3],
+    up: [f32; 3],
+    aspect: f32,
+) -> Camera {
+    let lo = Vec3::from(bounds_min);
+    let hi = Vec3::from(bounds_max);
+    let center = (lo + hi) * 0.5;
+    let radius = ((hi - lo).length() * 0.5).max(1e-6);
+    let fov_y = FIT_FOV_Y_DEG.to_radians();
+    let aspect = if aspect.is_finite() && aspect > 0.0 {
+        aspect
+    } else {
+        1.0
+    };
+    let half_x = (aspect * (fov_y * 0.5).tan()).atan();
+    let half = half_x.min(fov_y * 0.5);
+    let distance = radius / half.sin() * 1.05;
+    let dir = Vec3::from(direction).try_normalize().unwrap_or(Vec3::Z);
+    Camera {
+        eye: (center + dir * distance).into(),
+        target: center.into(),
+        up,
+        fov_y,
+        near: (distance - radius * 1.5).max(distance * 0.01),
+        far: distance + radius * 1.5,
+    }
+}
+
+/// Why [`Camera::looking_at`] refused an eye and a target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CameraError {
+    /// Eye and target are the same point: there is no view direction.
+    #[error("the eye and the target are the same point, so there is no view direction")]
+    EyeIsTarget,
+    /// A coordinate is NaN or infinite.
+    #[error("eye and target must be finite numbers")]
+    NotFinite,
+    /// Everything to draw lies behind the eye.
+    #[error("everything to draw lies behind the eye (look towards the organ)")]
+    LooksAway,
+}
+
 /// How one eye (or a mono frame) sees the scene: any projection, e.g. an OpenXR
 /// view's pose and asymmetric field of view, not only a [`Camera`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -362,6 +468,75 @@ mod tests {
             assert!(ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0, "{ndc}");
             assert!((0.0..=1.0).contains(&ndc.z), "{ndc}");
         }
+    }
+
+    /// Depth of `p` in the camera's [0, 1] range (outside: clipped).
+    fn ndc_depth(cam: &Camera, p: Vec3) -> f32 {
+        let c = cam.clip_from_world(1.0) * p.extend(1.0);
+        c.z / c.w
+    }
+
+    #[test]
+    fn a_camera_looking_at_the_box_keeps_all_of_it_in_the_depth_range() {
+        let (lo, hi) = ([-100.0, -80.0, -60.0], [110.0, 90.0, 70.0]);
+        let corner = |k: usize| {
+            Vec3::select(
+                glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                hi.into(),
+                lo.into(),
+            )
+        };
+        // Far away (the default camera's far plane would clip it all) and close
+        // (the default near plane would clip the front): every corner is in range.
+        for eye in [[-6.6, 0.0, 700.0], [0.0, 0.0, 200.0], [0.0, 0.0, 1500.0]] {
+            let cam = Camera::looking_at(eye, [-6.6, 0.0, 0.0], lo, hi).unwrap();
+            for k in 0..8 {
+                let d = ndc_depth(&cam, corner(k));
+                assert!(
+                    (0.0..=1.0).contains(&d),
+                    "eye {eye:?}: corner {k} at depth {d}"
+                );
+            }
+        }
+        // An eye inside the box: a small positive near plane, the far corners kept.
+        let inside = Camera::looking_at([0.0, 0.0, 20.0], [0.0; 3], lo, hi).unwrap();
+        assert!(inside.near > 0.0 && inside.near < 1.0, "{inside:?}");
+        assert!((0.0..=1.0).contains(&ndc_depth(&inside, Vec3::new(0.0, 0.0, -59.0))));
+        assert_eq!(
+            Camera::looking_at([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], lo, hi),
+            Err(CameraError::EyeIsTarget)
+        );
+        assert_eq!(
+            Camera::looking_at([0.0, 0.0, 500.0], [0.0, 0.0, 900.0], lo, hi),
+            Err(CameraError::LooksAway)
+        );
+        // Looking straight down still has an up direction.
+        let down = Camera::looking_at([0.0, 400.0, 0.0], [0.0; 3], lo, hi).unwrap();
+        assert!(down.view_from_world().is_finite());
+    }
+
+    #[test]
+    fn a_fitted_camera_sees_the_box_in_tall_images_too() {
+        let (lo, hi) = ([-1.0, -2.0, -0.5], [3.0, 1.0, 0.5]);
+        for aspect in [0.25, 1.0, 4.0] {
+            let cam = Camera::fit_aspect(lo, hi, aspect);
+            let m = cam.clip_from_world(aspect);
+            for k in 0..8 {
+                let p = Vec3::select(
+                    glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0),
+                    Vec3::from(hi),
+                    Vec3::from(lo),
+                );
+                let c = m * p.extend(1.0);
+                let ndc = c.truncate() / c.w;
+                assert!(
+                    ndc.x.abs() <= 1.0 && ndc.y.abs() <= 1.0,
+                    "aspect {aspect}: {ndc}"
+                );
+            }
+        }
+        // Wide images keep the plain fit.
+        assert_eq!(Camera::fit_aspect(lo, hi, 4.0), Camera::fit(lo, hi));
     }
 
     #[test]

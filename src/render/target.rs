@@ -175,6 +175,34 @@ pub(crate) struct Target {
     pub id_readback: Option<GpuBuffer>,
 }
 
+/// Bytes per pixel of `format` (the formats [`Target`] uses).
+fn texel_bytes(format: vk::Format) -> u64 {
+    match format {
+        f if f == COLOR_FORMAT || f == ID_FORMAT || f == DEPTH_FORMAT => 4,
+        f if f == ACCUM_FORMAT => 8,
+        f if f == REVEAL_FORMAT => 2,
+        _ => unreachable!("a target format without a size: {format:?}"),
+    }
+}
+
+/// An estimate of the memory a `width`×`height` offscreen frame takes with `samples`
+/// MSAA samples: every image [`Target::new`] makes (multisampled images `samples`
+/// times), the two read-back buffers, and the colour and ids copied to the host.
+/// About 110 bytes per pixel at 4×, which is what lavapipe was measured to take.
+pub(crate) fn estimated_bytes(width: u32, height: u32, samples: u32) -> u64 {
+    let s = u64::from(samples.max(1));
+    let multi = u64::from(s > 1);
+    let per_pixel = texel_bytes(COLOR_FORMAT) * (1 + multi * s)
+        + texel_bytes(DEPTH_FORMAT) * s
+        + texel_bytes(ID_FORMAT)
+        + texel_bytes(DEPTH_FORMAT)
+        + texel_bytes(ACCUM_FORMAT) * (1 + multi * s)
+        + texel_bytes(REVEAL_FORMAT) * (1 + multi * s)
+        + 2 * 4 // read-back buffers
+        + 2 * 4; // host copies (Frame::rgba, Frame::ids)
+    u64::from(width) * u64::from(height) * per_pixel
+}
+
 impl Target {
     pub fn new(
         device: &ash::Device,
@@ -382,5 +410,19 @@ impl Target {
         {
             buffer.destroy(device, allocator);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_memory_estimate_matches_what_lavapipe_took() {
+        // Measured on lavapipe with 4× MSAA: 4096² took 1.9 GB, 8192² 7.3 GB.
+        let gb = |w: u32| estimated_bytes(w, w, 4) as f64 / 1e9;
+        assert!((1.7..2.1).contains(&gb(4096)), "{}", gb(4096));
+        assert!((6.8..8.0).contains(&gb(8192)), "{}", gb(8192));
+        assert!(estimated_bytes(100, 100, 1) < estimated_bytes(100, 100, 4));
     }
 }

@@ -1,0 +1,312 @@
+//! `resect render` and friends as a user runs them: option errors name the option and
+//! what was expected, the pictures show what was asked (region-id pixel counts from
+//! `--ids`), and a reader that closes the pipe early gets no panic.
+
+mod support;
+#[path = "support/xvfb.rs"]
+mod xvfb;
+
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+
+const EXE: &str = env!("CARGO_BIN_EXE_resect");
+
+/// A fresh directory for one test's files.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("resect-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn resect(args: &[&str]) -> Output {
+    Command::new(EXE).args(args).output().unwrap()
+}
+
+/// Asserts that the command failed with exit code 1 (not a panic's 101, not clap's
+/// 2) and that stderr names every one of `needles`.
+fn assert_fails_saying(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "expected '{n}' in: {stderr}");
+    }
+}
+
+/// Whether the GPU tests run here (see `support::renderer`).
+fn gpu() -> bool {
+    support::renderer().is_some()
+}
+
+/// Three planes: x = 0 (inside x < 0), y = 0 and z = 0.
+const THREE_OPS: [&str; 6] = [
+    "--op",
+    "plane:0,0,0,1,0,0",
+    "--op",
+    "plane:0,0,0,0,1,0",
+    "--op",
+    "plane:0,0,0,0,0,1",
+];
+
+#[test]
+fn patterns_of_the_wrong_length_are_refused_before_any_work() {
+    // These fail before the renderer starts, so they need no GPU.
+    for (option, pattern, len) in [
+        ("--hide", "1", "1 characters"),
+        ("--hide", "1000", "4 characters"),
+        ("--ghost", "xxxx1", "5 characters"),
+        ("--hide", "", "0 characters"),
+    ] {
+        let mut args = vec!["render", "--phantom-tets", "5000"];
+        args.extend(THREE_OPS);
+        let opt = format!("{option}={pattern}");
+        args.push(&opt);
+        let out = resect(&args);
+        assert_fails_saying(&out, &[&format!("{option} '{pattern}'"), len, "expected 3"]);
+    }
+    // The mirror and the recorder share the options and the check (the window is
+    // never opened).
+    for cmd in ["mirror", "record"] {
+        let mut args = vec![cmd, "--op", "plane:0,0,0,1,0,0", "--hide", "10"];
+        if cmd == "record" {
+            args.extend(["--out", "unused.poses"]);
+        }
+        let out = resect(&args);
+        assert_fails_saying(&out, &["--hide '10'", "2 characters, expected 1"]);
+    }
+    let out = resect(&["render", "--phantom-tets", "5000", "--hide", "1"]);
+    assert_fails_saying(&out, &["--hide '1'", "no operations"]);
+}
+
+#[test]
+fn size_and_camera_errors_name_the_option() {
+    for (size, what) in [
+        ("1x", "height ''"),
+        ("x5", "width ''"),
+        ("0x10", "width '0'"),
+        ("12", "expected WxH"),
+    ] {
+        let out = resect(&["render", &format!("--size={size}")]);
+        assert_fails_saying(&out, &[&format!("--size {size}"), what]);
+    }
+    let out = resect(&["render", "--camera=1,2,3,1,2,3"]);
+    assert_fails_saying(&out, &["--camera 1,2,3,1,2,3", "same point"]);
+    let out = resect(&["render", "--camera=1,2,3"]);
+    assert_fails_saying(&out, &["--camera 1,2,3", "six numbers"]);
+    let out = resect(&["replay", "missing.poses", "--size", "7x"]);
+    assert_fails_saying(&out, &["--size 7x", "height ''"]);
+    let Some(renderer) = support::renderer() else {
+        return;
+    };
+    // Beyond the device's limit per side, and beyond the memory it may take.
+    let out = resect(&["render", "--size", "100000x10"]);
+    assert_fails_saying(&out, &["--size 100000x10", "each side must be 1..="]);
+    // A square a little over the frame budget (about 110 bytes per pixel); 29 GB at
+    // 16384² on the 23 GB machines CI runs on.
+    let allowed = renderer.frame_memory_allowed() as f64;
+    let side = (allowed * 1.2 / 110.0).sqrt().ceil() as u32;
+    if side <= 16384 {
+        let size = format!("{side}x{side}");
+        let out = resect(&["render", "--size", &size]);
+        assert_fails_saying(&out, &[&format!("--size {size}"), "GB, more than the"]);
+    } else {
+        eprintln!("NOTE: {allowed:.0} bytes per frame allowed: no legal size is too large here");
+    }
+}
+
+/// Runs `resect render` with `args` on the 20,000-tet phantom and returns the
+/// `--ids` counts.
+fn render_ids(name: &str, args: &[&str]) -> serde_json::Map<String, serde_json::Value> {
+    let dir = scratch(name);
+    let (png, ids) = (dir.join("out.png"), dir.join("ids.json"));
+    let out = Command::new(EXE)
+        .args(["render", "--phantom-tets", "20000", "--size", "200x150"])
+        .args(args)
+        .arg("--out")
+        .arg(&png)
+        .arg("--ids")
+        .arg(&ids)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&ids).unwrap()).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    v.as_object().unwrap().clone()
+}
+
+fn n(counts: &serde_json::Map<String, serde_json::Value>, key: &str) -> u64 {
+    counts[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{key} in {counts:?}"))
+}
+
+#[test]
+fn a_pattern_that_matches_no_region_is_an_error() {
+    if !gpu() {
+        return;
+    }
+    // Inside op 0 is x < 0, inside op 1 is x > 50: no region is inside both.
+    let out = resect(&[
+        "render",
+        "--phantom-tets",
+        "5000",
+        "--op",
+        "plane:0,0,0,1,0,0",
+        "--op",
+        "plane:50,0,0,-1,0,0",
+        "--ghost",
+        "11",
+        "--out",
+        "/dev/null",
+    ]);
+    assert_fails_saying(&out, &["--ghost '11' matches no region", "00", "01", "10"]);
+}
+
+#[test]
+fn the_mirror_warns_about_a_pattern_that_matches_no_region() {
+    let Some(x) = xvfb::start_xvfb() else {
+        return;
+    };
+    let out = Command::new(EXE)
+        .env("DISPLAY", &x.display)
+        .args(["mirror", "--frames", "120", "--phantom-tets", "5000"])
+        .args(["--op", "plane:0,0,0,1,0,0", "--op", "plane:50,0,0,-1,0,0"])
+        .args(["--ghost", "11", "--hide", "0x"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("--ghost '11' matches no region"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("--hide '0x'"), "{stderr}");
+}
+
+#[test]
+fn the_camera_option_sees_the_organ_from_far_away() {
+    if !gpu() {
+        return;
+    }
+    let c = render_ids(
+        "far",
+        &["--op", "plane:0,0,0,1,0,0", "--camera=-6.6,0,700,-6.6,0,0"],
+    );
+    assert!(n(&c, "0") > 300 && n(&c, "1") > 300, "{c:?}");
+}
+
+#[test]
+fn hidden_regions_take_their_tumours_and_vessels_with_them() {
+    if !gpu() {
+        return;
+    }
+    let all = 200 * 150;
+    for option in ["--hide", "--ghost"] {
+        let c = render_ids(option, &["--op", "plane:0,0,0,1,0,0", option, "x"]);
+        assert_eq!(
+            (n(&c, "0"), n(&c, "1"), n(&c, "extra")),
+            (0, 0, 0),
+            "{option}: {c:?}"
+        );
+        assert_eq!(n(&c, "background"), all);
+    }
+    let shown = render_ids("shown", &["--op", "plane:0,0,0,1,0,0"]);
+    assert!(n(&shown, "0") > 1000 && n(&shown, "1") > 1000, "{shown:?}");
+}
+
+#[test]
+fn a_tall_picture_holds_the_whole_organ() {
+    if !gpu() {
+        return;
+    }
+    let dir = scratch("tall");
+    let png = dir.join("tall.png");
+    let out = Command::new(EXE)
+        .args([
+            "render",
+            "--phantom-tets",
+            "20000",
+            "--size",
+            "120x480",
+            "--out",
+        ])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut rgba = vec![0; reader.output_buffer_size()];
+    reader.next_frame(&mut rgba).unwrap();
+    let (w, h) = (120usize, 480usize);
+    let px = |x: usize, y: usize| &rgba[4 * (y * w + x)..4 * (y * w + x) + 4];
+    let background = px(0, 0).to_vec();
+    // The border is background all round; the organ is in the middle.
+    for y in 0..h {
+        assert_eq!(px(0, y), &background[..], "left edge, row {y}");
+        assert_eq!(px(w - 1, y), &background[..], "right edge, row {y}");
+    }
+    assert_ne!(px(w / 2, h / 2), &background[..]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Runs `resect args` with its stdout a pipe whose reading end is closed at once (as
+/// `| head -1` does once it has its line; closing before the first write makes the
+/// write fail every time, not only when the pipe's buffer is full). The command must
+/// finish without a panic, with exit code 0.
+fn assert_survives_closed_pipe(args: &[&str]) {
+    let mut child = Command::new(EXE)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    assert_eq!(out.status.code(), Some(0), "{args:?}: {stderr}");
+}
+
+#[test]
+fn commands_survive_a_reader_that_stops_early() {
+    let dir = scratch("pipe");
+    let mesh = dir.join("phantom.vtu");
+    let mesh = mesh.to_str().unwrap();
+    let made = resect(&["mesh", "phantom", "--tets", "5000", "--out", mesh]);
+    assert!(made.status.success());
+    assert_survives_closed_pipe(&["mesh", "info", mesh]);
+    assert_survives_closed_pipe(&["mesh", "info", "--json", mesh]);
+    assert_survives_closed_pipe(&["partition", mesh, "--op", "plane:0,0,0,1,0,0"]);
+    if gpu() {
+        let png = dir.join("pipe.png");
+        let ids = dir.join("pipe.json");
+        let (png, ids) = (png.to_str().unwrap(), ids.to_str().unwrap());
+        let args = [
+            "render",
+            mesh,
+            "--op",
+            "plane:0,0,0,1,0,0",
+            "--size",
+            "64x48",
+        ];
+        let mut all = args.to_vec();
+        all.extend(["--out", png, "--ids", ids]);
+        assert_survives_closed_pipe(&all);
+        // The command still finished its files.
+        assert!(std::fs::metadata(png).unwrap().len() > 0);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(ids).unwrap()).unwrap();
+        assert!(v["0"].as_u64().unwrap() > 0, "{v}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
