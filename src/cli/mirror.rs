@@ -17,7 +17,7 @@ use resect::partition::region::RegionSet;
 use resect::plan::{Plan, Visibility};
 use resect::render::{self, Scene};
 
-use super::render::{load_scene_base, renderer_options, SceneArgs};
+use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
 
 /// Arguments of `resect mirror`.
 #[derive(Args, Debug)]
@@ -45,6 +45,38 @@ pub struct RecordArgs {
 
 const TITLE: &str = "resect — mirror (left: pen tip · right: scale · Shift/middle drag: orbit · wheel: pen depth · Ctrl+wheel: zoom · 1–4: tools · P: partition · Ctrl+Z/Y: undo/redo · Esc: quit)";
 
+/// The `--hide` and `--ghost` options: their sets and, to report patterns that match
+/// no region, their text.
+struct InitialView {
+    hidden: RegionSet,
+    ghosted: RegionSet,
+    args: SceneArgs,
+}
+
+impl InitialView {
+    /// Gives the sets to the client's first partition as commands with the next
+    /// frame's input (so a recording carries them); a pattern that matches no region
+    /// is reported on stderr (the window stays open: the panel can fix it).
+    fn apply(self, client: &Client, emu: &mut DesktopEmulation) {
+        let ops = client.plan().ops.len();
+        let codes: Vec<u64> = client.snapshot().regions.iter().map(|r| r.code).collect();
+        for p in visibility_patterns(&self.args) {
+            for msg in p.unmatched(&codes, ops) {
+                tracing::warn!("{msg}");
+            }
+        }
+        for (set, mode) in [
+            (self.hidden, Visibility::Hidden),
+            (self.ghosted, Visibility::Ghosted),
+        ] {
+            let keys = client.keys_where(|c| set.contains(c));
+            if !keys.is_empty() {
+                emu.command(Command::SetVisibilityMany { keys, mode });
+            }
+        }
+    }
+}
+
 struct Mirror {
     client: Client,
     emu: DesktopEmulation,
@@ -54,8 +86,8 @@ struct Mirror {
     quit: bool,
     writer: Option<PoseWriter>,
     last_t: f64,
-    /// `--hide` / `--ghost` sets, applied once the first partition is in.
-    initial: Option<(RegionSet, RegionSet)>,
+    /// `--hide` / `--ghost`, applied once the first partition is in.
+    initial: Option<InitialView>,
     /// The client was settled at the previous frame.
     settled: bool,
     error: Option<std::io::Error>,
@@ -76,13 +108,8 @@ impl render::SceneProvider for Mirror {
         let sync = settled && !self.settled;
         self.settled = settled;
         if settled {
-            if let Some((hide, ghost)) = self.initial.take() {
-                for (set, mode) in [(hide, Visibility::Hidden), (ghost, Visibility::Ghosted)] {
-                    let keys = self.client.keys_where(|c| set.contains(c));
-                    if !keys.is_empty() {
-                        self.emu.command(Command::SetVisibilityMany { keys, mode });
-                    }
-                }
+            if let Some(initial) = self.initial.take() {
+                initial.apply(&self.client, &mut self.emu);
             }
         }
         let input = self.emu.frame(t);
@@ -160,6 +187,13 @@ impl render::SceneProvider for Mirror {
 }
 
 fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
+    let [hide, ghost] = visibility_patterns(&a.scene);
+    let ops = a.scene.ops.len();
+    let initial = InitialView {
+        hidden: hide.parse(ops)?,
+        ghosted: ghost.parse(ops)?,
+        args: a.scene.clone(),
+    };
     let (base, vessels) = load_scene_base(&a.scene)?;
     let tools = a
         .scene
@@ -187,8 +221,6 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         }
         None => None,
     };
-    let hide = super::render::parse_set(&a.scene.hide)?;
-    let ghost = super::render::parse_set(&a.scene.ghost)?;
     let mut m = Mirror {
         client,
         emu: DesktopEmulation::default(),
@@ -198,7 +230,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         quit: false,
         writer,
         last_t: -1.0,
-        initial: Some((hide, ghost)),
+        initial: Some(initial),
         settled: false,
         error: None,
     };
@@ -213,12 +245,12 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     }
     if let (Some(w), Some(p)) = (m.writer.take(), &record) {
         w.finish().with_context(|| p.display().to_string())?;
-        println!("recorded {} frames to {}", stats.frames, p.display());
+        say!("recorded {} frames to {}", stats.frames, p.display());
     }
     if let Some(path) = &a.report {
         write_report(&mut m.client, path)?;
     }
-    println!(
+    say!(
         "mirror: {} frames presented, {} operations in the plan",
         stats.frames,
         m.client.plan().ops.len()

@@ -71,15 +71,9 @@ fn parse_fps(s: &str) -> std::result::Result<f64, String> {
     resect::app::replay::check_fps(fps)
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s
-        .split_once('x')
-        .with_context(|| format!("size '{s}': expected WxH"))?;
-    Ok((w.parse()?, h.parse()?))
-}
-
 /// `resect replay`.
 pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
+    let size = super::parse_size("--size", &a.size)?;
     let file = PoseFile::read(&a.session)?;
     // The header's operations were checked when the file was read.
     let seed = file
@@ -115,13 +109,17 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
             ..RendererOptions::default()
         })?)
     };
+    if let Some(r) = &renderer {
+        r.check_offscreen_size(size.0, size.1)
+            .with_context(|| format!("--size {}", a.size))?;
+    }
     let mut client = Client::with_plan(base, plan, ClientOptions::default());
     let mut source = PoseFileSource::new(file);
     let opts = ReplayOptions {
         fps: a.fps,
         every: a.every,
         out: Some(a.out.clone()),
-        size: parse_size(&a.size)?,
+        size,
     };
     let t = std::time::Instant::now();
     let outcome = replay(&mut client, &mut source, renderer.as_mut(), &opts)?;
@@ -155,7 +153,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     std::fs::write(&frames_path, serde_json::to_string_pretty(&outcome.drawn)?)
         .with_context(|| frames_path.display().to_string())?;
     let v = client.volumes();
-    println!(
+    say!(
         "{}: {} frames ({} held for jobs), {} operations, {} drawn",
         a.session.display(),
         outcome.frames,
@@ -163,7 +161,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         plan.ops.len(),
         outcome.drawn.len()
     );
-    println!(
+    say!(
         "resected {:.1} mL, remnant {:.1} mL ({:.1} %), tumour left {:.2} mL",
         v.resected / 1000.0,
         v.remnant / 1000.0,
@@ -171,16 +169,18 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         v.tumour_in_remnant / 1000.0
     );
     let ft = outcome.frame_times_ms;
-    println!(
+    say!(
         "client frame ms: idle p50 {:.2} p99 {:.2} ({} frames); during jobs p50 {:.2} p99 {:.2} ({} frames)",
         ft.idle.p50, ft.idle.p99, ft.idle.frames, ft.busy.p50, ft.busy.p99, ft.busy.frames
     );
     let pv = outcome.preview_ms;
-    println!(
+    say!(
         "live previews: {} computed, p50 {:.1} ms, p99 {:.1} ms on the preview thread",
-        pv.frames, pv.p50, pv.p99
+        pv.frames,
+        pv.p50,
+        pv.p99
     );
-    println!(
+    say!(
         "wrote {} and {}",
         report_path.display(),
         frames_path.display()
@@ -198,7 +198,7 @@ pub fn synth_cmd(a: SynthArgs) -> Result<ExitCode> {
         let (file, client) = robot.finish(SESSION_MESH, note);
         let path = a.out.join(name);
         file.write(&path)?;
-        println!(
+        say!(
             "wrote {} ({:.1} s, {} operations: {})",
             path.display(),
             file.duration(),
