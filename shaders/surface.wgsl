@@ -8,6 +8,8 @@
 
 const MODE_OPAQUE: u32 = 0u;
 const MODE_GHOST: u32 = 1u;
+// 2: hidden (never a pass). 3: x-ray, see `PASS_XRAY` in pipeline.rs.
+const MODE_XRAY: u32 = 3u;
 
 struct Style {
     color: vec4<f32>,

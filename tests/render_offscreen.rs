@@ -4,7 +4,7 @@
 
 mod support;
 
-use resect::render::{encode_region_id, DrawMode, ID_BACKGROUND};
+use resect::render::{encode_region_id, DrawMode, ID_BACKGROUND, ID_XRAY};
 use support::*;
 
 const W: u32 = 160;
@@ -182,5 +182,54 @@ fn frame_png_round_trips() {
     std::fs::remove_file(&path).ok();
     assert_eq!((w, h), (64, 48));
     assert_eq!(rgba, frame.rgba);
+    assert_validation_clean(&renderer);
+}
+
+#[test]
+fn xray_meshes_show_through_opaque_surfaces_and_take_their_ids() {
+    let Some(mut renderer) = renderer() else {
+        return;
+    };
+    let mut scene = front_and_back();
+    scene.styles[0].mode = DrawMode::Hidden;
+    let plain = renderer.render_offscreen(&scene, W, H).unwrap();
+    let tool = [0.2, 0.85, 0.3, 0.5];
+    let inside = sphere([0.0, 0.0, -0.5], 0.3, 0);
+    // As a ghosted extra, the sphere inside the opaque box is not seen at all.
+    let mut ghosted = scene.clone();
+    ghosted.extra.push((inside.clone(), tool));
+    let ghosted = renderer.render_offscreen(&ghosted, W, H).unwrap();
+    assert_eq!(image_difference(&ghosted.rgba, &plain.rgba, 1).1, 0);
+    assert_eq!(ghosted.ids, plain.ids);
+    // As an x-ray it is: its id wherever it covers, its colour blended over the box.
+    let mut xray = scene.clone();
+    xray.xray.push((inside, tool));
+    let xray = renderer.render_offscreen(&xray, W, H).unwrap();
+    assert_eq!(center_id(&xray), ID_XRAY);
+    let covered = xray.ids.iter().filter(|&&id| id == ID_XRAY).count();
+    assert!(covered > 100, "{:?}", xray.id_histogram());
+    for (a, b) in xray.ids.iter().zip(&plain.ids) {
+        assert!(a == b || *a == ID_XRAY, "x-ray changed id {b} to {a}");
+    }
+    let (p, x) = (center_pixel(&plain), center_pixel(&xray));
+    let tint = |c: [u8; 4]| c[1] as i32 - c[2] as i32;
+    assert!(tint(x) > tint(p) + 10, "tinted green: {x:?} over {p:?}");
+    // In front of everything it is exactly a ghosted extra; hidden, it is fainter.
+    let before = sphere([0.0, 0.0, 0.6], 0.3, 0);
+    let mut front_ghost = scene.clone();
+    front_ghost.extra.push((before.clone(), tool));
+    let front_ghost = renderer.render_offscreen(&front_ghost, W, H).unwrap();
+    let mut front_xray = scene.clone();
+    front_xray.xray.push((before, tool));
+    let front_xray = renderer.render_offscreen(&front_xray, W, H).unwrap();
+    assert_eq!(
+        image_difference(&front_xray.rgba, &front_ghost.rgba, 1).1,
+        0
+    );
+    let front = center_pixel(&front_xray);
+    assert!(
+        tint(front) - tint(p) > tint(x) - tint(p),
+        "hidden part fainter: front {front:?}, hidden {x:?}"
+    );
     assert_validation_clean(&renderer);
 }

@@ -508,14 +508,19 @@ impl Client {
             .map(|t| (t.clone(), TUMOUR_COLOR))
             .collect();
         extra.extend(self.surfaces.iter().cloned());
-        if let Some(tool) = &plan.pending {
-            let color = if self.hovered {
-                HOVER_COLOR
-            } else {
-                GIZMO_COLOR
-            };
-            extra.push((tool_gizmo(tool, &self.bounds), color));
-        }
+        // The tool being placed stays visible inside the organ (an x-ray).
+        let xray: Vec<(SurfaceMesh, [f32; 4])> = plan
+            .pending
+            .iter()
+            .map(|tool| {
+                let color = if self.hovered {
+                    HOVER_COLOR
+                } else {
+                    GIZMO_COLOR
+                };
+                (tool_gizmo(tool, &self.bounds), color)
+            })
+            .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
             extra.push((gizmo::pen(self.mesh_pose(pen), upm), DEVICE_COLOR));
@@ -553,6 +558,7 @@ impl Client {
             organ: cache.organ.clone(),
             styles: cache.styles.clone(),
             extra,
+            xray,
             camera: self.camera(input.head.as_ref()),
             panel,
         };

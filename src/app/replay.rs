@@ -17,7 +17,7 @@ use serde::Serialize;
 use super::client::Client;
 use crate::interact::pose_file::PoseFileSource;
 use crate::interact::PoseSource;
-use crate::render::{decode_region_id, RenderError, Renderer};
+use crate::render::{decode_region_id, RenderError, Renderer, ID_XRAY};
 
 /// Why a replay stopped.
 #[derive(Debug, thiserror::Error)]
@@ -68,6 +68,8 @@ pub struct DrawnFrame {
     pub region_pixels: BTreeMap<String, usize>,
     /// Regions hidden in this frame's view.
     pub hidden: Vec<String>,
+    /// Pixels of the tool being placed (its x-ray covers the organ) in the id buffer.
+    pub tool_pixels: usize,
 }
 
 /// Percentiles of frame times.
@@ -188,7 +190,9 @@ pub fn replay(
                 };
                 let regions = client.regions();
                 let mut region_pixels = BTreeMap::new();
-                for (id, n) in frame.id_histogram() {
+                let histogram = frame.id_histogram();
+                let tool_pixels = histogram.get(&ID_XRAY).copied().unwrap_or(0);
+                for (id, n) in histogram {
                     if let Some(i) = decode_region_id(id) {
                         if let Some(r) = regions.get(i as usize) {
                             region_pixels.insert(display_name(&r.name), n);
@@ -205,6 +209,7 @@ pub fn replay(
                         .filter(|r| r.visibility == crate::plan::Visibility::Hidden)
                         .map(|r| display_name(&r.name))
                         .collect(),
+                    tool_pixels,
                 });
             }
         }

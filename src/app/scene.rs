@@ -216,6 +216,7 @@ pub fn build_scene_with(
         organ,
         styles,
         extra,
+        xray: Vec::new(),
         camera: camera.unwrap_or_else(|| Camera::fit(f(bb.min), f(bb.max))),
         panel: None,
     }

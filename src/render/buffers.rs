@@ -183,9 +183,9 @@ pub(crate) fn expand(
     {
         return Err(invalid(format!("position {i} is not finite")));
     }
-    if mesh.tri_region.contains(&(u32::MAX - 1)) || mesh.tri_region.contains(&u32::MAX) {
+    if mesh.tri_region.iter().any(|&r| r >= u32::MAX - 2) {
         return Err(invalid(
-            "region ids u32::MAX - 1 and u32::MAX are reserved for the id buffer".into(),
+            "region ids u32::MAX - 2 to u32::MAX are reserved for the id buffer".into(),
         ));
     }
 

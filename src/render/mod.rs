@@ -7,11 +7,14 @@
 //! 0. panel pass (only with [`Scene::panel`]): egui draws the UI into its own RGBA8
 //!    UNORM image (`panel.rs`), sampled on a quad in pass 2;
 //! 1. id pass (1×): opaque surfaces write `region + 1` ([`encode_region_id`]), 0 stays
-//!    background;
+//!    background; then x-ray meshes ([`Scene::xray`]) write [`ID_XRAY`] with no depth
+//!    test;
 //! 2. opaque pass (MSAA 4× where supported): lit surfaces (headlight Lambert + ambient)
 //!    and the unlit panel quad;
 //! 3. ghost pass: translucent regions into weighted-blended OIT targets (McGuire &
-//!    Bavoil 2013), depth-tested against the opaque depth, order-independent;
+//!    Bavoil 2013), depth-tested against the opaque depth, order-independent; x-ray
+//!    meshes are ghosts where in front, and their hidden parts (depth GREATER) go into
+//!    the same targets, fainter;
 //! 4. composite pass: OIT targets blended over the resolved colour, then copy-back.
 //!
 //! Hidden regions are never rasterised. Meshes are cached by content and uploaded into
@@ -42,7 +45,8 @@ pub use egui;
 pub use external::{ExternalTarget, ExternalTestImages};
 pub use scene::{
     decode_region_id, encode_region_id, Camera, DrawMode, EyeView, PanelQuad, PanelUi, RegionStyle,
-    Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, PANEL_BACKGROUND,
+    Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, ID_XRAY, PANEL_BACKGROUND,
+    XRAY_ALPHA_FACTOR,
 };
 pub use window::{
     run_window, screenshot_x11, FrameInfo, SceneProvider, WindowOptions, WindowStats,
@@ -53,7 +57,9 @@ pub use winit;
 use buffers::{as_bytes, GpuBuffer, MeshCache};
 use device::Gpu;
 use panel::{PanelPass, PanelPush};
-use pipeline::{Pipelines, PushConstants, StyleGpu, MODE_HIDDEN, PASS_GHOST, PASS_OPAQUE};
+use pipeline::{
+    Pipelines, PushConstants, StyleGpu, MODE_HIDDEN, PASS_GHOST, PASS_OPAQUE, PASS_XRAY,
+};
 use target::{layer_copy, subresource, Image, Target};
 
 /// Clear colour of the background (linear RGBA).
@@ -169,7 +175,7 @@ pub struct Frame {
     /// RGBA8, row-major from the top-left pixel.
     pub rgba: Vec<u8>,
     /// Id buffer: per pixel [`ID_BACKGROUND`], `region + 1` of the nearest opaque
-    /// organ surface, or [`ID_EXTRA`].
+    /// organ surface, [`ID_EXTRA`], or [`ID_XRAY`] over all of these.
     pub ids: Vec<u32>,
 }
 
@@ -361,6 +367,7 @@ pub(crate) struct FramePlan {
     push: PushConstants,
     has_opaque: bool,
     has_ghost: bool,
+    has_xray: bool,
     /// The panel quad's push constants and the UI to draw into its image.
     panel: Option<(PanelPush, std::sync::Arc<PanelUi>)>,
 }
@@ -712,7 +719,10 @@ impl Renderer {
             items,
             push,
             has_opaque: styles.iter().any(|s| s.mode == PASS_OPAQUE),
-            has_ghost: styles.iter().any(|s| s.mode == PASS_GHOST),
+            has_ghost: styles
+                .iter()
+                .any(|s| s.mode == PASS_GHOST || s.mode == PASS_XRAY),
+            has_xray: styles.iter().any(|s| s.mode == PASS_XRAY),
             panel,
         })
     }
@@ -814,6 +824,30 @@ impl Renderer {
                 }
             }
         }
+        for (k, (mesh, color)) in scene.xray.iter().enumerate() {
+            let what = format!("x-ray {k}");
+            if let Some(key) = self
+                .meshes
+                .prepare(device, allocator, mesh, &what, serial)?
+            {
+                // Drawn twice: as a ghost where in front, as an x-ray where hidden.
+                let alpha = color[3].clamp(0.0, 1.0);
+                let xray = StyleGpu {
+                    color: [color[0], color[1], color[2], alpha * XRAY_ALPHA_FACTOR],
+                    mode: PASS_XRAY,
+                    id_value: ID_XRAY,
+                    _pad: [0; 2],
+                };
+                let regions = self.meshes.get(key).regions.len();
+                for style in [style_gpu(*color, DrawMode::Ghost { alpha }, ID_XRAY), xray] {
+                    items.push(DrawItem {
+                        key,
+                        style_base: styles.len() as u32,
+                    });
+                    styles.extend(std::iter::repeat_n(style, regions));
+                }
+            }
+        }
         self.meshes.retire_unused(serial);
         if styles.is_empty() {
             // Keep the storage buffer non-empty; nothing references this entry.
@@ -902,6 +936,7 @@ impl Renderer {
             push,
             has_opaque,
             has_ghost,
+            has_xray,
             ..
         } = *plan;
         let device = &self.gpu.device;
@@ -1063,6 +1098,9 @@ impl Renderer {
             if has_opaque {
                 draw_items(self.pipelines.id, PASS_OPAQUE);
             }
+            if has_xray {
+                draw_items(self.pipelines.xray_id, PASS_XRAY);
+            }
             device.cmd_end_rendering(cmd);
 
             // 2. Lit opaque surfaces (MSAA, resolved into `color`).
@@ -1166,6 +1204,9 @@ impl Renderer {
                         .depth_attachment(&oit_depth),
                 );
                 draw_items(self.pipelines.ghost, PASS_GHOST);
+                if has_xray {
+                    draw_items(self.pipelines.xray, PASS_XRAY);
+                }
                 device.cmd_end_rendering(cmd);
 
                 // 4. Composite over the resolved colour.

@@ -1,4 +1,4 @@
-//! Shader modules, the shared descriptor/pipeline layout and the four graphics pipelines.
+//! Shader modules, the shared descriptor/pipeline layout and the six graphics pipelines.
 //!
 //! All pipelines use dynamic rendering (no render pass objects) and one pipeline layout:
 //! set 0 holds the per-frame style table (binding 0) and the OIT accumulation and
@@ -22,6 +22,9 @@ pub(crate) const PASS_OPAQUE: u32 = 0;
 pub(crate) const PASS_GHOST: u32 = 1;
 /// Style mode of hidden regions: never equals a pass, so they are never rasterised.
 pub(crate) const MODE_HIDDEN: u32 = 2;
+/// X-ray meshes' second draw: their ids over everything, and their parts hidden behind
+/// opaque surfaces into the OIT targets.
+pub(crate) const PASS_XRAY: u32 = 3;
 
 /// Push constants of `surface.wgsl`.
 #[repr(C)]
@@ -58,6 +61,11 @@ pub(crate) struct Pipelines {
     pub ghost: vk::Pipeline,
     /// Full-screen OIT composite over the resolved colour, 1×.
     pub composite: vk::Pipeline,
+    /// X-ray ids into R32_UINT, 1×, no depth test: over every opaque surface.
+    pub xray_id: vk::Pipeline,
+    /// X-ray parts behind the opaque depth into the OIT targets (depth test GREATER,
+    /// the complement of the ghost pass's LESS: each fragment lands in one of them).
+    pub xray: vk::Pipeline,
     pub samples: vk::SampleCountFlags,
 }
 
@@ -257,19 +265,39 @@ impl Pipelines {
             .color_write_mask(WRITE_ALL);
 
         let result = (|| {
-            let id = build(
-                device,
-                layout,
-                &PipelineDesc {
-                    vs: (surface, c"vs_main"),
-                    fs: (surface, c"fs_id"),
-                    vertex_input: true,
-                    color_formats: &[ID_FORMAT],
-                    blends: &[no_blend],
-                    depth: Some((true, vk::CompareOp::LESS)),
-                    samples: vk::SampleCountFlags::TYPE_1,
-                },
-            )?;
+            // Region ids and OIT surfaces each come in two depth tests: the normal
+            // pass and the x-ray pass.
+            let ids = |depth| {
+                build(
+                    device,
+                    layout,
+                    &PipelineDesc {
+                        vs: (surface, c"vs_main"),
+                        fs: (surface, c"fs_id"),
+                        vertex_input: true,
+                        color_formats: &[ID_FORMAT],
+                        blends: &[no_blend],
+                        depth: Some(depth),
+                        samples: vk::SampleCountFlags::TYPE_1,
+                    },
+                )
+            };
+            let oit = |depth| {
+                build(
+                    device,
+                    layout,
+                    &PipelineDesc {
+                        vs: (surface, c"vs_main"),
+                        fs: (surface, c"fs_oit"),
+                        vertex_input: true,
+                        color_formats: &[ACCUM_FORMAT, REVEAL_FORMAT],
+                        blends: &[accum_blend, reveal_blend],
+                        depth: Some(depth),
+                        samples,
+                    },
+                )
+            };
+            let id = ids((true, vk::CompareOp::LESS))?;
             let opaque = build(
                 device,
                 layout,
@@ -283,19 +311,7 @@ impl Pipelines {
                     samples,
                 },
             )?;
-            let ghost = build(
-                device,
-                layout,
-                &PipelineDesc {
-                    vs: (surface, c"vs_main"),
-                    fs: (surface, c"fs_oit"),
-                    vertex_input: true,
-                    color_formats: &[ACCUM_FORMAT, REVEAL_FORMAT],
-                    blends: &[accum_blend, reveal_blend],
-                    depth: Some((false, vk::CompareOp::LESS)),
-                    samples,
-                },
-            )?;
+            let ghost = oit((false, vk::CompareOp::LESS))?;
             let composite = build(
                 device,
                 layout,
@@ -309,14 +325,16 @@ impl Pipelines {
                     samples: vk::SampleCountFlags::TYPE_1,
                 },
             )?;
-            Ok::<_, RenderError>([id, opaque, ghost, composite])
+            let xray_id = ids((false, vk::CompareOp::ALWAYS))?;
+            let xray = oit((false, vk::CompareOp::GREATER))?;
+            Ok::<_, RenderError>([id, opaque, ghost, composite, xray_id, xray])
         })();
         // SAFETY: pipelines keep no reference to their shader modules after creation.
         unsafe {
             device.destroy_shader_module(surface, None);
             device.destroy_shader_module(composite, None);
         }
-        let [id, opaque, ghost, composite] = match result {
+        let [id, opaque, ghost, composite, xray_id, xray] = match result {
             Ok(p) => p,
             Err(e) => {
                 // SAFETY: nothing uses the layouts yet. (Pipelines built before the
@@ -335,6 +353,8 @@ impl Pipelines {
             opaque,
             ghost,
             composite,
+            xray_id,
+            xray,
             samples,
         })
     }
@@ -343,7 +363,14 @@ impl Pipelines {
     pub fn destroy(&self, device: &ash::Device) {
         // SAFETY: the caller guarantees no command buffer using them is pending.
         unsafe {
-            for p in [self.id, self.opaque, self.ghost, self.composite] {
+            for p in [
+                self.id,
+                self.opaque,
+                self.ghost,
+                self.composite,
+                self.xray_id,
+                self.xray,
+            ] {
                 device.destroy_pipeline(p, None);
             }
             device.destroy_pipeline_layout(self.layout, None);

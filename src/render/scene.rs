@@ -12,15 +12,21 @@ pub const ID_BACKGROUND: u32 = 0;
 /// vessel, gizmo) rather than an organ region.
 pub const ID_EXTRA: u32 = u32::MAX;
 
+/// Id-buffer value of pixels covered by an x-ray mesh ([`Scene::xray`], the tool being
+/// placed), whatever lies in front of it.
+pub const ID_XRAY: u32 = u32::MAX - 1;
+
 /// The id-buffer value of organ region `region` (`region + 1`, wrapping is not allowed:
-/// region `u32::MAX - 1` and above collide with [`ID_EXTRA`] and are rejected).
+/// region `u32::MAX - 2` and above collide with [`ID_XRAY`] and [`ID_EXTRA`] and are
+/// rejected).
 pub const fn encode_region_id(region: u32) -> u32 {
     region.wrapping_add(1)
 }
 
-/// The region id stored in an id-buffer value, or `None` for background and extras.
+/// The region id stored in an id-buffer value, or `None` for background, extras and
+/// x-ray meshes.
 pub const fn decode_region_id(value: u32) -> Option<u32> {
-    if value == ID_BACKGROUND || value == ID_EXTRA {
+    if value == ID_BACKGROUND || value == ID_EXTRA || value == ID_XRAY {
         None
     } else {
         Some(value - 1)
@@ -102,6 +108,9 @@ pub struct RegionStyle {
     pub mode: DrawMode,
 }
 
+/// Opacity of an x-ray mesh's hidden parts relative to its visible ones.
+pub const XRAY_ALPHA_FACTOR: f32 = 0.6;
+
 /// Colour of regions that have no [`RegionStyle`]: they are drawn opaque in this grey.
 pub const DEFAULT_REGION_COLOR: [f32; 4] = [0.7, 0.7, 0.7, 1.0];
 
@@ -115,6 +124,12 @@ pub struct Scene {
     /// Tumours, vessels, gizmos: drawn lit in their colour, opaque when alpha ≥ 1 and
     /// ghosted (order-independent) otherwise. Opaque extras write [`ID_EXTRA`].
     pub extra: Vec<(SurfaceMesh, [f32; 4])>,
+    /// Meshes that stay visible through everything (the tool being placed): where
+    /// nothing opaque is in front they are drawn like ghosted extras (alpha from their
+    /// colour), and their parts behind opaque surfaces are drawn as an x-ray at
+    /// [`XRAY_ALPHA_FACTOR`] of that alpha, so the organ stays readable over them. They
+    /// write [`ID_XRAY`] into the id buffer wherever they cover, in front or behind.
+    pub xray: Vec<(SurfaceMesh, [f32; 4])>,
     /// The camera.
     pub camera: Camera,
     /// A UI panel drawn as an opaque textured quad, or `None`.
@@ -406,5 +421,6 @@ mod tests {
         assert_eq!(decode_region_id(encode_region_id(41)), Some(41));
         assert_eq!(decode_region_id(ID_BACKGROUND), None);
         assert_eq!(decode_region_id(ID_EXTRA), None);
+        assert_eq!(decode_region_id(ID_XRAY), None);
     }
 }

@@ -147,6 +147,7 @@ pub fn side_by_side() -> Scene {
             style(2, BLUE, DrawMode::Opaque),
         ],
         extra: vec![],
+        xray: vec![],
         panel: None,
     }
 }
@@ -164,6 +165,7 @@ pub fn front_and_back() -> Scene {
             style(2, BLUE, DrawMode::Opaque),
         ],
         extra: vec![],
+        xray: vec![],
         panel: None,
     }
 }
