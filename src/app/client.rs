@@ -14,7 +14,9 @@ use glam::Vec3;
 use super::gizmo;
 use super::scene::{compact, region_color, tool_gizmo, GIZMO_COLOR, TUMOUR_COLOR};
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
-use crate::interact::{Interaction, PanelGeometry, Pose, WorldFromMesh};
+use crate::interact::{
+    Interaction, OrganSurface, PanelGeometry, Pose, Surroundings, WorldFromMesh,
+};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -359,11 +361,25 @@ impl Client {
             pixels: self.panel.pixels(),
         });
         let pending = self.history.plan().pending.clone();
+        // The organ as drawn last frame hides the panel behind it.
+        let opaque = self
+            .organ
+            .as_ref()
+            .map_or(Vec::new(), |c| opaque_ids(&c.styles));
+        let world = Surroundings {
+            panel: geometry.as_ref(),
+            mesh_from_world: &|w| wfm.inverse_point(w),
+            organ: self.organ.as_ref().map(|c| OrganSurface {
+                positions: &c.organ.positions,
+                indices: &c.organ.indices,
+                tri_region: &c.organ.tri_region,
+                opaque: &opaque,
+            }),
+            organ_box: self.bounds,
+        };
         let upd = self
             .interaction
-            .update_inner(input, pending.as_ref(), geometry.as_ref(), &|w| {
-                wfm.inverse_point(w)
-            });
+            .update_inner(input, pending.as_ref(), &world);
         if upd.grab_began {
             self.history.checkpoint();
         }
@@ -564,6 +580,15 @@ impl Client {
         };
         (scene, regions.iter().map(|r| r.key).collect())
     }
+}
+
+/// Whether each region id is drawn opaque (index = id).
+fn opaque_ids(styles: &[RegionStyle]) -> Vec<bool> {
+    let mut opaque = vec![false; styles.iter().map(|s| s.id as usize + 1).max().unwrap_or(0)];
+    for s in styles {
+        opaque[s.id as usize] = s.mode == DrawMode::Opaque;
+    }
+    opaque
 }
 
 /// The faces bounding each visible region of a grouped view: candidate faces whose

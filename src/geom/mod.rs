@@ -7,6 +7,7 @@
 
 pub mod aabb;
 pub mod predicates;
+pub mod ray;
 pub mod surface;
 pub mod tolerance;
 

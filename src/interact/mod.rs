@@ -2,8 +2,14 @@
 //! the panel, and (with the `ui` feature) the panel's egui contents.
 //!
 //! The per-frame logic is [`Interaction::update_inner`]: it takes only plain values (the
-//! frame's input, the tool being placed, where the panel is) and returns what happened
-//! (panel pointer events, the moved tool), so tests drive it without a window or GPU.
+//! frame's input, the tool being placed, and the [`Surroundings`]: where the panel is,
+//! the organ's drawn surface and box) and returns what happened (panel pointer events,
+//! the moved tool), so tests drive it without a window or GPU.
+//!
+//! Who gets the pen: a tool under the tip wins a press; the panel gets the pen only
+//! through its front face and only when neither the organ's opaque surface nor the tool
+//! lies between the tip and the point it reaches; near the face the tip's own position
+//! decides ([`PanelGeometry::reach`]).
 #![forbid(unsafe_code)]
 
 pub mod desktop;
@@ -13,11 +19,12 @@ pub mod pose;
 pub mod pose_file;
 pub mod tools;
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 pub use pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, PoseSource, WorldFromMesh};
-pub use tools::{Grab, ToolKind};
+pub use tools::{Grab, SizeBounds, ToolKind};
 
+use crate::geom::Aabb;
 use crate::partition::tool::Tool;
 
 /// Size of the panel's face (width, height) in metres.
@@ -28,6 +35,13 @@ pub const PANEL_FACE_Z_M: f32 = 0.0075;
 pub const RAY_REACH_M: f32 = 1.5;
 /// A tip this far behind the face (pressed into the panel) still counts as on it.
 pub const TIP_SLACK_M: f32 = 0.01;
+/// A tip at most this far in front of the face (metres) points with its own position:
+/// its foot on the face is the pointer, whatever the pen's direction, so a ray that
+/// grazes the panel cannot click far from the tip.
+pub const NEAR_PANEL_M: f32 = 0.03;
+/// Near the face, a pen pointing away from it by more than 30° does not point at it
+/// (the largest component of its direction along the face's normal, +Z).
+const NEAR_AWAY_Z: f32 = 0.5;
 
 /// Where the panel is and how big its image is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,29 +52,77 @@ pub struct PanelGeometry {
     pub pixels: (u32, u32),
 }
 
+/// Where the pen reaches the panel's face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PanelReach {
+    /// Image pixel (origin top-left).
+    pub pixel: (f32, f32),
+    /// The point on the face, world space.
+    pub at: Vec3,
+    /// The tip's height over the face, metres (negative: pressed into it).
+    pub height: f32,
+}
+
+impl PanelReach {
+    /// The part of the way from the tip to the face that something can block, as a
+    /// fraction from the tip: all but the last [`NEAR_PANEL_M`] in front of the face,
+    /// where the tip is on the panel (so nothing counts there; 0 when the tip is that
+    /// near).
+    pub fn open_fraction(&self) -> f32 {
+        if self.height > NEAR_PANEL_M {
+            (self.height - NEAR_PANEL_M) / self.height
+        } else {
+            0.0
+        }
+    }
+}
+
 impl PanelGeometry {
-    /// Where the pen's ray (tip along −Z of the pen) meets the panel's face, in image
-    /// pixels (origin top-left), or `None` when it misses or points away.
-    pub fn hit(&self, world_from_pen: &Pose) -> Option<(f32, f32)> {
+    /// Where the pen reaches the panel's front face, or `None`. Only the front can be
+    /// reached: the tip must not be behind the face (more than [`TIP_SLACK_M`]). Within
+    /// [`NEAR_PANEL_M`] of the face the tip's foot on the face decides; farther away the
+    /// ray (tip along −Z of the pen) must enter the face from the front within
+    /// [`RAY_REACH_M`].
+    pub fn reach(&self, world_from_pen: &Pose) -> Option<PanelReach> {
         let panel_from_world = self.world_from_panel.inverse();
         let o = panel_from_world.transform_point(world_from_pen.position);
         let d = panel_from_world.transform_vector(world_from_pen.transform_vector(-Vec3::Z));
-        if d.z.abs() < 1e-6 {
+        let height = o.z - PANEL_FACE_Z_M;
+        if !(-TIP_SLACK_M..).contains(&height) {
             return None;
         }
-        let t = (PANEL_FACE_Z_M - o.z) / d.z;
-        if !(-TIP_SLACK_M..=RAY_REACH_M).contains(&t) {
-            return None;
-        }
-        let p = o + d * t;
+        let p = if height <= NEAR_PANEL_M {
+            if d.z > NEAR_AWAY_Z {
+                return None;
+            }
+            Vec3::new(o.x, o.y, PANEL_FACE_Z_M)
+        } else {
+            if d.z >= -1e-6 {
+                return None;
+            }
+            let t = -height / d.z;
+            if t > RAY_REACH_M {
+                return None;
+            }
+            o + d * t
+        };
         let (w, h) = (PANEL_FACE_M[0], PANEL_FACE_M[1]);
-        if p.x.abs() > w * 0.5 || p.y.abs() > h * 0.5 {
+        if !(p.x.abs() <= w * 0.5 && p.y.abs() <= h * 0.5) {
             return None;
         }
-        Some((
-            (p.x / w + 0.5) * self.pixels.0 as f32,
-            (0.5 - p.y / h) * self.pixels.1 as f32,
-        ))
+        Some(PanelReach {
+            pixel: (
+                (p.x / w + 0.5) * self.pixels.0 as f32,
+                (0.5 - p.y / h) * self.pixels.1 as f32,
+            ),
+            at: self.world_from_panel.transform_point(p),
+            height,
+        })
+    }
+
+    /// The image pixel the pen reaches ([`PanelGeometry::reach`]).
+    pub fn hit(&self, world_from_pen: &Pose) -> Option<(f32, f32)> {
+        self.reach(world_from_pen).map(|r| r.pixel)
     }
 
     /// The world pose of the pen whose tip is `distance` metres in front of image
@@ -75,6 +137,67 @@ impl PanelGeometry {
         // The pen's −Z points into the panel (panel −Z): pen axes = panel axes.
         self.world_from_panel
             .mul(&Pose::new(local, glam::Quat::IDENTITY))
+    }
+}
+
+/// The organ's surface as drawn, which the pen's ray cannot pass: triangles in mesh
+/// units with a region id each; only regions drawn opaque stop the ray (ghosted ones
+/// are seen through, hidden ones are not in the surface).
+#[derive(Clone, Copy, Debug)]
+pub struct OrganSurface<'a> {
+    /// Vertex positions, mesh units.
+    pub positions: &'a [[f32; 3]],
+    /// Three vertex indices per triangle.
+    pub indices: &'a [u32],
+    /// Region id per triangle.
+    pub tri_region: &'a [u32],
+    /// Whether region id `i` is drawn opaque (ids past the end are not).
+    pub opaque: &'a [bool],
+}
+
+impl OrganSurface<'_> {
+    /// The smallest `t ≥ 0` at which `origin + t · dir` meets an opaque triangle.
+    pub fn first_hit(&self, origin: DVec3, dir: DVec3) -> Option<f64> {
+        let corner = |i: u32| self.positions[i as usize].map(f64::from);
+        let triangles = self
+            .indices
+            .chunks_exact(3)
+            .zip(self.tri_region)
+            .filter(|&(_, &r)| self.opaque.get(r as usize).copied().unwrap_or(false))
+            .map(|(t, _)| [corner(t[0]), corner(t[1]), corner(t[2])]);
+        crate::geom::ray::first_hit(origin.to_array(), dir.to_array(), triangles)
+    }
+}
+
+/// What the pen acts on besides the tool being placed, as plain values.
+#[derive(Clone, Copy)]
+pub struct Surroundings<'a> {
+    /// Where the panel is, if tracked.
+    pub panel: Option<&'a PanelGeometry>,
+    /// Maps a world point into mesh units.
+    pub mesh_from_world: &'a dyn Fn(Vec3) -> Vec3,
+    /// The organ's drawn surface, if any (it hides the panel behind it).
+    pub organ: Option<OrganSurface<'a>>,
+    /// The organ's bounding box, mesh units: tool sizes are bounded relative to it
+    /// ([`SizeBounds::for_organ`]) and a plane's sheet is as wide as its diagonal.
+    pub organ_box: Aabb,
+}
+
+impl Surroundings<'_> {
+    /// Whether the segment `a → b` (mesh units) meets the organ's opaque surface or
+    /// the tool being placed before reaching `b`.
+    pub fn blocked(&self, a: DVec3, b: DVec3, tool: Option<&Tool>) -> bool {
+        let by_organ = self
+            .organ
+            .as_ref()
+            .and_then(|o| o.first_hit(a, b - a))
+            .is_some_and(|t| t < 1.0);
+        by_organ || tool.is_some_and(|t| tools::segment_meets(t, a, b, &self.organ_box))
+    }
+
+    /// The bounds on tool sizes.
+    pub fn size_bounds(&self) -> SizeBounds {
+        SizeBounds::for_organ(self.organ_box.diagonal())
     }
 }
 
@@ -125,26 +248,49 @@ impl Interaction {
         self.grab.is_some()
     }
 
+    /// Where the pen points on the panel, if the panel gets the pen: not while a tool
+    /// is dragged, not when the tip is on the tool (the tool wins), and only when
+    /// nothing (organ, tool) lies between the tip and the point it reaches, short of
+    /// the last [`NEAR_PANEL_M`] in front of the face (see [`PanelReach::open_fraction`]:
+    /// a tip that near touches the panel).
+    fn panel_pointer(
+        &self,
+        world: &Surroundings<'_>,
+        pen: Option<&Pose>,
+        tool: Option<&Tool>,
+    ) -> Option<(f32, f32)> {
+        let (pen, panel) = (pen?, world.panel?);
+        if self.grab.is_some() {
+            return None;
+        }
+        let tip = tools::pen_in_mesh(pen, world.mesh_from_world).0;
+        if tool.is_some_and(|t| tools::hovers(t, tip.to_array())) {
+            return None;
+        }
+        let reach = panel.reach(pen)?;
+        let open = reach.open_fraction();
+        if open <= 0.0 {
+            return Some(reach.pixel);
+        }
+        let to = pen.position + (reach.at - pen.position) * open;
+        let to = (world.mesh_from_world)(to).as_dvec3();
+        (!world.blocked(tip, to, tool)).then_some(reach.pixel)
+    }
+
     /// One frame: button edges first (each at its own time and pen pose), then the
-    /// pen's pose now. `pending` is the tool being placed; `mesh_from_world` maps a
-    /// world point into mesh units.
+    /// pen's pose now. `pending` is the tool being placed.
     pub fn update_inner(
         &mut self,
         input: &InputFrame,
         pending: Option<&Tool>,
-        panel: Option<&PanelGeometry>,
-        mesh_from_world: &dyn Fn(Vec3) -> Vec3,
+        world: &Surroundings<'_>,
     ) -> Update {
         let mut out = Update::default();
         let mut tool = pending.cloned();
-        let hit = |pen: &Option<Pose>| -> Option<(f32, f32)> {
-            match (pen, panel) {
-                (Some(p), Some(g)) => g.hit(p),
-                _ => None,
-            }
-        };
+        let bounds = world.size_bounds();
+        let in_mesh = |pen: &Pose| tools::pen_in_mesh(pen, world.mesh_from_world);
         for e in &input.edges {
-            let at = hit(&e.pen);
+            let at = self.panel_pointer(world, e.pen.as_ref(), tool.as_ref());
             if let Some(p) = at {
                 out.panel_events.push(PanelEvent::Move(p.0, p.1));
                 self.pointer = Some(p);
@@ -155,9 +301,9 @@ impl Interaction {
                         out.panel_events.push(PanelEvent::Press(p.0, p.1));
                         self.panel_pressed = true;
                     } else if let (Some(t), Some(pen)) = (&tool, &e.pen) {
-                        let m = tools::pen_in_mesh(pen, mesh_from_world);
+                        let m = in_mesh(pen);
                         if tools::hovers(t, m.0.to_array()) {
-                            self.grab = Some(Grab::new(t, m, self.secondary));
+                            self.grab = Some(Grab::new(t, m, self.secondary, bounds));
                             out.grab_began = true;
                         }
                     }
@@ -170,7 +316,7 @@ impl Interaction {
                     }
                     if let Some(g) = self.grab.take() {
                         if let Some(pen) = &e.pen {
-                            tool = Some(g.follow(tools::pen_in_mesh(pen, mesh_from_world)));
+                            tool = Some(g.follow(in_mesh(pen)));
                         }
                         out.grab_ended = true;
                     }
@@ -179,18 +325,18 @@ impl Interaction {
                     self.secondary = pressed;
                     // Re-anchor so the mode switch does not make the tool jump.
                     if let (Some(g), Some(pen)) = (&self.grab, &e.pen) {
-                        let m = tools::pen_in_mesh(pen, mesh_from_world);
+                        let m = in_mesh(pen);
                         let now = g.follow(m);
-                        self.grab = Some(Grab::new(&now, m, pressed));
+                        self.grab = Some(Grab::new(&now, m, pressed, bounds));
                         tool = Some(now);
                     }
                 }
             }
         }
         if let (Some(g), Some(pen)) = (&self.grab, &input.pen) {
-            tool = Some(g.follow(tools::pen_in_mesh(pen, mesh_from_world)));
+            tool = Some(g.follow(in_mesh(pen)));
         }
-        let at = hit(&input.pen);
+        let at = self.panel_pointer(world, input.pen.as_ref(), tool.as_ref());
         match at {
             Some(p) => out.panel_events.push(PanelEvent::Move(p.0, p.1)),
             None if self.pointer.is_some() && !self.panel_pressed => {
@@ -203,8 +349,7 @@ impl Interaction {
         }
         out.pointer = at;
         if let (Some(t), Some(pen)) = (&tool, &input.pen) {
-            out.hovered = at.is_none()
-                && tools::hovers(t, tools::pen_in_mesh(pen, mesh_from_world).0.to_array());
+            out.hovered = tools::hovers(t, in_mesh(pen).0.to_array());
         }
         if tool.as_ref() != pending {
             out.tool = tool;
@@ -227,6 +372,19 @@ mod tests {
 
     fn identity(v: Vec3) -> Vec3 {
         v
+    }
+
+    /// A 200 mm organ box around the origin, no organ surface, mesh = world units.
+    fn world(panel: Option<&PanelGeometry>) -> Surroundings<'_> {
+        Surroundings {
+            panel,
+            mesh_from_world: &identity,
+            organ: None,
+            organ_box: Aabb {
+                min: [-100.0; 3],
+                max: [100.0; 3],
+            },
+        }
     }
 
     fn edge(t: f64, button: Button, pressed: bool, pen: Pose) -> ButtonEdge {
@@ -267,7 +425,7 @@ mod tests {
             ..InputFrame::default()
         };
         let mut i = Interaction::default();
-        let u = i.update_inner(&input, None, Some(&g), &identity);
+        let u = i.update_inner(&input, None, &world(Some(&g)));
         let kinds: Vec<&str> = u
             .panel_events
             .iter()
@@ -295,14 +453,14 @@ mod tests {
             edges: vec![edge(0.0, Button::Tip, true, at(2.0))],
             ..InputFrame::default()
         };
-        let u = i.update_inner(&f0, Some(&sphere), None, &identity);
+        let u = i.update_inner(&f0, Some(&sphere), &world(None));
         assert!(u.grab_began && i.grabbing());
         let f1 = InputFrame {
             pen: Some(at(7.0)),
             ..InputFrame::default()
         };
         let moved = i
-            .update_inner(&f1, Some(&sphere), None, &identity)
+            .update_inner(&f1, Some(&sphere), &world(None))
             .tool
             .unwrap();
         assert_eq!(
@@ -317,7 +475,7 @@ mod tests {
             edges: vec![edge(0.2, Button::Tip, false, at(8.0))],
             ..InputFrame::default()
         };
-        let u = i.update_inner(&f2, Some(&moved), None, &identity);
+        let u = i.update_inner(&f2, Some(&moved), &world(None));
         assert!(u.grab_ended && !i.grabbing());
         // Released at x = 8: the later motion to 9 does not move it.
         assert_eq!(
@@ -333,9 +491,161 @@ mod tests {
             edges: vec![edge(0.3, Button::Tip, true, at(40.0))],
             ..InputFrame::default()
         };
+        assert!(!i.update_inner(&f3, Some(&moved), &world(None)).grab_began);
+    }
+
+    /// Panel-space position and rotation to a world pen pose.
+    fn pen_in_panel(g: &PanelGeometry, local: Vec3, rotation: Quat) -> Pose {
+        g.world_from_panel.mul(&Pose::new(local, rotation))
+    }
+
+    #[test]
+    fn only_the_front_of_the_panel_can_be_reached() {
+        let g = panel();
+        let centre = Vec3::new(0.0, 0.0, PANEL_FACE_Z_M);
+        // 5 cm behind, pointing at the back (the pen's −Z along the panel's +Z).
+        let behind = pen_in_panel(
+            &g,
+            centre - Vec3::Z * 0.05,
+            Quat::from_rotation_y(std::f32::consts::PI),
+        );
+        assert_eq!(g.reach(&behind), None);
+        // 5 cm behind pointing the other way, through the panel towards its front.
+        assert_eq!(
+            g.reach(&pen_in_panel(&g, centre - Vec3::Z * 0.05, Quat::IDENTITY)),
+            None
+        );
+        // Pressed a little into the face still counts.
+        let pressed = pen_in_panel(&g, centre - Vec3::Z * 0.005, Quat::IDENTITY);
+        let (x, y) = g.hit(&pressed).expect("pressed into the face");
+        assert!((x - 250.0).abs() < 0.01 && (y - 180.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn near_the_face_the_tip_decides_not_a_grazing_ray() {
+        let g = panel();
+        let tip = g.pen_pointing_at(100.0, 50.0, 0.002).position;
+        // Nearly parallel to the face: the ray would meet it about 10 cm away.
+        let grazing = Pose::new(
+            tip,
+            g.world_from_panel.orientation * Quat::from_rotation_x(-1.55),
+        );
+        let (x, y) = g.hit(&grazing).expect("the tip is over the panel");
         assert!(
-            !i.update_inner(&f3, Some(&moved), None, &identity)
-                .grab_began
+            (x - 100.0).abs() < 0.01 && (y - 50.0).abs() < 0.01,
+            "{x} {y}"
+        );
+        // Pointing clearly away from the face near it: no pointer.
+        let away = Pose::new(
+            tip,
+            g.world_from_panel.orientation * Quat::from_rotation_x(2.5),
+        );
+        assert_eq!(g.hit(&away), None);
+        // Farther than NEAR_PANEL_M the ray decides.
+        let far = g.pen_pointing_at(100.0, 50.0, 0.2);
+        let tilted = Pose::new(far.position, far.orientation * Quat::from_rotation_y(0.2));
+        let (x, _) = g.hit(&tilted).expect("the tilted ray still meets the face");
+        assert!((x - 100.0).abs() > 50.0, "{x}");
+    }
+
+    fn press(pen: Pose) -> InputFrame {
+        InputFrame {
+            t: 1.0,
+            pen: Some(pen),
+            edges: vec![edge(0.9, Button::Tip, true, pen)],
+            ..InputFrame::default()
+        }
+    }
+
+    #[test]
+    fn a_tool_under_the_tip_wins_the_press_over_the_panel() {
+        let g = panel();
+        // Mesh millimetres, so that the hover distance means 6 mm.
+        let mm = |v: Vec3| v * 1000.0;
+        let w = Surroundings {
+            mesh_from_world: &mm,
+            ..world(Some(&g))
+        };
+        let pen = g.pen_pointing_at(250.0, 180.0, 0.3);
+        let sphere_at = |c: Vec3| Tool::Sphere {
+            center: mm(c).as_dvec3().to_array(),
+            radius: 20.0,
+        };
+        let mut i = Interaction::default();
+        let u = i.update_inner(&press(pen), Some(&sphere_at(pen.position)), &w);
+        assert!(u.grab_began && u.hovered, "{u:?}");
+        assert!(u.panel_events.is_empty(), "{:?}", u.panel_events);
+        // The same press with the sphere between the tip and the panel (not under the
+        // tip) reaches neither.
+        let between = pen.position + g.world_from_panel.transform_vector(-Vec3::Z) * 0.15;
+        let mut i = Interaction::default();
+        let u = i.update_inner(&press(pen), Some(&sphere_at(between)), &w);
+        assert!(!u.grab_began && u.panel_events.is_empty(), "{u:?}");
+        // Off the ray, the panel gets the press.
+        let aside = between + g.world_from_panel.transform_vector(Vec3::X) * 0.05;
+        let mut i = Interaction::default();
+        let u = i.update_inner(&press(pen), Some(&sphere_at(aside)), &w);
+        let centre_pressed = |e: &PanelEvent| matches!(*e, PanelEvent::Press(x, y) if (x - 250.0).abs() < 0.01 && (y - 180.0).abs() < 0.01);
+        assert!(u.panel_events.iter().any(centre_pressed), "{u:?}");
+    }
+
+    #[test]
+    fn an_opaque_organ_between_tip_and_panel_hides_the_panel() {
+        let g = panel();
+        let pen = g.pen_pointing_at(250.0, 180.0, 0.3);
+        // A large triangle across the ray, 10 cm in front of the panel.
+        let c = g.world_from_panel.transform_point(Vec3::new(0.0, 0.0, 0.1));
+        let (u, v) = (
+            g.world_from_panel.transform_vector(Vec3::X),
+            g.world_from_panel.transform_vector(Vec3::Y),
+        );
+        let positions = [c - u - v, c + u * 2.0 - v, c - u + v * 2.0].map(|p| p.to_array());
+        let mut presses = Vec::new();
+        for opaque in [true, false] {
+            let flags = [opaque];
+            let organ = OrganSurface {
+                positions: &positions,
+                indices: &[0, 1, 2],
+                tri_region: &[0],
+                opaque: &flags,
+            };
+            let w = Surroundings {
+                organ: Some(organ),
+                ..world(Some(&g))
+            };
+            let u = Interaction::default().update_inner(&press(pen), None, &w);
+            presses.push(
+                u.panel_events
+                    .iter()
+                    .any(|e| matches!(e, PanelEvent::Press(..))),
+            );
+        }
+        // Opaque: hidden; ghosted: seen (and clicked) through.
+        assert_eq!(presses, [false, true]);
+        // A tip nearer the face than NEAR_PANEL_M touches the panel: the same triangle
+        // 1 cm in front of the face, the tip 2 cm in front of it, pointing through it.
+        let shift = g
+            .world_from_panel
+            .transform_point(Vec3::new(0.0, 0.0, PANEL_FACE_Z_M + 0.01))
+            - c;
+        let moved = positions.map(|p| (Vec3::from(p) + shift).to_array());
+        let organ = OrganSurface {
+            positions: &moved,
+            indices: &[0, 1, 2],
+            tri_region: &[0],
+            opaque: &[true],
+        };
+        let w = Surroundings {
+            organ: Some(organ),
+            ..world(Some(&g))
+        };
+        let touching = g.pen_pointing_at(250.0, 180.0, 0.02);
+        let u = Interaction::default().update_inner(&press(touching), None, &w);
+        assert!(
+            u.panel_events
+                .iter()
+                .any(|e| matches!(e, PanelEvent::Press(..))),
+            "{u:?}"
         );
     }
 }

@@ -116,8 +116,12 @@ impl PanelDriver {
     /// A driver for a panel image of `pixels`.
     pub fn new(pixels: (u32, u32)) -> PanelDriver {
         let ctx = egui::Context::default();
-        // Deterministic replays: no fades.
-        ctx.global_style_mut(|s| s.animation_time = 0.0);
+        // Deterministic replays: no fades. A pen points precisely: a widget takes the
+        // pointer only inside its own rectangle, not a few pixels around it.
+        ctx.global_style_mut(|s| {
+            s.animation_time = 0.0;
+            s.interaction.interact_radius = 0.0;
+        });
         PanelDriver {
             ctx,
             pixels,
@@ -140,6 +144,15 @@ impl PanelDriver {
     /// `"region.<name>.hide"`.
     pub fn widget(&self, name: &str) -> Option<(f32, f32)> {
         self.layout.get(name).map(|r| (r.center().x, r.center().y))
+    }
+
+    /// The rectangle of each clickable widget of the last frame: name and
+    /// `[min x, min y, max x, max y]` in pixels.
+    pub fn widget_rects(&self) -> Vec<(String, [f32; 4])> {
+        self.layout
+            .iter()
+            .map(|(name, r)| (name.clone(), [r.min.x, r.min.y, r.max.x, r.max.y]))
+            .collect()
     }
 
     /// Names of the clickable widgets of the last frame.
@@ -461,7 +474,13 @@ mod tests {
                 }],
                 ..InputFrame::default()
             };
-            let u = i.update_inner(&input, None, Some(&g), &|v| v);
+            let world = crate::interact::Surroundings {
+                panel: Some(&g),
+                mesh_from_world: &|v| v,
+                organ: None,
+                organ_box: crate::geom::Aabb::EMPTY,
+            };
+            let u = i.update_inner(&input, None, &world);
             commands.extend(run(&mut d, t, &u.panel_events, &m));
         }
         assert_eq!(commands, vec![Command::AddTool(ToolKind::Sphere)]);

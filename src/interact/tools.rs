@@ -4,6 +4,7 @@
 use glam::{DQuat, DVec3, Quat, Vec3};
 
 use super::pose::Pose;
+use crate::geom::Aabb;
 use crate::partition::tool::Tool;
 
 /// Hover distance: the pen's tip within this many mesh units (mm) of a tool's
@@ -149,7 +150,56 @@ pub fn scaled(t: &Tool, s: f64) -> Tool {
                 radius: radius * s,
             }
         }
-        other => other.clone(),
+        Tool::Plane { .. } => t.clone(),
+    }
+}
+
+/// Limits on a tool's size, in mesh units: its smallest dimension stays at or above
+/// `min` and its largest at or below `max` (a dimension is a radius, a semi-axis or a
+/// cylinder's half length). Scaling with the pen never leaves them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SizeBounds {
+    /// Smallest dimension allowed.
+    pub min: f64,
+    /// Largest dimension allowed.
+    pub max: f64,
+}
+
+impl SizeBounds {
+    /// Smallest dimension, as a fraction of the organ's bounding-box diagonal.
+    pub const MIN_OF_DIAGONAL: f64 = 0.005;
+    /// Largest dimension, as a fraction of the organ's bounding-box diagonal: a sphere
+    /// this big swallows the whole organ wherever its centre is on it.
+    pub const MAX_OF_DIAGONAL: f64 = 1.0;
+
+    /// The bounds for an organ whose bounding box has this diagonal.
+    pub fn for_organ(diagonal: f64) -> SizeBounds {
+        SizeBounds {
+            min: diagonal * Self::MIN_OF_DIAGONAL,
+            max: diagonal * Self::MAX_OF_DIAGONAL,
+        }
+    }
+
+    /// Whether a tool's [`extent`] lies within the bounds.
+    pub fn contain(&self, extent: (f64, f64)) -> bool {
+        extent.0 >= self.min && extent.1 <= self.max
+    }
+}
+
+/// The tool's smallest and largest dimension (radius, semi-axis, half length), or
+/// `None` for a plane (no size).
+pub fn extent(t: &Tool) -> Option<(f64, f64)> {
+    match t {
+        Tool::Plane { .. } => None,
+        Tool::Sphere { radius, .. } => Some((*radius, *radius)),
+        Tool::Ellipsoid { radii, .. } => Some((
+            radii.iter().copied().fold(f64::INFINITY, f64::min),
+            radii.iter().copied().fold(0.0, f64::max),
+        )),
+        Tool::Cylinder { a, b, radius } => {
+            let half = (dv(*b) - dv(*a)).length() * 0.5;
+            Some((radius.min(half), radius.max(half)))
+        }
     }
 }
 
@@ -162,6 +212,30 @@ pub fn hovers(tool: &Tool, tip: [f64; 3]) -> bool {
             (dv(tip) - dv(*point)).dot(n).abs() < HOVER_MM
         }
         _ => tool.shape().is_some_and(|s| s.value(tip) < HOVER_MM),
+    }
+}
+
+/// Whether the segment `a → b` (mesh units) meets `tool` as drawn: a closed tool
+/// anywhere on the segment (also when an end is inside), a plane where the segment
+/// crosses it within the disc inscribed in its sheet (the sheet is centred on the
+/// organ box's centre projected onto the plane and as wide as the box's diagonal).
+pub fn segment_meets(tool: &Tool, a: DVec3, b: DVec3, organ_box: &Aabb) -> bool {
+    match tool {
+        Tool::Plane { point, normal } => {
+            let n = dv(*normal).normalize_or(DVec3::Z);
+            let (sa, sb) = ((a - dv(*point)).dot(n), (b - dv(*point)).dot(n));
+            if sa * sb > 0.0 || sa == sb {
+                return sa == 0.0 && sb == 0.0;
+            }
+            let q = a + (b - a) * (sa / (sa - sb));
+            let centre = dv(organ_box.center());
+            let centre = centre - n * n.dot(centre - dv(*point));
+            (q - centre).length() <= organ_box.diagonal() * 0.5
+        }
+        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => tool
+            .shape()
+            .and_then(|s| s.inside_interval(a.to_array(), b.to_array()))
+            .is_some_and(|(t0, t1)| t1 >= 0.0 && t0 <= 1.0),
     }
 }
 
@@ -178,6 +252,31 @@ pub fn pen_in_mesh(
     )
 }
 
+/// The shortest lever arm of scale mode, as a fraction of the tool's largest dimension.
+pub const MIN_LEVER_OF_SIZE: f64 = 0.5;
+
+/// Scale mode's lever: the tip's distance from the tool's centre at the grab, and the
+/// arm that distance changes are measured against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lever {
+    /// The tip's distance from the centre when scaling began.
+    pub from: f64,
+    /// `from`, but at least [`MIN_LEVER_OF_SIZE`] times the tool's largest dimension,
+    /// so a grab near the centre does not divide by a tiny distance.
+    pub arm: f64,
+}
+
+impl Lever {
+    /// The scale for the tip now at distance `d` from the centre: `1 + (d − from) /
+    /// arm`. With a long enough lever that is the ratio of the tip's distances (a tip
+    /// grabbed on the surface drags the surface with it); near the centre the size
+    /// changes by `size / arm` (at most 2) mesh units per unit the tip moves away from
+    /// or towards the centre. Continuous in `d` and in where the grab began.
+    pub fn scale(&self, d: f64) -> f64 {
+        1.0 + (d - self.from) / self.arm
+    }
+}
+
 /// A grab in progress: the tool as it was and its frame in pen space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grab {
@@ -185,34 +284,56 @@ pub struct Grab {
     pub start: Tool,
     /// `pen_from_tool` at the grab: origin and rotation.
     pub pen_from_tool: (DVec3, DQuat),
-    /// Scale mode (secondary button held): the tip's distance from the centre then.
-    pub scale_from: Option<f64>,
+    /// Scale mode (secondary button held): the lever.
+    pub lever: Option<Lever>,
+    /// What scaling may not leave.
+    pub bounds: SizeBounds,
 }
 
 impl Grab {
-    /// Grabs `tool` with the pen at `mesh_from_pen`.
-    pub fn new(tool: &Tool, mesh_from_pen: (DVec3, DQuat), scale_mode: bool) -> Grab {
+    /// Grabs `tool` with the pen at `mesh_from_pen`; scaling stays within `bounds`.
+    pub fn new(
+        tool: &Tool,
+        mesh_from_pen: (DVec3, DQuat),
+        scale_mode: bool,
+        bounds: SizeBounds,
+    ) -> Grab {
         let (o, r) = tool_frame(tool);
         let (po, pr) = mesh_from_pen;
         let inv = pr.inverse();
+        let from = (po - o).length();
+        let largest = extent(tool).map_or(0.0, |e| e.1);
         Grab {
             start: tool.clone(),
             pen_from_tool: (inv * (o - po), inv * r),
-            scale_from: scale_mode.then(|| (po - o).length().max(1e-6)),
+            lever: scale_mode.then(|| Lever {
+                from,
+                arm: from
+                    .max(largest * MIN_LEVER_OF_SIZE)
+                    .max(bounds.min)
+                    .max(1e-9),
+            }),
+            bounds,
         }
     }
 
     /// The tool for the pen now at `mesh_from_pen`: rigidly following the pen, or in
-    /// scale mode scaled by the ratio of the tip's distances from the centre.
+    /// scale mode scaled by the [`Lever`], within the size bounds.
     pub fn follow(&self, mesh_from_pen: (DVec3, DQuat)) -> Tool {
         let (po, pr) = mesh_from_pen;
-        match self.scale_from {
-            Some(d0) => {
+        match (self.lever, extent(&self.start)) {
+            (Some(lever), Some((smallest, largest))) => {
                 let (o, _) = tool_frame(&self.start);
-                let s = ((po - o).length() / d0).clamp(0.05, 20.0);
-                scaled(&self.start, s)
+                let s = lever.scale((po - o).length());
+                // Upper bound first: a tool too slender for both bounds keeps the upper.
+                let s = s
+                    .max(self.bounds.min / smallest)
+                    .min(self.bounds.max / largest);
+                scaled(&self.start, if s.is_finite() { s } else { 1.0 })
             }
-            None => {
+            // A plane has no size: in scale mode it stays where it is.
+            (Some(_), None) => self.start.clone(),
+            (None, _) => {
                 let (to, tr) = self.pen_from_tool;
                 with_frame(&self.start, po + pr * to, (pr * tr).normalize())
             }
@@ -223,6 +344,65 @@ impl Grab {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const WIDE: SizeBounds = SizeBounds {
+        min: 1e-3,
+        max: 1e3,
+    };
+
+    fn radius(t: &Tool) -> f64 {
+        match t {
+            Tool::Sphere { radius, .. } => *radius,
+            other => panic!("not a sphere: {other:?}"),
+        }
+    }
+
+    fn at(x: f64) -> (DVec3, DQuat) {
+        (DVec3::new(x, 0.0, 0.0), DQuat::IDENTITY)
+    }
+
+    #[test]
+    fn scaling_from_the_centre_changes_the_size_by_the_tip_motion() {
+        // Grabbed at the centre, a 5 mm move grows a 28 mm sphere by 10 mm (the 14 mm
+        // minimum lever), not 20×.
+        let t = ToolKind::Sphere.make([0.0; 3], 28.0);
+        let g = Grab::new(&t, at(0.0), true, WIDE);
+        assert!((radius(&g.follow(at(5.0))) - 38.0).abs() < 1e-9);
+        // Grabbed on the surface, the surface follows the tip.
+        let g = Grab::new(&t, at(28.0), true, WIDE);
+        assert!((radius(&g.follow(at(42.0))) - 42.0).abs() < 1e-9);
+        assert!((radius(&g.follow(at(14.0))) - 14.0).abs() < 1e-9);
+        // Grabbed halfway or outside, by the ratio of distances.
+        let g = Grab::new(&t, at(14.0), true, WIDE);
+        assert!((radius(&g.follow(at(28.0))) - 56.0).abs() < 1e-9);
+        let g = Grab::new(&t, at(56.0), true, WIDE);
+        assert!((radius(&g.follow(at(112.0))) - 56.0).abs() < 1e-9);
+        // Continuous: a small tip motion makes a small change wherever the grab began.
+        for from in [0.0, 1e-7, 0.5, 10.0, 14.0, 28.0, 60.0] {
+            let g = Grab::new(&t, at(from), true, WIDE);
+            let r = radius(&g.follow(at(from + 0.1)));
+            assert!((r - 28.0).abs() <= 0.2 + 1e-9, "grab at {from}: r = {r}");
+        }
+    }
+
+    #[test]
+    fn scaling_stays_within_the_size_bounds() {
+        let bounds = SizeBounds::for_organ(300.0);
+        let mut t = ToolKind::Ellipsoid.make([0.0; 3], 20.0);
+        // Repeated grabs that shrink, then repeated grabs that grow, never leave them.
+        for (from, to) in [(30.0, 0.0); 40].into_iter().chain([(0.0, 500.0); 40]) {
+            t = Grab::new(&t, at(from), true, bounds).follow(at(to));
+            assert!(bounds.contain(extent(&t).unwrap()), "{t:?}");
+        }
+        let (_, largest) = extent(&t).unwrap();
+        assert!(
+            (largest - bounds.max).abs() < 1e-9,
+            "grows up to the bound: {t:?}"
+        );
+        // A plane has no size: scale mode leaves it alone.
+        let p = ToolKind::Plane.make([0.0; 3], 1.0);
+        assert_eq!(Grab::new(&p, at(3.0), true, bounds).follow(at(90.0)), p);
+    }
 
     fn close(a: [f64; 3], b: [f64; 3]) -> bool {
         (dv(a) - dv(b)).length() < 1e-9
@@ -250,7 +430,7 @@ mod tests {
     fn grab_move_release_moves_the_tool_by_the_pen_motion() {
         let t = ToolKind::Sphere.make([10.0, 0.0, 0.0], 5.0);
         let pen0 = (DVec3::new(12.0, 0.0, 0.0), DQuat::IDENTITY);
-        let g = Grab::new(&t, pen0, false);
+        let g = Grab::new(&t, pen0, false, WIDE);
         let pen1 = (DVec3::new(22.0, 5.0, -3.0), DQuat::IDENTITY);
         match g.follow(pen1) {
             Tool::Sphere { center, radius } => {
@@ -261,7 +441,7 @@ mod tests {
         }
         // Rotating the pen a quarter turn about Y swings the plane's normal with it.
         let p = ToolKind::Plane.make([0.0; 3], 1.0);
-        let g = Grab::new(&p, (DVec3::ZERO, DQuat::IDENTITY), false);
+        let g = Grab::new(&p, (DVec3::ZERO, DQuat::IDENTITY), false, WIDE);
         let turned = g.follow((
             DVec3::ZERO,
             DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2),
@@ -275,7 +455,7 @@ mod tests {
     #[test]
     fn scale_mode_scales_by_the_tip_distance() {
         let t = ToolKind::Cylinder.make([0.0; 3], 4.0);
-        let g = Grab::new(&t, (DVec3::new(0.0, 8.0, 0.0), DQuat::IDENTITY), true);
+        let g = Grab::new(&t, (DVec3::new(0.0, 8.0, 0.0), DQuat::IDENTITY), true, WIDE);
         match g.follow((DVec3::new(0.0, 16.0, 0.0), DQuat::IDENTITY)) {
             Tool::Cylinder { a, b, radius } => {
                 assert_eq!(radius, 4.0);
