@@ -10,9 +10,7 @@ use std::process::Command;
 use resect::app::client::{Client, ClientOptions};
 use resect::app::replay::{display_name, replay, ReplayOptions, ReplayOutcome};
 use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
-use resect::geom::Tolerances;
 use resect::interact::pose_file::{PoseFile, PoseFileSource};
-use resect::mesh::phantom::{generate, PhantomParams};
 use resect::partition::region::region_stats;
 use resect::partition::Partition;
 use resect::plan::Visibility;
@@ -24,9 +22,7 @@ fn session_path(name: &str) -> PathBuf {
 }
 
 fn base() -> Partition {
-    let n: usize = SESSION_MESH.trim_start_matches("phantom:").parse().unwrap();
-    let ph = generate(&PhantomParams { target_tets: n }).unwrap();
-    Partition::new(ph.mesh, Tolerances::default()).unwrap()
+    support::session_base()
 }
 
 fn run(name: &str) -> (Client, ReplayOutcome) {

@@ -28,6 +28,15 @@ pub fn renderer() -> Option<Renderer> {
     }
 }
 
+/// The unpartitioned mesh the shipped sessions are recorded on (`SESSION_MESH`).
+pub fn session_base() -> resect::partition::Partition {
+    use resect::app::synth::SESSION_MESH;
+    use resect::mesh::phantom::{generate, PhantomParams};
+    let n: usize = SESSION_MESH.trim_start_matches("phantom:").parse().unwrap();
+    let ph = generate(&PhantomParams { target_tets: n }).unwrap();
+    resect::partition::Partition::new(ph.mesh, resect::geom::Tolerances::default()).unwrap()
+}
+
 /// Fails the test if the validation layer reported anything.
 pub fn assert_validation_clean(renderer: &Renderer) {
     let report = renderer.validation_report();
