@@ -16,7 +16,9 @@ use super::scene::{
     compact, draw_mode, region_color, tool_gizmo, InnerSurface, GIZMO_COLOR, TUMOUR_COLOR,
 };
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
-use crate::interact::{Interaction, PanelGeometry, Pose, WorldFromMesh};
+use crate::interact::{
+    Interaction, OrganSurface, PanelGeometry, Pose, Surroundings, WorldFromMesh,
+};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -432,11 +434,25 @@ impl Client {
             pixels: self.panel.pixels(),
         });
         let pending = self.history.plan().pending.clone();
-        let upd =
-            self.interaction
-                .update_inner(&input, pending.as_ref(), geometry.as_ref(), &|w| {
-                    wfm.inverse_point(w)
-                });
+        // The organ as drawn last frame hides the panel behind it.
+        let opaque = self
+            .organ
+            .as_ref()
+            .map_or(Vec::new(), |c| opaque_ids(&c.styles));
+        let world = Surroundings {
+            panel: geometry.as_ref(),
+            mesh_from_world: &|w| wfm.inverse_point(w),
+            organ: self.organ.as_ref().map(|c| OrganSurface {
+                positions: &c.organ.positions,
+                indices: &c.organ.indices,
+                tri_region: &c.organ.tri_region,
+                opaque: &opaque,
+            }),
+            organ_box: self.bounds,
+        };
+        let upd = self
+            .interaction
+            .update_inner(&input, pending.as_ref(), &world);
         if upd.grab_began {
             self.history.begin_drag();
         }
@@ -629,14 +645,19 @@ impl Client {
             .iter()
             .flat_map(|s| s.styled(mode_of))
             .collect();
-        if let Some(tool) = &plan.pending {
-            let color = if self.hovered {
-                HOVER_COLOR
-            } else {
-                GIZMO_COLOR
-            };
-            extra.push((tool_gizmo(tool, &self.bounds), color));
-        }
+        // The tool being placed stays visible inside the organ (an x-ray).
+        let xray: Vec<(SurfaceMesh, [f32; 4])> = plan
+            .pending
+            .iter()
+            .map(|tool| {
+                let color = if self.hovered {
+                    HOVER_COLOR
+                } else {
+                    GIZMO_COLOR
+                };
+                (tool_gizmo(tool, &self.bounds), color)
+            })
+            .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
             extra.push((gizmo::pen(self.mesh_pose(pen), upm), DEVICE_COLOR));
@@ -677,11 +698,21 @@ impl Client {
             organ: cache.organ.clone(),
             styles: cache.styles.clone(),
             extra,
+            xray,
             camera: self.camera(input.head.as_ref()),
             panel,
         };
         (scene, regions.iter().map(|r| r.key).collect())
     }
+}
+
+/// Whether each region id is drawn opaque (index = id).
+fn opaque_ids(styles: &[RegionStyle]) -> Vec<bool> {
+    let mut opaque = vec![false; styles.iter().map(|s| s.id as usize + 1).max().unwrap_or(0)];
+    for s in styles {
+        opaque[s.id as usize] = s.mode == DrawMode::Opaque;
+    }
+    opaque
 }
 
 /// The faces bounding each visible region of a grouped view: candidate faces whose
