@@ -483,12 +483,20 @@ pub(crate) unsafe fn sync_actions(
     Ok(xr::Result::SUCCESS)
 }
 
-/// The action, its session state's entry, and activity, checked for `ty`.
+/// An action's state as the last xrSyncActions left it.
+struct Reading {
+    active: bool,
+    value: f32,
+    changed: bool,
+    last_change: i64,
+}
+
+/// The state of the action `info` names, checked to be of type `ty`.
 fn state_of(
     s: &Session,
     info: &xr::ActionStateGetInfo,
     ty: xr::ActionType,
-) -> Result<(bool, f32, bool, i64), xr::Result> {
+) -> Result<Reading, xr::Result> {
     let a = action(info.action)?;
     if a.ty != ty {
         return Err(xr::Result::ERROR_ACTION_TYPE_MISMATCH);
@@ -508,23 +516,23 @@ fn state_of(
         .get(&(info.action.into_raw(), sub))
         .copied()
         .unwrap_or((0.0, false, 0));
-    Ok((
+    Ok(Reading {
         active,
-        if active { v } else { 0.0 },
-        active && changed,
-        last,
-    ))
+        value: if active { v } else { 0.0 },
+        changed: active && changed,
+        last_change: last,
+    })
 }
 
 /// # Safety
 /// `info` and `out` as the specification requires for the xrGetActionState* functions.
-unsafe fn read_state<T>(
+unsafe fn read_state<'a, T>(
     session: xr::Session,
     info: *const xr::ActionStateGetInfo,
     out: *mut T,
     out_ty: xr::StructureType,
     ty: xr::ActionType,
-) -> Result<((bool, f32, bool, i64), &'static mut T), xr::Result> {
+) -> Result<(Reading, &'a mut T), xr::Result> {
     let s = session::get(session)?;
     // SAFETY: forwarded contract.
     let info = unsafe { util::input(info, xr::StructureType::ACTION_STATE_GET_INFO)? };
@@ -543,7 +551,7 @@ pub(crate) unsafe fn get_action_state_boolean(
     out: *mut xr::ActionStateBoolean,
 ) -> XrResult {
     // SAFETY: forwarded contract.
-    let ((active, v, changed, last), out) = unsafe {
+    let (r, out) = unsafe {
         read_state(
             session,
             info,
@@ -552,10 +560,10 @@ pub(crate) unsafe fn get_action_state_boolean(
             xr::ActionType::BOOLEAN_INPUT,
         )?
     };
-    out.is_active = active.into();
-    out.current_state = (v > 0.5).into();
-    out.changed_since_last_sync = changed.into();
-    out.last_change_time = xr::Time::from_nanos(last);
+    out.is_active = r.active.into();
+    out.current_state = (r.value > 0.5).into();
+    out.changed_since_last_sync = r.changed.into();
+    out.last_change_time = xr::Time::from_nanos(r.last_change);
     Ok(xr::Result::SUCCESS)
 }
 
@@ -567,7 +575,7 @@ pub(crate) unsafe fn get_action_state_float(
     out: *mut xr::ActionStateFloat,
 ) -> XrResult {
     // SAFETY: forwarded contract.
-    let ((active, v, changed, last), out) = unsafe {
+    let (r, out) = unsafe {
         read_state(
             session,
             info,
@@ -576,10 +584,10 @@ pub(crate) unsafe fn get_action_state_float(
             xr::ActionType::FLOAT_INPUT,
         )?
     };
-    out.is_active = active.into();
-    out.current_state = v;
-    out.changed_since_last_sync = changed.into();
-    out.last_change_time = xr::Time::from_nanos(last);
+    out.is_active = r.active.into();
+    out.current_state = r.value;
+    out.changed_since_last_sync = r.changed.into();
+    out.last_change_time = xr::Time::from_nanos(r.last_change);
     Ok(xr::Result::SUCCESS)
 }
 
@@ -591,7 +599,7 @@ pub(crate) unsafe fn get_action_state_vector2f(
     out: *mut xr::ActionStateVector2f,
 ) -> XrResult {
     // SAFETY: forwarded contract.
-    let ((active, _, _, _), out) = unsafe {
+    let (r, out) = unsafe {
         read_state(
             session,
             info,
@@ -600,7 +608,7 @@ pub(crate) unsafe fn get_action_state_vector2f(
             xr::ActionType::VECTOR2F_INPUT,
         )?
     };
-    out.is_active = active.into();
+    out.is_active = r.active.into();
     out.current_state = xr::Vector2f { x: 0.0, y: 0.0 };
     out.changed_since_last_sync = xr::FALSE;
     out.last_change_time = xr::Time::from_nanos(0);
@@ -615,7 +623,7 @@ pub(crate) unsafe fn get_action_state_pose(
     out: *mut xr::ActionStatePose,
 ) -> XrResult {
     // SAFETY: forwarded contract.
-    let ((active, _, _, _), out) = unsafe {
+    let (r, out) = unsafe {
         read_state(
             session,
             info,
@@ -624,7 +632,7 @@ pub(crate) unsafe fn get_action_state_pose(
             xr::ActionType::POSE_INPUT,
         )?
     };
-    out.is_active = active.into();
+    out.is_active = r.active.into();
     Ok(xr::Result::SUCCESS)
 }
 

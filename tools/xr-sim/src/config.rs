@@ -133,7 +133,7 @@ fn parse_span(v: &str) -> Option<(u64, u64)> {
 mod tests {
     use super::*;
 
-    fn vars(list: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> + '_ {
+    fn vars<'a>(list: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
         move |n| {
             list.iter()
                 .find(|(k, _)| *k == n)

@@ -17,6 +17,8 @@
 //! Every entry point catches panics and returns XR_ERROR_RUNTIME_FAILURE. No
 //! lock of the runtime is held while it calls the application's Vulkan loader.
 
+#![deny(clippy::undocumented_unsafe_blocks, clippy::missing_safety_doc)]
+
 mod actions;
 mod compositor;
 pub mod config;
