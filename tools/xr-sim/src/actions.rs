@@ -303,6 +303,12 @@ pub(crate) unsafe fn attach_action_sets(
         .iter()
         .map(|h| registry::get::<ActionSet>(h.into_raw()).map(|a| (h.into_raw(), a)))
         .collect::<Result<_, _>>()?;
+    if sets
+        .iter()
+        .any(|(_, set)| set.instance != s.instance.handle)
+    {
+        return Err(INVALID);
+    }
     let mut st = s.state();
     Session::check_alive(&st)?;
     if !st.input.attached.is_empty() {

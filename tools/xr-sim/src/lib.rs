@@ -1,7 +1,8 @@
 //! xr-sim: a strict, headless OpenXR runtime for tests.
 //!
-//! The Khronos loader loads it through a manifest (`XR_RUNTIME_JSON`, see
-//! `tools/xr-sim/README.md`); tests can also use it in-process with
+//! The Khronos loader loads it through a manifest (`XR_RUNTIME_JSON`; the build
+//! script writes `target/<profile>/xr-sim.json`, see the repository's README);
+//! tests can also use it in-process with
 //! `openxr::Entry::from_get_instance_proc_addr(xr_sim::get_instance_proc_addr(), &())`.
 //! It renders nothing: it hands out swapchain images made on the application's
 //! Vulkan device, replays a resect pose file (`XRSIM_POSES`) as head and

@@ -447,3 +447,73 @@ fn focus_drop_and_session_loss_knobs() {
     assert_eq!(rig.states(), vec![S::LOSS_PENDING]);
     assert_eq!(stream.begin().err(), Some(sys::Result::ERROR_SESSION_LOST));
 }
+
+/// Runs frames until the runtime asks to stop, with the client busy (through
+/// XR_RESECT_client_sync) in `busy_frames`; returns the head's x per frame.
+fn run_sync_file(busy_frames: std::ops::Range<usize>) -> Vec<f32> {
+    let poses = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/sync.poses");
+    let rig = Rig::new(Config {
+        poses: Some(poses),
+        ..Config::default()
+    });
+    let (session, mut waiter, mut stream) = rig.session().unwrap();
+    let (r, f) = raw_gipa(rig.instance.as_raw(), xr_sim::ext::SET_CLIENT_BUSY_NAME);
+    assert_eq!(r, sys::Result::SUCCESS);
+    // SAFETY: the runtime returned this function under this name (see xr_sim::ext).
+    let set_busy: xr_sim::ext::SetClientBusyRESECT = unsafe { std::mem::transmute(f.unwrap()) };
+    session
+        .begin(xr::ViewConfigurationType::PRIMARY_STEREO)
+        .unwrap();
+    let stage = session
+        .create_reference_space(xr::ReferenceSpaceType::STAGE, xr::Posef::IDENTITY)
+        .unwrap();
+    let view = session
+        .create_reference_space(xr::ReferenceSpaceType::VIEW, xr::Posef::IDENTITY)
+        .unwrap();
+    let mut xs = Vec::new();
+    for frame in 0..100 {
+        // SAFETY: a live session handle.
+        assert_eq!(
+            unsafe { set_busy(session.as_raw(), busy_frames.contains(&frame).into()) },
+            sys::Result::SUCCESS
+        );
+        let state = waiter.wait().unwrap();
+        if rig.states().contains(&xr::SessionState::STOPPING) {
+            return xs;
+        }
+        stream.begin().unwrap();
+        xs.push(
+            view.locate(&stage, state.predicted_display_time)
+                .unwrap()
+                .pose
+                .position
+                .x,
+        );
+        stream
+            .end(
+                state.predicted_display_time,
+                xr::EnvironmentBlendMode::OPAQUE,
+                &[],
+            )
+            .unwrap();
+    }
+    panic!("no exit request in 100 frames");
+}
+
+#[test]
+fn a_busy_client_holds_the_pose_clock_before_a_sync_sample() {
+    let free = run_sync_file(0..0);
+    // 18 periods are 0.199999998 s: frame 19 is the first past the end (0.2 s).
+    assert_eq!(free.len(), 19);
+    let held = run_sync_file(2..15);
+    // Busy from frame 2 to 14: the clock stops at frame 9 (0.0999 s, just before
+    // the sync sample at 0.1 s) and goes on at frame 15: five frames later.
+    assert_eq!(held.len(), 24);
+    assert_eq!(&held[..10], &free[..10]);
+    assert!(held[9..15].iter().all(|&x| x == held[9]), "{held:?}");
+    assert!(held[9] > 0.99 && held[9] <= 1.0, "{}", held[9]);
+    // After the hold the same samples come, shifted by the held frames.
+    for (a, b) in held[15..].iter().zip(&free[10..]) {
+        assert!((a - b).abs() < 1e-4, "{held:?} vs {free:?}");
+    }
+}
