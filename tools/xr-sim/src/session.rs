@@ -178,11 +178,18 @@ pub(crate) unsafe fn create_session(
         eprintln!("xr-sim: XRSIM_FAIL_SESSION is set: xrCreateSession fails");
         return Err(xr::Result::ERROR_RUNTIME_FAILURE);
     }
-    let mut slot = i.session.lock().unwrap_or_else(|e| e.into_inner());
-    if slot.is_some() {
-        return Err(xr::Result::ERROR_LIMIT_REACHED);
+    // Reserve the instance's one session, then make the Vulkan objects with no
+    // lock held (they go through the application's Vulkan loader and layers).
+    let handle = registry::fresh();
+    {
+        let mut slot = i.session.lock().unwrap_or_else(|e| e.into_inner());
+        if slot.is_some() {
+            return Err(xr::Result::ERROR_LIMIT_REACHED);
+        }
+        *slot = Some(handle);
     }
-    let gipa = crate::vulkan::get_instance_proc_addr(&i)?;
+    let release = || *i.session.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    let gipa = crate::vulkan::get_instance_proc_addr(&i).inspect_err(|_| release())?;
     // SAFETY: the binding names the application's live instance, the physical
     // device this runtime picked on it, and a device of that physical device
     // with the given queue (the specification's rules for the binding).
@@ -196,8 +203,10 @@ pub(crate) unsafe fn create_session(
             binding.queue_index,
         )
     }
-    .map_err(|_| xr::Result::ERROR_RUNTIME_FAILURE)?;
-    let handle = registry::fresh();
+    .map_err(|_| {
+        release();
+        xr::Result::ERROR_RUNTIME_FAILURE
+    })?;
     let first = match &i.poses {
         Some(f) => f.at(0.0),
         None => poses::still_devices(),
@@ -215,8 +224,6 @@ pub(crate) unsafe fn create_session(
             input: SessionInput::default(),
         }),
     });
-    *slot = Some(handle);
-    drop(slot);
     registry::insert(handle, session.clone(), &[i.handle]);
     session.push(Lifecycle::initial_events(), T0);
     // SAFETY: checked non-null; writable by contract.

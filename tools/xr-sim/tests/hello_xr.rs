@@ -1,5 +1,5 @@
 //! An outside client against the built runtime through the real Khronos loader:
-//! the Khronos sample `hello_xr -g Vulkan2` (Debian `libopenxr-utils`), with
+//! the Khronos sample `hello_xr -g Vulkan2` (and `-g Vulkan`) (Debian `libopenxr-utils`), with
 //! and without the core validation layer.
 
 use std::path::{Path, PathBuf};
@@ -40,7 +40,7 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Runs hello_xr for about `seconds` with its standard input held open (it
 /// quits when standard input ends); returns (success, output).
-fn run_hello_xr(dump: &Path, layers: Option<&str>, seconds: u32) -> (bool, String) {
+fn run_hello_xr(graphics: &str, dump: &Path, layers: Option<&str>, seconds: u32) -> (bool, String) {
     let found = Command::new("sh")
         .args(["-c", "command -v hello_xr"])
         .output()
@@ -50,7 +50,7 @@ fn run_hello_xr(dump: &Path, layers: Option<&str>, seconds: u32) -> (bool, Strin
         "hello_xr is not installed (apt-get install libopenxr-utils; tools/deps.sh lists it)"
     );
     let script = format!(
-        "sleep {seconds} | timeout -s INT {} hello_xr -g Vulkan2 -v",
+        "sleep {seconds} | timeout -s INT {} hello_xr -g {graphics} -v",
         seconds + 20
     );
     let mut cmd = Command::new("sh");
@@ -118,7 +118,7 @@ fn check_frames(dump: &Path, output: &str) {
 #[test]
 fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
     let dump = scratch("hello");
-    let (ok, output) = run_hello_xr(&dump, None, 5);
+    let (ok, output) = run_hello_xr("Vulkan2", &dump, None, 5);
     assert!(ok, "hello_xr failed:\n{output}");
     assert!(output.contains("Instance RuntimeName=xr-sim"), "{output}");
     assert!(
@@ -132,7 +132,12 @@ fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
 #[test]
 fn hello_xr_under_the_core_validation_layer_reports_nothing() {
     let dump = scratch("validated");
-    let (ok, output) = run_hello_xr(&dump, Some("XR_APILAYER_LUNARG_core_validation"), 5);
+    let (ok, output) = run_hello_xr(
+        "Vulkan2",
+        &dump,
+        Some("XR_APILAYER_LUNARG_core_validation"),
+        5,
+    );
     assert!(ok, "hello_xr failed:\n{output}");
     assert!(
         output.contains("Core Validation output type"),
@@ -145,6 +150,27 @@ fn hello_xr_under_the_core_validation_layer_reports_nothing() {
     for bad in ["VALID_ERROR", "VALID_WARNING", "VUID-"] {
         assert!(!output.contains(bad), "the layer reported {bad}:\n{output}");
     }
+    check_frames(&dump, &output);
+    let _ = std::fs::remove_dir_all(&dump);
+}
+
+#[test]
+fn hello_xr_on_vulkan_enable_v1() {
+    // XR_KHR_vulkan_enable: the application makes its own instance and device
+    // with the (empty) extension lists the runtime names.
+    let dump = scratch("enable1");
+    let (ok, output) = run_hello_xr(
+        "Vulkan",
+        &dump,
+        Some("XR_APILAYER_LUNARG_core_validation"),
+        4,
+    );
+    assert!(ok, "hello_xr failed:\n{output}");
+    assert!(
+        output.contains("XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED"),
+        "{output}"
+    );
+    assert!(!output.contains("VALID_ERROR"), "{output}");
     check_frames(&dump, &output);
     let _ = std::fs::remove_dir_all(&dump);
 }
