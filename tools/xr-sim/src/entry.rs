@@ -247,3 +247,36 @@ pub unsafe extern "system" fn xrNegotiateLoaderRuntimeInterface(
         negotiate(info, request)
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panic_becomes_runtime_failure_and_errors_pass_through() {
+        assert_eq!(
+            guard("xrTest", || panic!("deliberate")),
+            xr::Result::ERROR_RUNTIME_FAILURE
+        );
+        assert_eq!(
+            guard("xrTest", || Err(xr::Result::ERROR_HANDLE_INVALID)),
+            xr::Result::ERROR_HANDLE_INVALID
+        );
+        assert_eq!(
+            guard("xrTest", || Ok(xr::Result::SESSION_NOT_FOCUSED)),
+            xr::Result::SESSION_NOT_FOCUSED
+        );
+    }
+
+    #[test]
+    fn every_core_function_is_found_and_unknown_names_are_not() {
+        for name in GLOBAL {
+            assert!(matches!(lookup(name), Some((None, _))), "{name}");
+        }
+        assert!(matches!(
+            lookup("xrCreateVulkanDeviceKHR"),
+            Some((Some(Ext::VulkanEnable2), _))
+        ));
+        assert!(lookup("xrLocateSpaces").is_none());
+    }
+}

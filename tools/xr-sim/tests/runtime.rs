@@ -393,6 +393,15 @@ fn views_have_ipd_and_follow_the_head() {
         view.locate(&stage, xr::Time::from_nanos(0)).err(),
         Some(sys::Result::ERROR_TIME_INVALID)
     );
+    // LOCAL starts at the head: the head is at LOCAL's origin at the first frame.
+    let local = session
+        .create_reference_space(xr::ReferenceSpaceType::LOCAL, xr::Posef::IDENTITY)
+        .unwrap();
+    let in_local = view.locate(&local, t).unwrap().pose.position;
+    assert!(
+        in_local.x.abs() + in_local.y.abs() + in_local.z.abs() < 1e-6,
+        "{in_local:?}"
+    );
     let spaces = session.enumerate_reference_spaces().unwrap();
     assert_eq!(
         spaces,
