@@ -13,8 +13,9 @@
 //! It is stricter than the specification asks: it validates structure types
 //! and next chains (unknown chained structures are XR_ERROR_VALIDATION_FAILURE),
 //! handles (XR_ERROR_HANDLE_INVALID), the frame-call order
-//! (XR_ERROR_CALL_ORDER_INVALID, also for a second xrWaitFrame before
-//! xrBeginFrame, where a real runtime would block) and swapchain image order.
+//! (XR_ERROR_CALL_ORDER_INVALID; a second xrWaitFrame before xrBeginFrame
+//! waits for another thread to begin the frame, as specified, but gives up
+//! after [`WAIT_FOR_BEGIN`] instead of blocking forever) and swapchain image order.
 //! Every entry point catches panics and returns XR_ERROR_RUNTIME_FAILURE. No
 //! lock of the runtime is held while it calls the application's Vulkan loader.
 
@@ -39,7 +40,9 @@ mod vulkan;
 
 pub use actions::Pulse;
 pub use entry::{get_instance_proc_addr, xrNegotiateLoaderRuntimeInterface};
-pub use session::{Timeline, PERIOD as FRAME_PERIOD_NS, T0 as FIRST_DISPLAY_TIME_NS};
+pub use session::{
+    Timeline, PERIOD as FRAME_PERIOD_NS, T0 as FIRST_DISPLAY_TIME_NS, WAIT_FOR_BEGIN,
+};
 
 /// The haptic pulses a session recorded, oldest first (`None`: no such session).
 pub fn haptic_pulses(session: openxr_sys::Session) -> Option<Vec<Pulse>> {

@@ -163,9 +163,14 @@ impl FrameOrder {
         self.t0 + self.waited.saturating_sub(1) as i64 * self.period
     }
 
-    /// xrWaitFrame: the next frame's (index, predicted display time). Stricter
-    /// than the specification (which would block): a second wait before the
-    /// frame is begun is XR_ERROR_CALL_ORDER_INVALID.
+    /// Whether a waited frame has not been begun yet.
+    pub fn pending(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// xrWaitFrame: the next frame's (index, predicted display time). A second
+    /// wait before the frame is begun is XR_ERROR_CALL_ORDER_INVALID here (the
+    /// session first waits for another thread to begin it).
     pub fn wait(&mut self) -> Result<(u64, i64), xr::Result> {
         if self.pending.is_some() {
             return Err(xr::Result::ERROR_CALL_ORDER_INVALID);

@@ -1,7 +1,8 @@
 //! Sessions: creation on the application's Vulkan device, the lifecycle and its
 //! events, the frame loop with its deterministic clock, and the fault knobs.
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 use ash::vk;
 use ash::vk::Handle as _;
@@ -20,6 +21,9 @@ use crate::util::{self, XrResult, INVALID};
 /// Display time of frame 0 (nanoseconds) and the frame period (90 Hz).
 pub const T0: i64 = 1_000_000_000;
 pub const PERIOD: i64 = 11_111_111;
+/// How long xrWaitFrame waits for the previous frame's xrBeginFrame (from another
+/// thread) before it calls the order invalid: a real runtime would block forever.
+pub const WAIT_FOR_BEGIN: Duration = Duration::from_secs(2);
 
 /// An XrSession.
 pub(crate) struct Session {
@@ -29,6 +33,8 @@ pub(crate) struct Session {
     /// `stage_from_local`: LOCAL is the first head position, yaw only, at floor-free height.
     pub stage_from_local: Pose,
     state: Mutex<State>,
+    /// Signalled when a frame is begun (a second xrWaitFrame waits for it).
+    frame_begun: Condvar,
 }
 
 /// Everything of a session that changes.
@@ -216,6 +222,7 @@ pub(crate) unsafe fn create_session(
         instance: i.clone(),
         gpu: Arc::new(gpu),
         stage_from_local: local_from(&first),
+        frame_begun: Condvar::new(),
         state: Mutex::new(State {
             life: Lifecycle::new(),
             frames: FrameOrder::new(T0, PERIOD),
@@ -272,6 +279,7 @@ pub(crate) unsafe fn end_session(session: xr::Session) -> XrResult {
     Session::check_alive(&st)?;
     let events = st.life.end()?;
     st.frames.reset();
+    s.frame_begun.notify_all();
     let t = st.frames.last_display_time();
     drop(st);
     s.push(events, t);
@@ -310,9 +318,25 @@ pub(crate) unsafe fn wait_frame(
     // SAFETY: the chain belongs to `out`.
     unsafe { util::chain(out.next, &[])? };
     let mut st = s.state();
-    Session::check_alive(&st)?;
-    if !st.life.running() {
-        return Err(xr::Result::ERROR_SESSION_NOT_RUNNING);
+    let deadline = Instant::now() + WAIT_FOR_BEGIN;
+    loop {
+        Session::check_alive(&st)?;
+        if !st.life.running() {
+            return Err(xr::Result::ERROR_SESSION_NOT_RUNNING);
+        }
+        if !st.frames.pending() {
+            break;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            eprintln!("xr-sim: xrWaitFrame: the previous frame was not begun within {WAIT_FOR_BEGIN:?} (called twice on one thread?)");
+            return Err(xr::Result::ERROR_CALL_ORDER_INVALID);
+        }
+        st = s
+            .frame_begun
+            .wait_timeout(st, left)
+            .unwrap_or_else(|e| e.into_inner())
+            .0;
     }
     let (index, time) = st.frames.wait()?;
     let busy = st.busy;
@@ -387,7 +411,9 @@ pub(crate) unsafe fn begin_frame(
     if !st.life.running() {
         return Err(xr::Result::ERROR_SESSION_NOT_RUNNING);
     }
-    st.frames.begin()
+    let code = st.frames.begin()?;
+    s.frame_begun.notify_all();
+    Ok(code)
 }
 
 /// # Safety

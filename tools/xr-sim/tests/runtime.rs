@@ -526,3 +526,33 @@ fn a_busy_client_holds_the_pose_clock_before_a_sync_sample() {
         assert!((a - b).abs() < 1e-4, "{held:?} vs {free:?}");
     }
 }
+
+#[test]
+fn a_second_wait_blocks_until_another_thread_begins_the_frame() {
+    let rig = Rig::new(Config::default());
+    let (session, mut waiter, _stream) = rig.session().unwrap();
+    session
+        .begin(xr::ViewConfigurationType::PRIMARY_STEREO)
+        .unwrap();
+    let first = waiter.wait().unwrap();
+    let begin = rig.instance.fp().begin_frame;
+    let raw = session.as_raw();
+    let started = std::time::Instant::now();
+    let other = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        // SAFETY: a live session; a null begin info is allowed.
+        unsafe { begin(raw, ptr::null()) }
+    });
+    let second = waiter.wait().unwrap();
+    assert!(started.elapsed() >= std::time::Duration::from_millis(200));
+    assert_eq!(other.join().unwrap(), sys::Result::SUCCESS);
+    let step = second.predicted_display_time.as_nanos() - first.predicted_display_time.as_nanos();
+    assert_eq!(step, xr_sim::FRAME_PERIOD_NS);
+    // On one thread the frame is never begun: the wait gives up.
+    let started = std::time::Instant::now();
+    assert_eq!(
+        waiter.wait().err(),
+        Some(sys::Result::ERROR_CALL_ORDER_INVALID)
+    );
+    assert!(started.elapsed() >= xr_sim::WAIT_FOR_BEGIN);
+}
