@@ -2,8 +2,10 @@
 //! the Khronos sample `hello_xr -g Vulkan2` (and `-g Vulkan`) (Debian `libopenxr-utils`), with
 //! and without the core validation layer.
 
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 /// `target/<profile>`, where the library and the manifest (build.rs) are.
 fn profile_dir() -> PathBuf {
@@ -38,9 +40,22 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// Runs hello_xr for about `seconds` with its standard input held open (it
-/// quits when standard input ends); returns (success, output).
-fn run_hello_xr(graphics: &str, dump: &Path, layers: Option<&str>, seconds: u32) -> (bool, String) {
+/// How a run of hello_xr ends.
+enum Stop {
+    /// Close its standard input after this many seconds (it quits then).
+    StdinAfter(u64),
+    /// Keep standard input open: the runtime must end the session.
+    ByRuntime,
+}
+
+/// Runs `hello_xr -g <graphics> -v` with `env`; fails the test if it is still
+/// running 30 s after it should have stopped. Returns (success, output).
+fn run_hello_xr(
+    graphics: &str,
+    dir: &Path,
+    env: &[(&str, OsString)],
+    stop: Stop,
+) -> (bool, String) {
     let found = Command::new("sh")
         .args(["-c", "command -v hello_xr"])
         .output()
@@ -49,26 +64,48 @@ fn run_hello_xr(graphics: &str, dump: &Path, layers: Option<&str>, seconds: u32)
         found.status.success(),
         "hello_xr is not installed (apt-get install libopenxr-utils; tools/deps.sh lists it)"
     );
-    let script = format!(
-        "sleep {seconds} | timeout -s INT {} hello_xr -g {graphics} -v",
-        seconds + 20
-    );
-    let mut cmd = Command::new("sh");
-    cmd.args(["-c", &script])
+    let log = dir.join("hello_xr.log");
+    let file = std::fs::File::create(&log).expect("log file");
+    let mut cmd = Command::new("hello_xr");
+    cmd.args(["-g", graphics, "-v"])
         .env("XR_RUNTIME_JSON", manifest())
-        .env("XRSIM_DUMP", dump)
-        .env("XRSIM_DUMP_EVERY", "20")
-        .env_remove("XR_ENABLE_API_LAYERS");
-    if let Some(l) = layers {
-        cmd.env("XR_ENABLE_API_LAYERS", l);
+        .env_remove("XR_ENABLE_API_LAYERS")
+        .stdin(Stdio::piped())
+        .stdout(file.try_clone().expect("log file"))
+        .stderr(file);
+    for (k, v) in env {
+        cmd.env(k, v);
     }
-    let out = cmd.output().expect("run hello_xr");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+    let mut child = cmd.spawn().expect("start hello_xr");
+    let mut stdin = child.stdin.take();
+    let started = Instant::now();
+    let close_at = match stop {
+        Stop::StdinAfter(s) => Some(Duration::from_secs(s)),
+        Stop::ByRuntime => None,
+    };
+    let deadline = close_at.unwrap_or(Duration::ZERO) + Duration::from_secs(30);
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for hello_xr") {
+            break status;
+        }
+        if close_at.is_some_and(|t| started.elapsed() >= t) {
+            stdin = None;
+        }
+        if started.elapsed() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "hello_xr did not stop:\n{}",
+                std::fs::read_to_string(&log).unwrap_or_default()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    drop(stdin);
+    (
+        status.success(),
+        std::fs::read_to_string(&log).expect("log"),
+    )
 }
 
 fn rgba(path: &Path) -> (u32, u32, Vec<u8>) {
@@ -115,62 +152,103 @@ fn check_frames(dump: &Path, output: &str) {
     assert_ne!(left, right, "both eyes got the same image");
 }
 
-#[test]
-fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
-    let dump = scratch("hello");
-    let (ok, output) = run_hello_xr("Vulkan2", &dump, None, 5);
-    assert!(ok, "hello_xr failed:\n{output}");
-    assert!(output.contains("Instance RuntimeName=xr-sim"), "{output}");
-    assert!(
-        output.contains("XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED"),
-        "{output}"
-    );
-    check_frames(&dump, &output);
-    let _ = std::fs::remove_dir_all(&dump);
+const LAYER: &str = "XR_APILAYER_LUNARG_core_validation";
+
+/// The runtime's knobs for a run: dump every `every` frames into `dir/dump`.
+fn dump_env(dir: &Path, every: &'static str) -> (PathBuf, Vec<(&'static str, OsString)>) {
+    let dump = dir.join("dump");
+    (
+        dump.clone(),
+        vec![
+            ("XRSIM_DUMP", dump.into_os_string()),
+            ("XRSIM_DUMP_EVERY", every.into()),
+        ],
+    )
 }
 
-#[test]
-fn hello_xr_under_the_core_validation_layer_reports_nothing() {
-    let dump = scratch("validated");
-    let (ok, output) = run_hello_xr(
-        "Vulkan2",
-        &dump,
-        Some("XR_APILAYER_LUNARG_core_validation"),
-        5,
-    );
-    assert!(ok, "hello_xr failed:\n{output}");
+fn assert_layer_silent(output: &str) {
     assert!(
         output.contains("Core Validation output type"),
         "the layer did not load:\n{output}"
     );
-    assert!(
-        output.contains("XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED"),
-        "{output}"
-    );
     for bad in ["VALID_ERROR", "VALID_WARNING", "VUID-"] {
         assert!(!output.contains(bad), "the layer reported {bad}:\n{output}");
     }
+}
+
+const FOCUSED: &str = "XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED";
+
+#[test]
+fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
+    let dir = scratch("hello");
+    let (dump, env) = dump_env(&dir, "20");
+    let (ok, output) = run_hello_xr("Vulkan2", &dir, &env, Stop::StdinAfter(5));
+    assert!(ok, "hello_xr failed:\n{output}");
+    assert!(output.contains("Instance RuntimeName=xr-sim"), "{output}");
+    assert!(output.contains(FOCUSED), "{output}");
     check_frames(&dump, &output);
-    let _ = std::fs::remove_dir_all(&dump);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn hello_xr_under_the_core_validation_layer_reports_nothing() {
+    let dir = scratch("validated");
+    let (dump, mut env) = dump_env(&dir, "20");
+    env.push(("XR_ENABLE_API_LAYERS", LAYER.into()));
+    let (ok, output) = run_hello_xr("Vulkan2", &dir, &env, Stop::StdinAfter(5));
+    assert!(ok, "hello_xr failed:\n{output}");
+    assert!(output.contains(FOCUSED), "{output}");
+    assert_layer_silent(&output);
+    check_frames(&dump, &output);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn hello_xr_on_vulkan_enable_v1() {
     // XR_KHR_vulkan_enable: the application makes its own instance and device
     // with the (empty) extension lists the runtime names.
-    let dump = scratch("enable1");
-    let (ok, output) = run_hello_xr(
-        "Vulkan",
-        &dump,
-        Some("XR_APILAYER_LUNARG_core_validation"),
-        4,
-    );
+    let dir = scratch("enable1");
+    let (dump, mut env) = dump_env(&dir, "20");
+    env.push(("XR_ENABLE_API_LAYERS", LAYER.into()));
+    let (ok, output) = run_hello_xr("Vulkan", &dir, &env, Stop::StdinAfter(4));
     assert!(ok, "hello_xr failed:\n{output}");
-    assert!(
-        output.contains("XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED"),
-        "{output}"
-    );
-    assert!(!output.contains("VALID_ERROR"), "{output}");
+    assert!(output.contains(FOCUSED), "{output}");
+    assert_layer_silent(&output);
     check_frames(&dump, &output);
-    let _ = std::fs::remove_dir_all(&dump);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn hello_xr_replays_a_pose_file_and_exits_when_the_runtime_ends_the_session() {
+    let dir = scratch("poses");
+    let (dump, mut env) = dump_env(&dir, "5");
+    let poses = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tap.poses");
+    env.push(("XRSIM_POSES", poses.into_os_string()));
+    env.push(("XR_ENABLE_API_LAYERS", LAYER.into()));
+    let (ok, output) = run_hello_xr("Vulkan2", &dir, &env, Stop::ByRuntime);
+    assert!(ok, "hello_xr failed:\n{output}");
+    assert_layer_silent(&output);
+    let states: Vec<&str> = output
+        .lines()
+        .filter_map(|l| l.split("XrEventDataSessionStateChanged: state ").nth(1))
+        .collect();
+    let wanted = [
+        "XR_SESSION_STATE_FOCUSED->XR_SESSION_STATE_VISIBLE",
+        "XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_SYNCHRONIZED",
+        "XR_SESSION_STATE_SYNCHRONIZED->XR_SESSION_STATE_STOPPING",
+        "XR_SESSION_STATE_STOPPING->XR_SESSION_STATE_IDLE",
+        "XR_SESSION_STATE_IDLE->XR_SESSION_STATE_EXITING",
+    ];
+    for w in wanted {
+        assert!(
+            states.iter().any(|s| s.starts_with(w)),
+            "no {w} in {states:?}"
+        );
+    }
+    // The file ends at 0.3 s: frames 0..=27 are rendered, frame 28 asks to stop.
+    let last = dump.join("frame_000025_eye0.png");
+    assert!(last.exists(), "{} missing", last.display());
+    assert!(!dump.join("frame_000030_eye0.png").exists());
+    check_frames(&dump, &output);
+    let _ = std::fs::remove_dir_all(&dir);
 }
