@@ -139,28 +139,27 @@ fn local_from(devices: &Devices) -> Pose {
     }
 }
 
+/// The session's Vulkan binding from `next`, checked against the physical device
+/// this runtime picked.
+///
 /// # Safety
-/// Pointers as the specification requires for xrCreateSession.
-pub(crate) unsafe fn create_session(
-    instance: xr::Instance,
-    info: *const xr::SessionCreateInfo,
-    out: *mut xr::Session,
-) -> XrResult {
-    let i = instance::get(instance)?;
-    // SAFETY: forwarded contract.
-    let info = unsafe { util::input(info, xr::StructureType::SESSION_CREATE_INFO)? };
-    if info.system_id != system_id() {
-        return Err(xr::Result::ERROR_SYSTEM_INVALID);
-    }
-    if info.create_flags != xr::SessionCreateFlags::EMPTY || out.is_null() {
-        return Err(INVALID);
-    }
+/// `next` is null or the head of a chain of readable OpenXR structures.
+unsafe fn vulkan_binding<'a>(
+    i: &Instance,
+    next: *const std::ffi::c_void,
+) -> Result<
+    (
+        &'a xr::GraphicsBindingVulkanKHR,
+        vk::Instance,
+        vk::PhysicalDevice,
+    ),
+    xr::Result,
+> {
     if !i.has(Ext::VulkanEnable) && !i.has(Ext::VulkanEnable2) {
         return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
     }
-    // SAFETY: the chain belongs to `info`.
-    let chain =
-        unsafe { util::chain(info.next, &[xr::StructureType::GRAPHICS_BINDING_VULKAN_KHR])? };
+    // SAFETY: forwarded contract.
+    let chain = unsafe { util::chain(next, &[xr::StructureType::GRAPHICS_BINDING_VULKAN_KHR])? };
     let [(_, binding)] = chain[..] else {
         return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
     };
@@ -180,6 +179,27 @@ pub(crate) unsafe fn create_session(
     {
         return Err(xr::Result::ERROR_GRAPHICS_DEVICE_INVALID);
     }
+    Ok((binding, vk_instance, physical))
+}
+
+/// # Safety
+/// Pointers as the specification requires for xrCreateSession.
+pub(crate) unsafe fn create_session(
+    instance: xr::Instance,
+    info: *const xr::SessionCreateInfo,
+    out: *mut xr::Session,
+) -> XrResult {
+    let i = instance::get(instance)?;
+    // SAFETY: forwarded contract.
+    let info = unsafe { util::input(info, xr::StructureType::SESSION_CREATE_INFO)? };
+    if info.system_id != system_id() {
+        return Err(xr::Result::ERROR_SYSTEM_INVALID);
+    }
+    if info.create_flags != xr::SessionCreateFlags::EMPTY || out.is_null() {
+        return Err(INVALID);
+    }
+    // SAFETY: the chain belongs to `info`.
+    let (binding, vk_instance, physical) = unsafe { vulkan_binding(&i, info.next)? };
     if i.config.fail_session {
         eprintln!("xr-sim: XRSIM_FAIL_SESSION is set: xrCreateSession fails");
         return Err(xr::Result::ERROR_RUNTIME_FAILURE);
@@ -299,25 +319,12 @@ pub(crate) unsafe fn request_exit_session(session: xr::Session) -> XrResult {
     Ok(xr::Result::SUCCESS)
 }
 
-/// # Safety
-/// Pointers as the specification requires for xrWaitFrame.
-pub(crate) unsafe fn wait_frame(
-    session: xr::Session,
-    info: *const xr::FrameWaitInfo,
-    out: *mut xr::FrameState,
-) -> XrResult {
-    let s = get(session)?;
-    if !info.is_null() {
-        // SAFETY: forwarded contract.
-        let info = unsafe { util::input(info, xr::StructureType::FRAME_WAIT_INFO)? };
-        // SAFETY: the chain belongs to `info`.
-        unsafe { util::chain(info.next, &[])? };
-    }
-    // SAFETY: forwarded contract.
-    let out = unsafe { util::output(out, xr::StructureType::FRAME_STATE)? };
-    // SAFETY: the chain belongs to `out`.
-    unsafe { util::chain(out.next, &[])? };
-    let mut st = s.state();
+/// Waits (up to [`WAIT_FOR_BEGIN`]) until no waited frame is left unbegun,
+/// checking meanwhile that the session still runs.
+fn wait_for_begin<'a>(
+    s: &'a Session,
+    mut st: MutexGuard<'a, State>,
+) -> Result<MutexGuard<'a, State>, xr::Result> {
     let deadline = Instant::now() + WAIT_FOR_BEGIN;
     loop {
         Session::check_alive(&st)?;
@@ -338,6 +345,29 @@ pub(crate) unsafe fn wait_frame(
             .unwrap_or_else(|e| e.into_inner())
             .0;
     }
+    Ok(st)
+}
+
+/// # Safety
+/// Pointers as the specification requires for xrWaitFrame.
+pub(crate) unsafe fn wait_frame(
+    session: xr::Session,
+    info: *const xr::FrameWaitInfo,
+    out: *mut xr::FrameState,
+) -> XrResult {
+    let s = get(session)?;
+    if !info.is_null() {
+        // SAFETY: forwarded contract.
+        let info = unsafe { util::input(info, xr::StructureType::FRAME_WAIT_INFO)? };
+        // SAFETY: the chain belongs to `info`.
+        unsafe { util::chain(info.next, &[])? };
+    }
+    // SAFETY: forwarded contract.
+    let out = unsafe { util::output(out, xr::StructureType::FRAME_STATE)? };
+    // SAFETY: the chain belongs to `out`.
+    unsafe { util::chain(out.next, &[])? };
+    let mut st = s.state();
+    st = wait_for_begin(&s, st)?;
     let (index, time) = st.frames.wait()?;
     let busy = st.busy;
     let file = s.instance.poses.clone();
