@@ -181,7 +181,7 @@ const FOCUSED: &str = "XR_SESSION_STATE_VISIBLE->XR_SESSION_STATE_FOCUSED";
 #[test]
 fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
     let dir = scratch("hello");
-    let (dump, env) = dump_env(&dir, "20");
+    let (dump, env) = dump_env(&dir, "10");
     let (ok, output) = run_hello_xr("Vulkan2", &dir, &env, Stop::StdinAfter(5));
     assert!(ok, "hello_xr failed:\n{output}");
     assert!(output.contains("Instance RuntimeName=xr-sim"), "{output}");
@@ -193,7 +193,7 @@ fn hello_xr_reaches_focused_renders_and_exits_cleanly() {
 #[test]
 fn hello_xr_under_the_core_validation_layer_reports_nothing() {
     let dir = scratch("validated");
-    let (dump, mut env) = dump_env(&dir, "20");
+    let (dump, mut env) = dump_env(&dir, "10");
     env.push(("XR_ENABLE_API_LAYERS", LAYER.into()));
     let (ok, output) = run_hello_xr("Vulkan2", &dir, &env, Stop::StdinAfter(5));
     assert!(ok, "hello_xr failed:\n{output}");
@@ -208,7 +208,7 @@ fn hello_xr_on_vulkan_enable_v1() {
     // XR_KHR_vulkan_enable: the application makes its own instance and device
     // with the (empty) extension lists the runtime names.
     let dir = scratch("enable1");
-    let (dump, mut env) = dump_env(&dir, "20");
+    let (dump, mut env) = dump_env(&dir, "10");
     env.push(("XR_ENABLE_API_LAYERS", LAYER.into()));
     let (ok, output) = run_hello_xr("Vulkan", &dir, &env, Stop::StdinAfter(4));
     assert!(ok, "hello_xr failed:\n{output}");
