@@ -297,6 +297,8 @@ pub(crate) unsafe fn get_instance_properties(
     get(instance)?;
     // SAFETY: forwarded contract.
     let props = unsafe { util::output(props, xr::StructureType::INSTANCE_PROPERTIES)? };
+    // SAFETY: the chain belongs to `props`.
+    unsafe { util::chain(props.next, &[])? };
     props.runtime_version = xr::Version::new(0, 1, 0);
     util::put_str(&mut props.runtime_name, "xr-sim (resect test runtime)");
     Ok(xr::Result::SUCCESS)
@@ -335,6 +337,8 @@ pub(crate) unsafe fn get_system_properties(
     check_system(system)?;
     // SAFETY: forwarded contract.
     let props = unsafe { util::output(props, xr::StructureType::SYSTEM_PROPERTIES)? };
+    // SAFETY: the chain belongs to `props`.
+    unsafe { util::chain(props.next, &[])? };
     props.system_id = system_id();
     props.vendor_id = 0x5853;
     util::put_str(&mut props.system_name, "xr-sim headless HMD");
@@ -392,6 +396,8 @@ pub(crate) unsafe fn get_view_configuration_properties(
     check_view_config(ty)?;
     // SAFETY: forwarded contract.
     let props = unsafe { util::output(props, xr::StructureType::VIEW_CONFIGURATION_PROPERTIES)? };
+    // SAFETY: the chain belongs to `props`.
+    unsafe { util::chain(props.next, &[])? };
     props.view_configuration_type = ty;
     props.fov_mutable = xr::FALSE;
     Ok(xr::Result::SUCCESS)

@@ -264,6 +264,8 @@ pub(crate) unsafe fn locate_views(
     let t = check_time(info.display_time)?;
     // SAFETY: forwarded contract.
     let view_state = unsafe { util::output(view_state, xr::StructureType::VIEW_STATE)? };
+    // SAFETY: the chain belongs to `view_state`.
+    unsafe { util::chain(view_state.next, &[])? };
     let st = s.state();
     let head = stage_from(&s, &st, &base, t).zip(s.devices_at(&st, t).head);
     drop(st);
