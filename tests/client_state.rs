@@ -354,6 +354,12 @@ fn a_failure_while_another_tool_is_placed_loses_neither() {
         Some(&sphere),
         "the failed tool is back"
     );
+    // The message stays on the panel once the prefix it went back to is drawn.
+    let error = d.client.job_status().error.clone().unwrap_or_default();
+    assert!(
+        error.contains("injected") && error.contains("back for editing"),
+        "{error:?}"
+    );
     // Its bit is gone from the visibility entries: only the plane's region is hidden.
     assert_eq!(plan.visibility.len(), 1, "{:?}", plan.visibility);
     assert_eq!(plan.visibility_of(1), Visibility::Hidden);
@@ -511,7 +517,9 @@ proptest! {
             // A job's result never adds history of its own (a failure corrects the
             // current step), except to keep a tool that was being placed.
             let after = d.client.history().depth();
-            prop_assert!(after == depth || (placing && after == (depth.0 + 1, depth.1)),
+            // (A correction equal to the step before replaces it: one undo step less.)
+            let merged = depth.0 > 0 && after == (depth.0 - 1, depth.1);
+            prop_assert!(after == depth || merged || (placing && after == (depth.0 + 1, depth.1)),
                 "settling changed the history from {:?} to {:?}", depth, after);
             assert_scene_matches_view(&d.client, &out);
             assert_settled_and_consistent(&d.client);

@@ -2,7 +2,7 @@
 //! fixtures and freshly written binary files) get byte flips, truncation,
 //! duplicated/deleted lines, swapped numbers and huge counts. No reader may
 //! panic; an `Ok` result must be structurally sound (and survive `validate`),
-//! and an error must point inside the input.
+//! and an error must point inside the input. Pose files are fuzzed the same way.
 //!
 //! `cargo fuzz` (libFuzzer, nightly) is not installed on the project machines,
 //! so this stable harness stands in for it; `IO_FUZZ_CASES` makes long runs.
@@ -23,6 +23,8 @@ enum Kind {
     TetGenNode,
     TetGenEle,
     Surface(SurfaceFormat),
+    /// A pose file (JSON Lines).
+    Poses,
 }
 
 fn fixture(p: &str) -> Vec<u8> {
@@ -40,6 +42,57 @@ type Seed = (Kind, Vec<u8>, &'static str);
 fn seeds() -> &'static [Seed] {
     static SEEDS: std::sync::OnceLock<Vec<Seed>> = std::sync::OnceLock::new();
     SEEDS.get_or_init(make_seeds)
+}
+
+/// The head of a shipped session: its header and first samples, two with a click.
+fn pose_seed() -> Vec<u8> {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/sessions/figure1.poses"),
+    )
+    .unwrap();
+    let mut lines: Vec<&str> = text.lines().take(10).collect();
+    let click = text.lines().find(|l| l.contains(r#""tip":true"#)).unwrap();
+    lines.push(click);
+    lines.join("\n").into_bytes()
+}
+
+/// A parsed pose file is sound, and sampling it never panics; an error names a line
+/// of the input.
+fn check_poses(data: &[u8], what: &str) {
+    use resect::interact::pose_file::{PoseFile, PoseFileError, PoseFileSource, MAX_POSITION_M};
+    use resect::interact::PoseSource;
+    let text = String::from_utf8_lossy(data);
+    match PoseFile::parse(&text, Path::new(what)) {
+        Ok(f) => {
+            assert!(!f.samples.is_empty(), "{what}: Ok with no samples");
+            assert!(
+                f.samples.windows(2).all(|w| w[0].t < w[1].t),
+                "{what}: times"
+            );
+            for s in &f.samples {
+                for p in [s.head, s.pen, s.panel].into_iter().flatten() {
+                    assert!(
+                        p.position.is_finite() && p.orientation.is_normalized(),
+                        "{what}"
+                    );
+                    assert!(p.position.abs().max_element() as f64 <= MAX_POSITION_M * 1.0001);
+                }
+            }
+            let (t0, t1) = (f.samples[0].t, f.samples[f.samples.len() - 1].t);
+            let mut src = PoseFileSource::new(f);
+            for k in 0..=8 {
+                src.frame(t0 + (t1 - t0) * k as f64 / 8.0);
+            }
+        }
+        Err(PoseFileError::Parse { line, .. }) => {
+            let n = text.lines().count().max(1);
+            assert!(
+                (1..=n).contains(&line),
+                "{what}: line {line} outside 1..={n}"
+            );
+        }
+        Err(e) => panic!("{what}: {e}"),
+    }
 }
 
 fn make_seeds() -> Vec<Seed> {
@@ -166,6 +219,7 @@ fn make_seeds() -> Vec<Seed> {
             sw(SurfaceFormat::Gltf),
             "gltf",
         ),
+        (Kind::Poses, pose_seed(), "session.poses"),
     ]
 }
 
@@ -327,6 +381,10 @@ fn run(kind: Kind, data: &[u8], other: &[u8], what: &str) {
             }
             None
         }
+        Kind::Poses => {
+            check_poses(data, what);
+            None
+        }
     };
     match raw {
         Some(Ok(raw)) => {
@@ -375,9 +433,19 @@ proptest! {
 fn every_seed_reads_unmutated() {
     for (kind, data, what) in seeds() {
         let ok = match *kind {
-            Kind::Tet(f) => tet_mesh_from_bytes(f, data).map(|_| ()),
-            Kind::Surface(f) => surface_from_bytes(f, data).map(|_| ()),
+            Kind::Tet(f) => tet_mesh_from_bytes(f, data)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            Kind::Surface(f) => surface_from_bytes(f, data)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
             Kind::TetGenNode | Kind::TetGenEle => Ok(()),
+            Kind::Poses => resect::interact::pose_file::PoseFile::parse(
+                &String::from_utf8_lossy(data),
+                Path::new(what),
+            )
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
         };
         assert!(ok.is_ok(), "{what}: {ok:?}");
     }

@@ -93,3 +93,54 @@ fn a_position_beyond_f32_in_millimetres_names_its_line() {
         "{e}"
     );
 }
+
+/// Runs `resect replay --no-render ARGS` and returns (success, stderr).
+fn replay(args: &[&str], session: &Path) -> (bool, String) {
+    let out_dir = std::env::temp_dir().join(format!("resect-timing-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_resect"))
+        .args(["replay", "--no-render", "--out"])
+        .arg(&out_dir)
+        .args(args)
+        .arg(session)
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&out_dir);
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn replay_refuses_frame_rates_it_cannot_keep() {
+    let session = fixture("odd", "bom.poses");
+    for (fps, want) in [
+        ("NaN", "above 0 and at most 1000"),
+        ("inf", "above 0 and at most 1000"),
+        ("0", "above 0 and at most 1000"),
+        ("-30", "above 0 and at most 1000"),
+        ("5000", "above 0 and at most 1000"),
+        ("30fps", "not a number of frames per second"),
+    ] {
+        let (ok, err) = replay(&[&format!("--fps={fps}")], &session);
+        assert!(
+            !ok && err.contains("--fps") && err.contains(want),
+            "--fps {fps}: {err}"
+        );
+    }
+}
+
+#[test]
+fn replay_refuses_a_session_too_long_to_step() {
+    // Valid as a file: two samples 10⁹ s apart.
+    let session = fixture("odd", "huge_t2.poses");
+    PoseFile::read(&session).unwrap();
+    let (ok, err) = replay(&[], &session);
+    assert!(!ok, "{err}");
+    assert!(
+        err.contains("huge_t2.poses")
+            && err.contains("spans 1000000000 s")
+            && err.contains("--fps"),
+        "{err}"
+    );
+}

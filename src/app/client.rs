@@ -312,7 +312,12 @@ impl Client {
                     self.job.progress = done as f32 / total.max(1) as f32;
                 }
                 Reply::Done { snapshot, .. } => {
-                    self.job.error = None;
+                    // A result the client already draws (the cached prefix a failure
+                    // went back to) leaves the failure's message on the panel.
+                    let drawn = newest.as_ref().unwrap_or(&self.snapshot).id;
+                    if snapshot.id != drawn {
+                        self.job.error = None;
+                    }
                     self.job.last_ms = Some(snapshot.job_ms);
                     newest = Some(snapshot);
                 }

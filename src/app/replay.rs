@@ -230,9 +230,11 @@ pub fn replay_with(
     let mut clock = Clock::default();
     let mut drawn = Vec::new();
     let mut t_prev = t0;
+    let end = source.file().samples[source.file().samples.len() - 1].t;
     for step in 0..frames {
-        let t = t0 + step as f64 * dt;
         let last = step + 1 == frames;
+        // The last frame reaches the last sample whatever the rounding of step · dt.
+        let t = if last { end } else { t0 + step as f64 * dt };
         if last || source.next_sync_after(t_prev).is_some_and(|e| e <= t) {
             clock.hold(client, source, t_prev)?;
         }

@@ -90,6 +90,8 @@ struct Mirror {
     initial: Option<InitialView>,
     /// The client was settled at the previous frame.
     settled: bool,
+    /// The snapshot drawn at the previous frame.
+    snapshot_seen: u64,
     error: Option<std::io::Error>,
 }
 
@@ -105,8 +107,11 @@ impl render::SceneProvider for Mirror {
         // Settled now (a job's result taken up) after a job ran: the recorded sample
         // is a sync point, so a replay meets the same plan and snapshot here.
         let settled = self.client.poll_settled();
-        let sync = settled && !self.settled;
+        let snapshot = self.client.snapshot().id;
+        // A job may start and end between two samples: a new snapshot counts too.
+        let sync = settled && (!self.settled || snapshot != self.snapshot_seen);
         self.settled = settled;
+        self.snapshot_seen = snapshot;
         if settled {
             if let Some(initial) = self.initial.take() {
                 initial.apply(&self.client, &mut self.emu);
@@ -232,6 +237,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         last_t: -1.0,
         initial: Some(initial),
         settled: false,
+        snapshot_seen: 0,
         error: None,
     };
     let opts = render::WindowOptions {

@@ -23,8 +23,12 @@
 //! quaternion `[x, y, z, w]` (|q| within 1e-3 of 1); a listed device that is absent or
 //! `null` is untracked in that sample. `"sync": true` (optional) marks a sample that
 //! must meet a settled client: a replay holds its clock before it until every
-//! partition job has finished (what a surgeon does by waiting for the result). Empty
-//! lines are allowed.
+//! partition job has finished (what a surgeon does by waiting for the result).
+//! `"commands": [...]` (optional) carries the commands given at that time other than
+//! by the pen on the panel (desktop keys, `--hide`/`--ghost`), in
+//! [`Command`]'s serialised form. Empty lines and a UTF-8 byte-order mark are
+//! allowed; unknown or repeated keys, devices listed twice, more than
+//! [`MAX_OPS`] header operations and positions beyond [`MAX_POSITION_M`] are not.
 //!
 //! Sampling at time t: positions are interpolated linearly and orientations by slerp
 //! between the samples around t when both track the device (else the earlier

@@ -238,20 +238,23 @@ impl Tool {
     }
 
     /// Rejects parameters outside each tool's domain (see [`TOOL_MAX`] and
-    /// [`TOOL_MIN_LENGTH`]): NaN or infinity, coordinates beyond ±[`TOOL_MAX`],
-    /// lengths (radii, a cylinder's axis) outside [[`TOOL_MIN_LENGTH`], [`TOOL_MAX`]],
-    /// a zero plane normal or quaternion. Within the domain every value the
-    /// partitioner computes from the tool and a mesh point stays finite.
+    /// [`TOOL_MIN_LENGTH`]): NaN or infinity, coordinates beyond ±[`TOOL_MAX`], and
+    /// lengths (radii, a cylinder's axis, the length of a plane's normal and of an
+    /// ellipsoid's quaternion) outside [[`TOOL_MIN_LENGTH`], [`TOOL_MAX`]], measured
+    /// without underflow. Within the domain every value the partitioner computes from
+    /// the tool and a mesh point stays finite, and every normalisation downstream (in
+    /// f64 or f32) divides by a length that is not an underflowed zero.
     pub fn check(&self) -> Result<(), PartitionError> {
         match self {
             Tool::Plane { point, normal } => {
                 self.coordinates(&[*point, *normal])?;
-                if crate::geom::unit(*normal).is_none() {
+                let l = crate::geom::length(*normal);
+                if l == 0.0 {
                     return Err(
                         self.bad("plane normal has zero length; give a non-zero direction".into())
                     );
                 }
-                Ok(())
+                self.lengths("plane normal length", &[l])
             }
             Tool::Sphere { center, radius } => {
                 self.coordinates(&[*center, [*radius; 3]])?;
@@ -276,7 +279,12 @@ impl Tool {
                             .into(),
                     ));
                 }
-                Ok(())
+                let l = m * rotation
+                    .iter()
+                    .map(|x| (x / m) * (x / m))
+                    .sum::<f64>()
+                    .sqrt();
+                self.lengths("ellipsoid rotation quaternion length", &[l])
             }
             Tool::Cylinder { a, b, radius } => {
                 self.coordinates(&[*a, *b, [*radius; 3]])?;
@@ -516,15 +524,20 @@ mod tests {
         assert!(e.contains("out of range"), "{e}");
         let e = refused("sphere:0,0,0,NaN");
         assert!(e.contains("finite"), "{e}");
-        // A tiny plane normal has a direction: it is scaled before normalising.
-        let p = Tool::parse("plane:0,0,0,1e-300,0,0").unwrap();
+        // A tiny normal or quaternion: its length is measured without underflow and
+        // refused by the limit, not called zero.
+        let e = refused("plane:0,0,0,1e-300,0,0");
+        assert!(e.contains("plane normal length 1e-300 is below"), "{e}");
+        let e = refused("ellipsoid:0,0,0,10,10,10,1e-200,0,0,0");
+        assert!(e.contains("quaternion length 1e-200 is below"), "{e}");
+        assert!(refused("plane:0,0,0,0,0,0").contains("zero length"));
+        let p = Tool::parse("plane:0,0,0,1e-6,0,0").unwrap();
         let c = match &p {
             Tool::Plane { point, normal } => PlaneClassifier::new(*point, *normal, 1.0),
             other => panic!("{other:?}"),
         };
         assert_eq!(c.sign([1.0, 0.0, 0.0]), Sign::Positive);
         assert_eq!(c.sign([-1.0, 5.0, 0.0]), Sign::Negative);
-        assert!(refused("plane:0,0,0,0,0,0").contains("zero length"));
         // The edges of the domain are accepted.
         for ok in [
             "sphere:0,0,0,1e-6",
@@ -541,6 +554,7 @@ mod tests {
         let far = [1.0e100, -1.0e100, 1.0e100];
         for s in [
             "ellipsoid:0,0,0,1e-6,1e12,1e-6,0.3,0.1,0.2,0.9",
+            "ellipsoid:0,0,0,1,2,3,1e-6,0,0,0",
             "sphere:1e12,1e12,1e12,1e-6",
             "cylinder:0,0,0,1e-6,0,0,1e12",
         ] {

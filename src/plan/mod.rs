@@ -230,7 +230,6 @@ impl Plan {
             });
         }
         kept.sort_by_key(|e| (e.strategy, e.key));
-        kept.dedup_by_key(|e| (e.strategy, e.key));
         self.visibility = kept;
         self.active = op.strategy;
         op.tool
@@ -397,7 +396,13 @@ impl History {
     /// failed job makes: undo then goes to the step before, not back into the
     /// failure). Returns what `f` returns.
     pub fn amend<T>(&mut self, f: impl FnOnce(&mut Plan) -> T) -> T {
-        f(&mut self.current)
+        let r = f(&mut self.current);
+        // A correction that lands on the step before (a failed Partition gives the
+        // plan back as it was before the click) leaves no Undo that does nothing.
+        if self.undo.last() == Some(&self.current) {
+            self.undo.pop();
+        }
+        r
     }
 
     /// Records the current plan as an undo step before a drag; the redo steps are
