@@ -533,3 +533,30 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_pose_beyond_f32_in_millimetres_counts_as_untracked() {
+    // 3e38 m is finite in f32 but not once in millimetres: the pen is dropped, not
+    // turned into an infinite tool or a blank frame, and the client says so once.
+    let mut d = Driver::new(client_with(5000, Plan::default(), None));
+    d.command(Command::AddTool(ToolKind::Sphere));
+    let placed = d.client.plan().pending.clone();
+    d.pen = Pose::new(Vec3::new(3.0e38, 1.0, 0.0), Quat::IDENTITY);
+    d.tip(true);
+    let out = d.move_pen(Vec3::ZERO);
+    d.tip(false);
+    assert_eq!(d.client.plan().pending, placed, "nothing grabbed or moved");
+    let finite =
+        |m: &resect::render::SurfaceMesh| m.positions.iter().flatten().all(|x| x.is_finite());
+    assert!(
+        out.scene.extra.iter().all(|(m, _)| finite(m)),
+        "no infinite pen gizmo"
+    );
+    let warnings: Vec<&String> = d
+        .client
+        .log
+        .iter()
+        .filter(|l| l.contains("outside the usable range"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+}
