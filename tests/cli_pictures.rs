@@ -310,3 +310,23 @@ fn commands_survive_a_reader_that_stops_early() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_bad_tool_fails_before_the_mesh_is_built() {
+    // A 2M-tet phantom would take seconds to build: the tool is checked first, so the
+    // phantom's build line never appears.
+    for cmd in [
+        &["partition", "--phantom-tets", "2000000"][..],
+        &["render", "--phantom-tets", "2000000", "--out", "/dev/null"][..],
+    ] {
+        let mut args = cmd.to_vec();
+        args.extend(["--op", "sphere:0,0,0,1e200"]);
+        let out = resect(&args);
+        assert_fails_saying(&out, &["out of range"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !err.contains("phantom:"),
+            "{cmd:?}: the mesh was built first: {err}"
+        );
+    }
+}

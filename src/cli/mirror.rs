@@ -199,14 +199,9 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         ghosted: ghost.parse(ops)?,
         args: a.scene.clone(),
     };
+    // A typo in a tool fails before the mesh is loaded.
+    let plan = Plan::from_tools(resect::partition::Tool::parse_all(&a.scene.ops)?)?;
     let (base, vessels) = load_scene_base(&a.scene)?;
-    let tools = a
-        .scene
-        .ops
-        .iter()
-        .map(|s| resect::partition::Tool::parse(s))
-        .collect::<Result<Vec<_>, _>>()?;
-    let plan = Plan::from_tools(tools)?;
     let mesh_spec = match &a.scene.mesh {
         Some(p) => p.display().to_string(),
         None => format!("phantom:{}", a.scene.phantom_tets),

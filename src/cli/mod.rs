@@ -392,17 +392,14 @@ fn print_info(file: &Path, v: &serde_json::Value) {
 }
 
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
+    // A typo in a tool fails before the mesh is loaded.
+    let tools = Tool::parse_all(&a.ops)?;
     let t0 = Instant::now();
     let mesh = match &a.mesh {
         Some(p) => load_mesh(p)?,
         None => phantom_mesh(a.phantom_tets)?,
     };
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let tools: Vec<Tool> = a
-        .ops
-        .iter()
-        .map(|s| Tool::parse(s))
-        .collect::<Result<_, _>>()?;
     let mut tol = Tolerances::default();
     if let Some(s) = a.snap {
         if !(0.0..0.5).contains(&s) {

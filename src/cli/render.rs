@@ -161,11 +161,7 @@ struct Request {
 
 impl Request {
     fn parse(a: &SceneArgs) -> Result<Request> {
-        let tools: Vec<Tool> = a
-            .ops
-            .iter()
-            .map(|s| Tool::parse(s))
-            .collect::<Result<_, _>>()?;
+        let tools = Tool::parse_all(&a.ops)?;
         let [hide, ghost] = visibility_patterns(a);
         let view = View {
             hidden: hide.parse(tools.len())?,

@@ -76,12 +76,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     let size = super::parse_size("--size", &a.size)?;
     let file = PoseFile::read(&a.session)?;
     // The header's operations were checked when the file was read.
-    let seed = file
-        .header
-        .ops
-        .iter()
-        .map(|s| resect::partition::Tool::parse(s))
-        .collect::<Result<Vec<_>, _>>()
+    let seed = resect::partition::Tool::parse_all(&file.header.ops)
         .with_context(|| format!("{}: header ops", a.session.display()))?;
     let plan = resect::plan::Plan::from_tools(seed)
         .with_context(|| format!("{}: header ops", a.session.display()))?;

@@ -162,6 +162,12 @@ impl Tool {
         Ok(tool)
     }
 
+    /// Parses operation strings in order (the command line's `--op`s, a pose file's
+    /// `ops`); the first that does not parse is the error.
+    pub fn parse_all(ops: &[String]) -> Result<Vec<Tool>, PartitionError> {
+        ops.iter().map(|s| Tool::parse(s)).collect()
+    }
+
     /// The CLI form (`sphere:CX,CY,CZ,R`, …) with every number written exactly
     /// (shortest round-trip form): [`Tool::parse`] gives back the same tool.
     pub fn cli_string(&self) -> String {
