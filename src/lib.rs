@@ -16,3 +16,5 @@ pub mod partition;
 pub mod plan;
 #[cfg(feature = "gpu")]
 pub mod render;
+#[cfg(feature = "gpu")]
+pub mod xr;

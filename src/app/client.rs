@@ -59,6 +59,10 @@ pub struct FrameOut {
     /// A partition job was running when the frame began, or the frame took up its
     /// result (and rebuilt the organ): the frame counts as one made during a job.
     pub during_job: bool,
+    /// The pen grabbed a tool in this frame (a haptic pulse on the pen hand).
+    pub grab_began: bool,
+    /// A panel button was clicked in this frame (a pulse on the panel hand).
+    pub panel_clicked: bool,
 }
 
 /// The client state.
@@ -470,6 +474,7 @@ impl Client {
         }
         self.hovered = upd.hovered || self.interaction.grabbing();
         let (commands, ui_out) = self.run_panel(&input, &upd.panel_events);
+        let panel_clicked = !commands.is_empty();
         let tip = input.pen.map(|p| {
             let m = wfm.inverse_point(p.position);
             [m.x as f64, m.y as f64, m.z as f64]
@@ -491,6 +496,8 @@ impl Client {
             region_keys,
             cpu_ms: t0.elapsed().as_secs_f64() * 1e3,
             during_job: job_before || self.snapshot.id != snapshot_before,
+            grab_began: upd.grab_began,
+            panel_clicked,
         }
     }
 

@@ -289,6 +289,30 @@ fn draw_frame(
         }
         None => None,
     };
+    let counts = region_counts(client, &frame);
+    Ok(DrawnFrame {
+        frame: step,
+        t,
+        file,
+        region_pixels: counts.region_pixels,
+        hidden: counts.hidden,
+        tool_pixels: counts.tool_pixels,
+    })
+}
+
+/// What a drawn frame's id buffer shows of the client's view.
+#[derive(Clone, Debug, Default)]
+pub struct RegionCounts {
+    /// Pixels of each region (by its name in the view).
+    pub region_pixels: BTreeMap<String, usize>,
+    /// Regions hidden in the view.
+    pub hidden: Vec<String>,
+    /// Pixels of the tool being placed (its x-ray).
+    pub tool_pixels: usize,
+}
+
+/// Counts the pixels of each of `client`'s regions in `frame`'s id buffer.
+pub fn region_counts(client: &Client, frame: &crate::render::Frame) -> RegionCounts {
     let regions = client.regions();
     let mut region_pixels = BTreeMap::new();
     let histogram = frame.id_histogram();
@@ -298,10 +322,7 @@ fn draw_frame(
             region_pixels.insert(display_name(&r.name), n);
         }
     }
-    Ok(DrawnFrame {
-        frame: step,
-        t,
-        file,
+    RegionCounts {
         region_pixels,
         hidden: regions
             .iter()
@@ -309,7 +330,7 @@ fn draw_frame(
             .map(|r| display_name(&r.name))
             .collect(),
         tool_pixels,
-    })
+    }
 }
 
 /// A region's name for reports (`organ` before any operation).

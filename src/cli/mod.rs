@@ -14,6 +14,8 @@ mod mirror;
 mod render;
 #[cfg(feature = "gpu")]
 mod session;
+#[cfg(feature = "gpu")]
+mod xr;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
@@ -29,8 +31,10 @@ use std::time::Instant;
 #[derive(Parser, Debug)]
 #[command(name = "resect", version, about, long_about = None)]
 struct Cli {
+    /// Without a command: `xr` when an OpenXR runtime with a headset is active, else
+    /// `mirror`.
     #[command(subcommand)]
-    cmd: Cmd,
+    cmd: Option<Cmd>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -54,6 +58,9 @@ enum Cmd {
     /// Replay a recorded pen-and-panel session headless and write frames and a report.
     #[cfg(feature = "gpu")]
     Replay(session::ReplayArgs),
+    /// The head-mounted mode on the active OpenXR runtime (pen and panel on the controllers).
+    #[cfg(feature = "gpu")]
+    Xr(xr::XrArgs),
     /// Developer tasks (regenerate generated sources).
     #[command(subcommand, hide = true)]
     Dev(DevCmd),
@@ -161,8 +168,29 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// The command to run when none is given: the head-mounted mode if a runtime with a
+/// headset is active, else the desktop mirror; says which and why.
+#[cfg(feature = "gpu")]
+fn default_cmd() -> Cmd {
+    let (args, why) = match resect::xr::probe() {
+        Ok(runtime) => (["resect", "xr"], format!("OpenXR runtime {runtime} is active: starting the head-mounted mode (resect xr)")),
+        Err(e) => (["resect", "mirror"], format!("{e}: starting the desktop mirror (resect mirror)")),
+    };
+    say!("{why}");
+    Cli::parse_from(args).cmd.expect("a subcommand was given")
+}
+
+#[cfg(not(feature = "gpu"))]
+fn default_cmd() -> Cmd {
+    Cli::parse_from(["resect", "--help"]).cmd.expect("--help exits")
+}
+
 fn run(cli: Cli) -> Result<ExitCode> {
-    match cli.cmd {
+    let cmd = match cli.cmd {
+        Some(c) => c,
+        None => default_cmd(),
+    };
+    match cmd {
         Cmd::Mesh(m) => mesh_cmd(m),
         Cmd::Partition(a) => partition_cmd(a),
         Cmd::Bench(b) => bench::run(b),
@@ -174,6 +202,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Record(a) => mirror::record_cmd(a),
         #[cfg(feature = "gpu")]
         Cmd::Replay(a) => session::replay_cmd(a),
+        #[cfg(feature = "gpu")]
+        Cmd::Xr(a) => xr::xr_cmd(a),
         #[cfg(feature = "gpu")]
         Cmd::Dev(DevCmd::SynthSessions(a)) => session::synth_cmd(a),
         Cmd::Dev(DevCmd::GenCutTable { check }) => {

@@ -127,12 +127,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
             v.errors
         );
     }
-    let snap = client.snapshot().clone();
-    let mut rep = report::build(&snap.partition, input, &[("replay".into(), wall * 1e3)]);
-    let plan = client.plan();
-    rep["plan"] = plan_json(plan);
-    rep["view"] = view_json(&client);
-    rep["session"] = serde_json::json!({
+    let session = serde_json::json!({
         "file": a.session.display().to_string(),
         "mesh": spec,
         "frames": outcome.frames,
@@ -141,6 +136,8 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         "preview_ms": outcome.preview_ms,
         "log": client.log,
     });
+    let rep = session_report(&client, input, ("replay", wall), session);
+    let plan = client.plan();
     let report_path = a.out.join("report.json");
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;
@@ -181,6 +178,22 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         frames_path.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The report of a session (the replay schema, also `resect xr`'s): the partition's
+/// report of the client's settled snapshot, its plan and view, and `session`.
+pub(super) fn session_report(
+    client: &Client,
+    input: (usize, usize, f64),
+    (mode, wall_s): (&str, f64),
+    session: serde_json::Value,
+) -> serde_json::Value {
+    let snap = client.snapshot().clone();
+    let mut rep = report::build(&snap.partition, input, &[(mode.into(), wall_s * 1e3)]);
+    rep["plan"] = plan_json(client.plan());
+    rep["view"] = view_json(client);
+    rep["session"] = session;
+    rep
 }
 
 /// `resect dev synth-sessions`.

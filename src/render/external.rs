@@ -100,6 +100,29 @@ impl<'a> ExternalTarget<'a> {
     pub fn size(&self) -> (u32, u32) {
         (self.width, self.height)
     }
+
+    /// Waits for the GPU, then reads layer `layer` of image `index` back as RGBA8 rows
+    /// from the top-left pixel (a 4-byte format such as `R8G8B8A8_UNORM`; the bytes
+    /// are the format's own order). The image must have been rendered into by
+    /// [`Renderer::render_external`] and not yet handed back to its owner (for an
+    /// OpenXR swapchain: before xrReleaseSwapchainImage); it was created with
+    /// `TRANSFER_SRC` usage.
+    pub fn read_layer(
+        &self,
+        renderer: &mut Renderer,
+        index: usize,
+        layer: u32,
+    ) -> Result<Vec<u8>, RenderError> {
+        let image = *self.images.get(index).ok_or_else(|| RenderError::External {
+            detail: format!("image {index} read, the target has {}", self.images.len()),
+        })?;
+        if layer >= self.layers {
+            return Err(RenderError::External {
+                detail: format!("layer {layer} read, the target has {}", self.layers),
+            });
+        }
+        read_image_layer(renderer, image, self.width, self.height, layer)
+    }
 }
 
 /// Images allocated the way an OpenXR runtime would (RGBA8 UNORM array images with
@@ -250,142 +273,9 @@ impl ExternalTestImages {
         index: usize,
         layer: u32,
     ) -> Result<Vec<u8>, RenderError> {
-        renderer.wait_idle()?;
-        let (image, _) = self.images[index];
         assert!(layer < self.layers, "layer {layer} of {}", self.layers);
-        let bytes = u64::from(self.width) * u64::from(self.height) * 4;
-        let gpu = &mut renderer.gpu;
-        let buffer = GpuBuffer::new(
-            &gpu.device,
-            &mut gpu.allocator,
-            "external-readback",
-            bytes,
-            vk::BufferUsageFlags::TRANSFER_DST,
-            gpu_allocator::MemoryLocation::GpuToCpu,
-        )?;
-        let result = self.copy_layer(
-            &gpu.device,
-            gpu.queue,
-            gpu.queue_family,
-            image,
-            layer,
-            &buffer,
-        );
-        let pixels = result.map(|()| buffer.read().to_vec());
-        buffer.destroy(&gpu.device, &mut gpu.allocator);
-        pixels
-    }
-
-    /// Records, submits and waits for a copy of one layer into `buffer`.
-    fn copy_layer(
-        &self,
-        device: &ash::Device,
-        queue: vk::Queue,
-        queue_family: u32,
-        image: vk::Image,
-        layer: u32,
-        buffer: &GpuBuffer,
-    ) -> Result<(), RenderError> {
-        let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(queue_family);
-        // SAFETY: valid create info for the renderer's queue family.
-        let pool =
-            unsafe { device.create_command_pool(&pool_info, None) }.vk("vkCreateCommandPool")?;
-        let mut fence = vk::Fence::null();
-        // SAFETY: the pool and fence are live and only used here; the renderer's GPU
-        // work is finished (read_layer waited), so the image is idle in
-        // COLOR_ATTACHMENT_OPTIMAL; the queue is used from this thread only.
-        let result = unsafe {
-            (|| {
-                fence = device
-                    .create_fence(&vk::FenceCreateInfo::default(), None)
-                    .vk("vkCreateFence")?;
-                let alloc = vk::CommandBufferAllocateInfo::default()
-                    .command_pool(pool)
-                    .level(vk::CommandBufferLevel::PRIMARY)
-                    .command_buffer_count(1);
-                let cmd = device
-                    .allocate_command_buffers(&alloc)
-                    .vk("vkAllocateCommandBuffers")?[0];
-                device
-                    .begin_command_buffer(
-                        cmd,
-                        &vk::CommandBufferBeginInfo::default()
-                            .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
-                    )
-                    .vk("vkBeginCommandBuffer")?;
-                let range = vk::ImageSubresourceRange {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    base_mip_level: 0,
-                    level_count: 1,
-                    base_array_layer: layer,
-                    layer_count: 1,
-                };
-                let barrier =
-                    |src, dst, old, new| raw_image_barrier(image, range, src, dst, old, new);
-                let copy = (
-                    vk::PipelineStageFlags2::COPY,
-                    vk::AccessFlags2::TRANSFER_READ,
-                );
-                let anything = (
-                    vk::PipelineStageFlags2::ALL_COMMANDS,
-                    vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE,
-                );
-                let to_copy = [barrier(
-                    anything,
-                    copy,
-                    vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                )];
-                device.cmd_pipeline_barrier2(
-                    cmd,
-                    &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
-                );
-                let region = layer_copy(self.width, self.height, layer);
-                device.cmd_copy_image_to_buffer(
-                    cmd,
-                    image,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                    buffer.buffer,
-                    &[region],
-                );
-                let back = [barrier(
-                    copy,
-                    anything,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                    vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-                )];
-                let to_host = [vk::MemoryBarrier2::default()
-                    .src_stage_mask(vk::PipelineStageFlags2::COPY)
-                    .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
-                    .dst_stage_mask(vk::PipelineStageFlags2::HOST)
-                    .dst_access_mask(vk::AccessFlags2::HOST_READ)];
-                device.cmd_pipeline_barrier2(
-                    cmd,
-                    &vk::DependencyInfo::default()
-                        .image_memory_barriers(&back)
-                        .memory_barriers(&to_host),
-                );
-                device.end_command_buffer(cmd).vk("vkEndCommandBuffer")?;
-                let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(cmd)];
-                let submit = vk::SubmitInfo2::default().command_buffer_infos(&cmds);
-                device
-                    .queue_submit2(queue, &[submit], fence)
-                    .vk("vkQueueSubmit2")?;
-                device
-                    .wait_for_fences(&[fence], true, u64::MAX)
-                    .vk("vkWaitForFences")
-            })()
-        };
-        // SAFETY: the submit finished (or never happened); a failed wait leaves the
-        // device lost, where destroying is still allowed; a null fence is ignored.
-        unsafe {
-            if result.is_err() {
-                let _ = device.device_wait_idle();
-            }
-            device.destroy_fence(fence, None);
-            device.destroy_command_pool(pool, None);
-        }
-        result
+        let (image, _) = self.images[index];
+        read_image_layer(renderer, image, self.width, self.height, layer)
     }
 
     /// Waits for the GPU and frees the images and their memory.
@@ -402,3 +292,152 @@ impl ExternalTestImages {
         }
     }
 }
+
+/// Waits for the GPU, then reads one layer of a `width`×`height` RGBA8-sized colour
+/// image of the renderer's device (in `COLOR_ATTACHMENT_OPTIMAL`, left so) back as
+/// rows from the top-left pixel.
+fn read_image_layer(
+    renderer: &mut Renderer,
+    image: vk::Image,
+    width: u32,
+    height: u32,
+    layer: u32,
+) -> Result<Vec<u8>, RenderError> {
+    renderer.wait_idle()?;
+    let bytes = u64::from(width) * u64::from(height) * 4;
+    let gpu = &mut renderer.gpu;
+    let buffer = GpuBuffer::new(
+        &gpu.device,
+        &mut gpu.allocator,
+        "external-readback",
+        bytes,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        gpu_allocator::MemoryLocation::GpuToCpu,
+    )?;
+    let result = copy_layer(
+        &gpu.device,
+        gpu.queue,
+        gpu.queue_family,
+        image,
+        (width, height),
+        layer,
+        &buffer,
+    );
+    let pixels = result.map(|()| buffer.read().to_vec());
+    buffer.destroy(&gpu.device, &mut gpu.allocator);
+    pixels
+}
+
+/// Records, submits and waits for a copy of one layer into `buffer`.
+#[allow(clippy::too_many_arguments)]
+fn copy_layer(
+    device: &ash::Device,
+    queue: vk::Queue,
+    queue_family: u32,
+    image: vk::Image,
+    (width, height): (u32, u32),
+    layer: u32,
+    buffer: &GpuBuffer,
+) -> Result<(), RenderError> {
+    let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(queue_family);
+    // SAFETY: valid create info for the renderer's queue family.
+    let pool =
+        unsafe { device.create_command_pool(&pool_info, None) }.vk("vkCreateCommandPool")?;
+    let mut fence = vk::Fence::null();
+    // SAFETY: the pool and fence are live and only used here; the renderer's GPU
+    // work is finished (read_layer waited), so the image is idle in
+    // COLOR_ATTACHMENT_OPTIMAL; the queue is used from this thread only.
+    let result = unsafe {
+        (|| {
+            fence = device
+                .create_fence(&vk::FenceCreateInfo::default(), None)
+                .vk("vkCreateFence")?;
+            let alloc = vk::CommandBufferAllocateInfo::default()
+                .command_pool(pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1);
+            let cmd = device
+                .allocate_command_buffers(&alloc)
+                .vk("vkAllocateCommandBuffers")?[0];
+            device
+                .begin_command_buffer(
+                    cmd,
+                    &vk::CommandBufferBeginInfo::default()
+                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                )
+                .vk("vkBeginCommandBuffer")?;
+            let range = vk::ImageSubresourceRange {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                base_mip_level: 0,
+                level_count: 1,
+                base_array_layer: layer,
+                layer_count: 1,
+            };
+            let barrier =
+                |src, dst, old, new| raw_image_barrier(image, range, src, dst, old, new);
+            let copy = (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_READ,
+            );
+            let anything = (
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE,
+            );
+            let to_copy = [barrier(
+                anything,
+                copy,
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            )];
+            device.cmd_pipeline_barrier2(
+                cmd,
+                &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
+            );
+            let region = layer_copy(width, height, layer);
+            device.cmd_copy_image_to_buffer(
+                cmd,
+                image,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                buffer.buffer,
+                &[region],
+            );
+            let back = [barrier(
+                copy,
+                anything,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            )];
+            let to_host = [vk::MemoryBarrier2::default()
+                .src_stage_mask(vk::PipelineStageFlags2::COPY)
+                .src_access_mask(vk::AccessFlags2::TRANSFER_WRITE)
+                .dst_stage_mask(vk::PipelineStageFlags2::HOST)
+                .dst_access_mask(vk::AccessFlags2::HOST_READ)];
+            device.cmd_pipeline_barrier2(
+                cmd,
+                &vk::DependencyInfo::default()
+                    .image_memory_barriers(&back)
+                    .memory_barriers(&to_host),
+            );
+            device.end_command_buffer(cmd).vk("vkEndCommandBuffer")?;
+            let cmds = [vk::CommandBufferSubmitInfo::default().command_buffer(cmd)];
+            let submit = vk::SubmitInfo2::default().command_buffer_infos(&cmds);
+            device
+                .queue_submit2(queue, &[submit], fence)
+                .vk("vkQueueSubmit2")?;
+            device
+                .wait_for_fences(&[fence], true, u64::MAX)
+                .vk("vkWaitForFences")
+        })()
+    };
+    // SAFETY: the submit finished (or never happened); a failed wait leaves the
+    // device lost, where destroying is still allowed; a null fence is ignored.
+    unsafe {
+        if result.is_err() {
+            let _ = device.device_wait_idle();
+        }
+        device.destroy_fence(fence, None);
+        device.destroy_command_pool(pool, None);
+    }
+    result
+}
+

@@ -833,7 +833,9 @@ impl Renderer {
         Ok(())
     }
 
-    fn wait_idle(&mut self) -> Result<(), RenderError> {
+    /// Waits until the GPU has finished every frame submitted so far (e.g. before the
+    /// owner of an [`ExternalTarget`]'s images destroys them).
+    pub fn wait_idle(&mut self) -> Result<(), RenderError> {
         for i in 0..self.slots.len() {
             self.wait_slot(i)?;
         }

@@ -1,0 +1,771 @@
+//! The session: instance, system, renderer, swapchain and the frame loop.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use openxr as xr;
+use serde::Serialize;
+
+use super::input::{pose_of, seconds, Pulse, XrInput};
+use super::lifecycle::{Leave, Lifecycle, State, Step};
+use super::profiles::Hands;
+use super::views::{eye_view, fov_usable, Fov};
+use super::vulkan::{Enable, XrVulkan};
+use super::{xr_call, XrError};
+use crate::app::client::{Client, FrameOut};
+use crate::app::replay::{region_counts, FrameTimes, Percentiles};
+use crate::interact::PoseSource;
+use crate::render::{EyeView, ExternalTarget, Frame, Renderer, RendererOptions};
+
+const VIEW_TYPE: xr::ViewConfigurationType = xr::ViewConfigurationType::PRIMARY_STEREO;
+/// The vendor extension of the client-sync handshake (see tools/xr-sim).
+const CLIENT_SYNC_EXTENSION: &str = "XR_RESECT_client_sync";
+
+/// How to run the head-mounted mode.
+#[derive(Clone, Debug, Default)]
+pub struct XrOptions {
+    /// Which hand holds the pen.
+    pub hands: Hands,
+    /// Ask the runtime to end the session after this many frames.
+    pub frames: Option<u64>,
+    /// Read back every N-th submitted frame (and the last) into this folder.
+    pub dump: Option<(PathBuf, u64)>,
+    /// The renderer's options (GPU choice is the runtime's; validation applies).
+    pub renderer: RendererOptions,
+}
+
+/// One eye of a dumped frame.
+#[derive(Clone, Debug, Serialize)]
+pub struct EyeDump {
+    /// PNG written (relative to the dump folder): the image submitted to the runtime.
+    pub file: String,
+    /// Pixels of each region (by name) in this eye's id buffer.
+    pub region_pixels: BTreeMap<String, usize>,
+    /// Regions hidden in the view.
+    pub hidden: Vec<String>,
+    /// Pixels of the tool being placed.
+    pub tool_pixels: usize,
+}
+
+/// A frame read back from the swapchain.
+#[derive(Clone, Debug, Serialize)]
+pub struct XrDumpedFrame {
+    /// Frame index (from the first xrWaitFrame).
+    pub frame: u64,
+    /// Predicted display time (s).
+    pub t: f64,
+    /// Left, then right.
+    pub eyes: Vec<EyeDump>,
+}
+
+/// What a session did.
+#[derive(Clone, Debug, Serialize)]
+pub struct XrOutcome {
+    /// Runtime name and version.
+    pub runtime: String,
+    /// The system's name.
+    pub system: String,
+    /// `XR_KHR_vulkan_enable2` or `XR_KHR_vulkan_enable`.
+    pub vulkan: String,
+    /// Instance extensions enabled.
+    pub extensions: Vec<String>,
+    /// Interaction profile of the pen hand, once known.
+    pub profile: Option<String>,
+    /// Swapchain format (raw VkFormat) and size per eye.
+    pub swapchain: (i64, u32, u32),
+    /// Frames waited for.
+    pub frames: u64,
+    /// Frames with input (FOCUSED).
+    pub focused_frames: u64,
+    /// Frames drawn and submitted.
+    pub rendered_frames: u64,
+    /// Client frame times (ms), by whether a job was running.
+    pub frame_times_ms: FrameTimes,
+    /// How the session ended.
+    pub ended: String,
+    /// Frames read back (`--dump`).
+    pub dumped: Vec<XrDumpedFrame>,
+}
+
+type SetClientBusy = unsafe extern "system" fn(xr::sys::Session, xr::sys::Bool32) -> xr::sys::Result;
+
+/// The swapchain of both eyes (one image, two layers).
+struct Swapchain {
+    target: ExternalTarget<'static>,
+    handle: xr::Swapchain<xr::Vulkan>,
+    format: i64,
+    width: u32,
+    height: u32,
+}
+
+/// Everything of a running session, declared in the order it must be destroyed:
+/// swapchain and spaces before the session, the session before the renderer's
+/// Vulkan device, that before the OpenXR instance.
+struct Xr {
+    swapchain: Option<Swapchain>,
+    input: XrInput,
+    stream: xr::FrameStream<xr::Vulkan>,
+    waiter: xr::FrameWaiter,
+    session: xr::Session<xr::Vulkan>,
+    renderer: Renderer,
+    instance: xr::Instance,
+    system: xr::SystemId,
+    blend: xr::EnvironmentBlendMode,
+    set_busy: Option<SetClientBusy>,
+    busy: Option<bool>,
+    outcome: XrOutcome,
+}
+
+impl Drop for Xr {
+    fn drop(&mut self) {
+        // The swapchain's images must be idle before the runtime destroys them.
+        let _ = self.renderer.wait_idle();
+    }
+}
+
+/// Runs `client` in an OpenXR session until the runtime ends it (or `--frames`),
+/// then waits for the client's jobs. The plan is the client's throughout: an error
+/// or a lost session leaves it as it was.
+pub fn run(client: &mut Client, opts: &XrOptions) -> Result<XrOutcome, XrError> {
+    let mut xr = Xr::start(opts)?;
+    let result = xr.frame_loop(client, opts);
+    let mut outcome = xr.outcome.clone();
+    drop(xr);
+    let leave = result?;
+    outcome.ended = leave.message().into();
+    settle(client)?;
+    Ok(outcome)
+}
+
+/// Waits until every job the session started has finished.
+fn settle(client: &mut Client) -> Result<(), XrError> {
+    let max = Duration::from_secs(600);
+    let start = Instant::now();
+    while !client.poll_settled() {
+        if start.elapsed() > max {
+            return Err(XrError::JobTimeout(max.as_secs()));
+        }
+        std::thread::sleep(Duration::from_millis(4));
+    }
+    Ok(())
+}
+
+/// The loader and the instance, with the extensions resect uses that the runtime offers.
+fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
+    // SAFETY: the Khronos loader (libopenxr_loader.so.1) conforms to the specification;
+    // loading it runs its initialisers, as in every OpenXR application.
+    let entry = unsafe { xr::Entry::load(&()) }
+        .map_err(|e| XrError::NoRuntime(format!("the OpenXR loader could not be loaded ({e})")))?;
+    let offered = entry.enumerate_extensions().map_err(|e| {
+        XrError::NoRuntime(format!("xrEnumerateInstanceExtensionProperties failed: {e}"))
+    })?;
+    let mut wanted = xr::ExtensionSet::default();
+    let enable = if offered.khr_vulkan_enable2 {
+        wanted.khr_vulkan_enable2 = true;
+        Enable::Two
+    } else if offered.khr_vulkan_enable {
+        wanted.khr_vulkan_enable = true;
+        Enable::One
+    } else {
+        return Err(XrError::Unsupported(
+            "it offers neither XR_KHR_vulkan_enable2 nor XR_KHR_vulkan_enable".into(),
+        ));
+    };
+    wanted.logitech_mx_ink_stylus_interaction = offered.logitech_mx_ink_stylus_interaction;
+    let sync = offered
+        .other
+        .iter()
+        .find(|n| n.strip_suffix(&[0]).unwrap_or(n) == CLIENT_SYNC_EXTENSION.as_bytes());
+    if let Some(name) = sync {
+        wanted.other.push(name.clone());
+    }
+    let names: Vec<String> = wanted
+        .names()
+        .iter()
+        .map(|n| String::from_utf8_lossy(n.strip_suffix(&[0]).unwrap_or(n)).into_owned())
+        .collect();
+    let app = xr::ApplicationInfo {
+        application_name: "resect",
+        application_version: 1,
+        engine_name: "resect",
+        engine_version: 1,
+        api_version: xr::Version::new(1, 0, 0),
+    };
+    let instance = entry.create_instance(&app, &wanted, &[], &()).map_err(|e| match e {
+        xr::sys::Result::ERROR_RUNTIME_UNAVAILABLE | xr::sys::Result::ERROR_RUNTIME_FAILURE => {
+            XrError::NoRuntime(format!("xrCreateInstance failed: {e}"))
+        }
+        result => XrError::Call {
+            call: "xrCreateInstance",
+            result,
+        },
+    })?;
+    Ok((instance, enable, names))
+}
+
+/// Looks up `xrSetClientBusyRESECT` when its extension is enabled.
+fn client_sync(instance: &xr::Instance, enabled: &[String]) -> Option<SetClientBusy> {
+    if !enabled.iter().any(|e| e == CLIENT_SYNC_EXTENSION) {
+        return None;
+    }
+    let mut f: Option<xr::sys::pfn::VoidFunction> = None;
+    // SAFETY: a live instance, a NUL-terminated name and a valid out pointer.
+    let r = unsafe {
+        (instance.entry().fp().get_instance_proc_addr)(
+            instance.as_raw(),
+            c"xrSetClientBusyRESECT".as_ptr(),
+            &mut f,
+        )
+    };
+    if r != xr::sys::Result::SUCCESS {
+        tracing::warn!("xrGetInstanceProcAddr(xrSetClientBusyRESECT): {r}");
+        return None;
+    }
+    // SAFETY: the extension (enabled on this instance) gives the function this type.
+    f.map(|f| unsafe { std::mem::transmute::<xr::sys::pfn::VoidFunction, SetClientBusy>(f) })
+}
+
+impl Xr {
+    fn start(opts: &XrOptions) -> Result<Xr, XrError> {
+        let (instance, enable, extensions) = create_instance()?;
+        let props = xr_call("xrGetInstanceProperties", instance.properties())?;
+        let runtime = format!("{} {}", props.runtime_name, props.runtime_version);
+        let system = xr_call(
+            "xrGetSystem",
+            instance.system(xr::FormFactor::HEAD_MOUNTED_DISPLAY),
+        )?;
+        let system_name = xr_call("xrGetSystemProperties", instance.system_properties(system))?
+            .system_name;
+        tracing::info!(
+            "OpenXR runtime {runtime}, system {system_name}, extensions {}",
+            extensions.join(" ")
+        );
+        let blend = pick_blend(&instance, system)?;
+        check_vulkan_version(&instance, system)?;
+        let mut creator = XrVulkan {
+            instance: &instance,
+            system,
+            enable,
+        };
+        // SAFETY: XrVulkan upholds VulkanCreator's contract (see its impl).
+        let renderer = unsafe { Renderer::with_creator(opts.renderer.clone(), &mut creator) }?;
+        let h = renderer.vulkan_handles();
+        let info = xr::vulkan::SessionCreateInfo {
+            instance: raw_ptr(h.instance),
+            physical_device: raw_ptr(h.physical_device),
+            device: raw_ptr(h.device),
+            queue_family_index: h.queue_family_index,
+            queue_index: h.queue_index,
+        };
+        // SAFETY: the handles are the renderer's live instance, physical device and
+        // device (made as the runtime asked), and its queue; the renderer outlives
+        // the session (field order of Xr) and submits to that queue only from this
+        // thread, as the session's frame calls are made.
+        let (session, waiter, stream) = xr_call("xrCreateSession", unsafe {
+            instance.create_session::<xr::Vulkan>(system, &info)
+        })?;
+        let names: Vec<&str> = extensions.iter().map(String::as_str).collect();
+        let input = XrInput::new(&instance, &session, opts.hands, &names)?;
+        let set_busy = client_sync(&instance, &extensions);
+        let outcome = XrOutcome {
+            runtime,
+            system: system_name,
+            vulkan: match enable {
+                Enable::Two => "XR_KHR_vulkan_enable2",
+                Enable::One => "XR_KHR_vulkan_enable",
+            }
+            .into(),
+            extensions,
+            profile: None,
+            swapchain: (0, 0, 0),
+            frames: 0,
+            focused_frames: 0,
+            rendered_frames: 0,
+            frame_times_ms: FrameTimes::default(),
+            ended: String::new(),
+            dumped: Vec::new(),
+        };
+        Ok(Xr {
+            swapchain: None,
+            input,
+            stream,
+            waiter,
+            session,
+            renderer,
+            instance,
+            system,
+            blend,
+            set_busy,
+            busy: None,
+            outcome,
+        })
+    }
+}
+
+/// A dispatchable Vulkan handle as the pointer OpenXR's headers declare.
+fn raw_ptr<H: ash::vk::Handle>(h: H) -> *const std::ffi::c_void {
+    h.as_raw() as usize as *const std::ffi::c_void
+}
+
+/// Opaque when offered, else the runtime's first blend mode.
+fn pick_blend(instance: &xr::Instance, system: xr::SystemId) -> Result<xr::EnvironmentBlendMode, XrError> {
+    let modes = xr_call(
+        "xrEnumerateEnvironmentBlendModes",
+        instance.enumerate_environment_blend_modes(system, VIEW_TYPE),
+    )?;
+    if modes.contains(&xr::EnvironmentBlendMode::OPAQUE) {
+        return Ok(xr::EnvironmentBlendMode::OPAQUE);
+    }
+    modes
+        .first()
+        .copied()
+        .ok_or_else(|| XrError::Unsupported("no environment blend mode for stereo views".into()))
+}
+
+/// The renderer needs Vulkan 1.3: within the runtime's supported range.
+fn check_vulkan_version(instance: &xr::Instance, system: xr::SystemId) -> Result<(), XrError> {
+    let req = xr_call(
+        "xrGetVulkanGraphicsRequirements(2)KHR",
+        instance.graphics_requirements::<xr::Vulkan>(system),
+    )?;
+    let want = xr::Version::new(1, 3, 0);
+    if want < req.min_api_version_supported || want.major() > req.max_api_version_supported.major() {
+        return Err(XrError::Unsupported(format!(
+            "it supports Vulkan {} to {}, resect draws with Vulkan 1.3",
+            req.min_api_version_supported, req.max_api_version_supported
+        )));
+    }
+    Ok(())
+}
+
+/// Maps a frame call's loss results to leaving the loop; other errors stay errors.
+fn frame_call<T>(call: &'static str, r: xr::Result<T>) -> Result<Result<T, Leave>, XrError> {
+    match r {
+        Ok(v) => Ok(Ok(v)),
+        Err(xr::sys::Result::ERROR_SESSION_LOST) => Ok(Err(Leave::SessionLost)),
+        Err(xr::sys::Result::ERROR_INSTANCE_LOST) => Ok(Err(Leave::InstanceLost)),
+        Err(result) => Err(XrError::Call { call, result }),
+    }
+}
+
+/// `?` for [`frame_call`]: returns the leave reason from the enclosing function.
+macro_rules! frame_try {
+    ($call:expr, $e:expr) => {
+        match frame_call($call, $e)? {
+            Ok(v) => v,
+            Err(leave) => return Ok(Some(leave)),
+        }
+    };
+}
+
+/// Frame-time samples of the loop.
+#[derive(Default)]
+struct Times {
+    idle: Vec<f64>,
+    busy: Vec<f64>,
+}
+
+impl Xr {
+    /// Polls events and makes frames until the session ends.
+    fn frame_loop(&mut self, client: &mut Client, opts: &XrOptions) -> Result<Leave, XrError> {
+        let mut life = Lifecycle::default();
+        let mut events = xr::EventDataBuffer::new();
+        let mut times = Times::default();
+        let mut exit_asked = false;
+        let leave = loop {
+            if let Some(leave) = self.poll_events(&mut life, &mut events)? {
+                break leave;
+            }
+            self.input.focused = life.input();
+            if !life.frames() {
+                std::thread::sleep(Duration::from_millis(5));
+                continue;
+            }
+            if !exit_asked && opts.frames.is_some_and(|n| self.outcome.frames >= n) {
+                exit_asked = true;
+                match self.session.request_exit() {
+                    Ok(()) | Err(xr::sys::Result::ERROR_SESSION_NOT_RUNNING) => {}
+                    Err(result) => return Err(XrError::Call { call: "xrRequestExitSession", result }),
+                }
+            }
+            if let Some(leave) = self.frame(client, opts, &mut times)? {
+                break leave;
+            }
+        };
+        self.outcome.frame_times_ms = FrameTimes {
+            idle: Percentiles::of(std::mem::take(&mut times.idle)),
+            busy: Percentiles::of(std::mem::take(&mut times.busy)),
+        };
+        Ok(leave)
+    }
+
+    /// Takes every pending event; returns why to leave, if one says so.
+    fn poll_events(
+        &mut self,
+        life: &mut Lifecycle,
+        events: &mut xr::EventDataBuffer,
+    ) -> Result<Option<Leave>, XrError> {
+        while let Some(event) = xr_call("xrPollEvent", self.instance.poll_event(events))? {
+            let step = match event {
+                xr::Event::SessionStateChanged(e) => {
+                    let state = State::from_raw(e.state().into_raw());
+                    tracing::info!("XR session state {state:?}");
+                    life.on_state(state)
+                }
+                xr::Event::InstanceLossPending(_) => life.on_instance_loss(),
+                xr::Event::EventsLost(e) => {
+                    tracing::warn!("the runtime lost {} events", e.lost_event_count());
+                    Step::None
+                }
+                // Other events (profile changes, space changes) need no action here.
+                _ => Step::None,
+            };
+            match step {
+                Step::None => {}
+                Step::Begin => {
+                    if let Err(leave) = frame_call("xrBeginSession", self.session.begin(VIEW_TYPE))? {
+                        return Ok(Some(leave));
+                    }
+                }
+                Step::End => {
+                    if let Err(leave) = frame_call("xrEndSession", self.session.end())? {
+                        return Ok(Some(leave));
+                    }
+                }
+                Step::Leave(leave) => return Ok(Some(leave)),
+            }
+        }
+        Ok(None)
+    }
+
+    /// Tells the runtime whether jobs are in flight (only on change).
+    fn report_busy(&mut self, client: &Client) {
+        let busy = !(client.jobs_pending() == 0 && client.up_to_date());
+        if self.busy == Some(busy) {
+            return;
+        }
+        self.busy = Some(busy);
+        if let Some(f) = self.set_busy {
+            // SAFETY: the function of the enabled extension, on this instance's live session.
+            let r = unsafe { f(self.session.as_raw(), busy.into()) };
+            if r != xr::sys::Result::SUCCESS {
+                tracing::warn!("xrSetClientBusyRESECT: {r}");
+            }
+        }
+    }
+
+    /// One frame: wait, input, client, draw, submit.
+    fn frame(
+        &mut self,
+        client: &mut Client,
+        opts: &XrOptions,
+        times: &mut Times,
+    ) -> Result<Option<Leave>, XrError> {
+        self.report_busy(client);
+        let state = frame_try!("xrWaitFrame", self.waiter.wait());
+        frame_try!("xrBeginFrame", self.stream.begin());
+        let index = self.outcome.frames;
+        self.outcome.frames += 1;
+        let time = state.predicted_display_time;
+        let input = self.input.frame(seconds(time));
+        if self.input.focused {
+            self.outcome.focused_frames += 1;
+            if self.outcome.profile.is_none() {
+                self.outcome.profile = self.input.profile(&self.instance, opts.hands);
+            }
+        }
+        let out = client.frame(&input, state.should_render);
+        if out.during_job {
+            times.busy.push(out.cpu_ms);
+        } else {
+            times.idle.push(out.cpu_ms);
+        }
+        for p in pulses(&out) {
+            self.input.pulse(p);
+        }
+        let views = if state.should_render {
+            self.eye_views(client, time)?
+        } else {
+            None
+        };
+        let Some((eyes, xr_views)) = views else {
+            frame_try!("xrEndFrame", self.stream.end(time, self.blend, &[]));
+            return Ok(None);
+        };
+        let dump = opts
+            .dump
+            .as_ref()
+            .filter(|(_, every)| *every > 0 && index % every == 0);
+        if let Some(leave) = self.draw(client, &out, &eyes, dump.map(|d| (&d.0, index, seconds(time))))? {
+            return Ok(Some(leave));
+        }
+        let sc = self.swapchain.as_ref().expect("drawn into the swapchain");
+        let rect = xr::Rect2Di {
+            offset: xr::Offset2Di { x: 0, y: 0 },
+            extent: xr::Extent2Di {
+                width: sc.width as i32,
+                height: sc.height as i32,
+            },
+        };
+        let projection_views: Vec<_> = (0..2)
+            .map(|i| {
+                xr::CompositionLayerProjectionView::new()
+                    .pose(xr_views[i].pose)
+                    .fov(xr_views[i].fov)
+                    .sub_image(
+                        xr::SwapchainSubImage::new()
+                            .swapchain(&sc.handle)
+                            .image_array_index(i as u32)
+                            .image_rect(rect),
+                    )
+            })
+            .collect();
+        let layer = xr::CompositionLayerProjection::new()
+            .space(&self.input.stage)
+            .views(&projection_views);
+        frame_try!("xrEndFrame", self.stream.end(time, self.blend, &[&layer]));
+        self.outcome.rendered_frames += 1;
+        Ok(None)
+    }
+
+    /// Both eyes' views at `time`, or none when the runtime gives no usable views
+    /// (e.g. the head is not tracked).
+    fn eye_views(
+        &self,
+        client: &Client,
+        time: xr::Time,
+    ) -> Result<Option<EyeViews>, XrError> {
+        let (flags, views) = match self.session.locate_views(VIEW_TYPE, time, &self.input.stage) {
+            Ok(v) => v,
+            Err(xr::sys::Result::ERROR_SESSION_LOST) => return Ok(None),
+            Err(result) => return Err(XrError::Call { call: "xrLocateViews", result }),
+        };
+        let need = xr::ViewStateFlags::POSITION_VALID | xr::ViewStateFlags::ORIENTATION_VALID;
+        if views.len() != 2 || !flags.contains(need) {
+            return Ok(None);
+        }
+        let wfm = client.world_from_mesh();
+        let mut eyes = [EyeView {
+            clip_from_world: glam::Mat4::IDENTITY,
+            eye: glam::Vec3::ZERO,
+        }; 2];
+        for (eye, v) in eyes.iter_mut().zip(&views) {
+            let fov = Fov {
+                left: v.fov.angle_left,
+                right: v.fov.angle_right,
+                up: v.fov.angle_up,
+                down: v.fov.angle_down,
+            };
+            if !fov_usable(&fov) {
+                return Ok(None);
+            }
+            *eye = eye_view(&pose_of(&v.pose), fov, &wfm);
+        }
+        Ok(Some((eyes, views)))
+    }
+}
+
+/// Both eyes as the renderer and as the runtime see them.
+type EyeViews = ([EyeView; 2], Vec<xr::View>);
+
+/// The pulses a frame asks for.
+fn pulses(out: &FrameOut) -> Vec<Pulse> {
+    let mut p = Vec::new();
+    if out.grab_began {
+        p.push(Pulse::Grab);
+    }
+    if out.panel_clicked {
+        p.push(Pulse::PanelClick);
+    }
+    p
+}
+
+/// Swapchain formats resect prefers: UNORM (the renderer writes display-ready values).
+const PREFERRED_FORMATS: [u32; 2] = [
+    37, // VK_FORMAT_R8G8B8A8_UNORM
+    44, // VK_FORMAT_B8G8R8A8_UNORM
+];
+
+/// sRGB formats the renderer can also fill (values would be encoded twice: too bright).
+const SRGB_FORMATS: [u32; 2] = [43, 50];
+
+impl Xr {
+    /// The swapchain, made at the first drawn frame.
+    fn swapchain(&mut self) -> Result<&Swapchain, XrError> {
+        if self.swapchain.is_none() {
+            self.swapchain = Some(self.make_swapchain()?);
+        }
+        Ok(self.swapchain.as_ref().expect("just made"))
+    }
+
+    fn make_swapchain(&mut self) -> Result<Swapchain, XrError> {
+        let formats = xr_call("xrEnumerateSwapchainFormats", self.session.enumerate_swapchain_formats())?;
+        let usable = |f: &&u32| self.renderer.can_blit_into(**f as i32);
+        let format = PREFERRED_FORMATS
+            .iter()
+            .find(|f| formats.contains(f))
+            .filter(usable)
+            .or_else(|| SRGB_FORMATS.iter().find(|f| formats.contains(f)).filter(usable))
+            .copied()
+            .ok_or_else(|| {
+                XrError::Unsupported(format!(
+                    "none of its swapchain formats {formats:?} is an 8-bit RGBA format the renderer can fill"
+                ))
+            })?;
+        if SRGB_FORMATS.contains(&format) {
+            tracing::warn!("the runtime offers only an sRGB swapchain (VkFormat {format}): colours will look too bright");
+        }
+        let views = xr_call(
+            "xrEnumerateViewConfigurationViews",
+            self.instance.enumerate_view_configuration_views(self.system, VIEW_TYPE),
+        )?;
+        let (width, height) = match views.first() {
+            Some(v) if views.len() == 2 => (v.recommended_image_rect_width, v.recommended_image_rect_height),
+            _ => return Err(XrError::Unsupported(format!("{} views in the stereo configuration", views.len()))),
+        };
+        let handle = xr_call(
+            "xrCreateSwapchain",
+            self.session.create_swapchain(&xr::SwapchainCreateInfo {
+                create_flags: xr::SwapchainCreateFlags::EMPTY,
+                usage_flags: xr::SwapchainUsageFlags::COLOR_ATTACHMENT
+                    | xr::SwapchainUsageFlags::TRANSFER_DST
+                    | xr::SwapchainUsageFlags::TRANSFER_SRC,
+                format,
+                sample_count: 1,
+                width,
+                height,
+                face_count: 1,
+                array_size: 2,
+                mip_count: 1,
+            }),
+        )?;
+        let images = xr_call("xrEnumerateSwapchainImages", handle.enumerate_images())?;
+        // SAFETY: the images are the swapchain's, made by the runtime on the renderer's
+        // device with the size, format, two layers and usages asked for above; they
+        // live as long as `handle`, which is kept beside the target and dropped after
+        // the renderer went idle (Xr's Drop).
+        let target = unsafe {
+            ExternalTarget::from_raw(&self.renderer, &images, format as i32, width, height, 2)
+        }?;
+        tracing::info!("swapchain: {} images of {width}×{height}×2, VkFormat {format}", images.len());
+        self.outcome.swapchain = (i64::from(format), width, height);
+        Ok(Swapchain {
+            target,
+            handle,
+            format: i64::from(format),
+            width,
+            height,
+        })
+    }
+
+    /// Acquires an image, draws both eyes into it (and reads it back when dumping),
+    /// and releases it.
+    fn draw(
+        &mut self,
+        client: &Client,
+        out: &FrameOut,
+        eyes: &[EyeView; 2],
+        dump: Option<(&PathBuf, u64, f64)>,
+    ) -> Result<Option<Leave>, XrError> {
+        self.swapchain()?;
+        let sc = self.swapchain.as_mut().expect("made above");
+        let index = frame_try!("xrAcquireSwapchainImage", sc.handle.acquire_image());
+        frame_try!(
+            "xrWaitSwapchainImage",
+            sc.handle.wait_image(xr::Duration::INFINITE)
+        );
+        let drawn = self
+            .renderer
+            .render_external(&out.scene, &sc.target, index as usize, eyes)
+            .map_err(XrError::from);
+        let dumped = match (&drawn, dump) {
+            (Ok(()), Some((dir, frame, t))) => Some(dump_frame(
+                &mut self.renderer,
+                sc,
+                index as usize,
+                client,
+                out,
+                eyes,
+                (dir, frame, t),
+            )),
+            _ => None,
+        };
+        // Released even when drawing failed: the runtime's image order must hold.
+        frame_try!("xrReleaseSwapchainImage", sc.handle.release_image());
+        drawn?;
+        if let Some(d) = dumped {
+            self.outcome.dumped.push(d?);
+        }
+        Ok(None)
+    }
+}
+
+/// Reads both layers of the image just drawn, writes them as PNG, and counts each
+/// eye's region pixels in an id buffer drawn with the same views.
+fn dump_frame(
+    renderer: &mut Renderer,
+    sc: &Swapchain,
+    index: usize,
+    client: &Client,
+    out: &FrameOut,
+    eyes: &[EyeView; 2],
+    (dir, frame, t): (&PathBuf, u64, f64),
+) -> Result<XrDumpedFrame, XrError> {
+    let ids = renderer.render_stereo_offscreen(&out.scene, *eyes, sc.width, sc.height)?;
+    let mut dumped = Vec::new();
+    for (layer, id_frame) in ids.into_iter().enumerate() {
+        let mut rgba = sc.target.read_layer(renderer, index, layer as u32)?;
+        if sc.format == 44 || sc.format == 50 {
+            // BGRA: the PNG wants RGBA.
+            for px in rgba.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
+        let name = format!("xr_{frame:05}_{}.png", ["left", "right"][layer]);
+        let submitted = Frame {
+            width: sc.width,
+            height: sc.height,
+            rgba,
+            ids: Vec::new(),
+        };
+        let path = dir.join(&name);
+        submitted.save_png(&path)?;
+        let counts = region_counts(client, &id_frame);
+        dumped.push(EyeDump {
+            file: name,
+            region_pixels: counts.region_pixels,
+            hidden: counts.hidden,
+            tool_pixels: counts.tool_pixels,
+        });
+    }
+    Ok(XrDumpedFrame {
+        frame,
+        t,
+        eyes: dumped,
+    })
+}
+
+/// Whether an OpenXR runtime is active with a headset: `Ok(runtime name and
+/// version)`, or why not. Creates and destroys an instance; starts no session.
+pub fn probe() -> Result<String, String> {
+    // SAFETY: as in create_instance: the Khronos loader conforms to the specification.
+    let entry = unsafe { xr::Entry::load(&()) }.map_err(|e| format!("no OpenXR loader ({e})"))?;
+    let app = xr::ApplicationInfo {
+        application_name: "resect",
+        application_version: 1,
+        engine_name: "resect",
+        engine_version: 1,
+        api_version: xr::Version::new(1, 0, 0),
+    };
+    let instance = entry
+        .create_instance(&app, &xr::ExtensionSet::default(), &[], &())
+        .map_err(|e| format!("xrCreateInstance: {e}"))?;
+    let props = instance
+        .properties()
+        .map_err(|e| format!("xrGetInstanceProperties: {e}"))?;
+    instance
+        .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
+        .map_err(|e| format!("{}: no headset ({e})", props.runtime_name))?;
+    Ok(format!("{} {}", props.runtime_name, props.runtime_version))
+}

@@ -1,0 +1,310 @@
+//! `resect xr` end to end on the test runtime (tools/xr-sim, loaded by the Khronos
+//! loader through its manifest): the shipped sessions replayed through OpenXR give
+//! the same plan, regions and volumes as headless replays, both eyes show the organ
+//! and not the hidden regions, the runtime's own read-back agrees with the client's,
+//! and faults (no runtime, failed session, focus loss, session loss, exit) end as a
+//! user would expect.
+
+mod support;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const EXE: &str = env!("CARGO_BIN_EXE_resect");
+
+/// The test runtime's manifest, written by its build beside the binaries.
+fn manifest() -> PathBuf {
+    Path::new(EXE).parent().unwrap().join("xr-sim.json")
+}
+
+/// Whether the XR tests run here: a Vulkan device and the runtime's manifest (with
+/// `RESECT_REQUIRE_GPU=1` a missing one fails the test).
+fn xr_ready() -> bool {
+    if support::renderer().is_none() {
+        return false;
+    }
+    let ok = manifest().is_file();
+    if !ok {
+        let msg = format!(
+            "{} is missing: build it with `cargo build -p xr-sim`",
+            manifest().display()
+        );
+        assert!(
+            !std::env::var("RESECT_REQUIRE_GPU").is_ok_and(|v| v == "1"),
+            "RESECT_REQUIRE_GPU=1 but {msg}"
+        );
+        eprintln!("SKIPPED: {msg}");
+    }
+    ok
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("resect-xr-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn session(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/sessions")
+        .join(name)
+}
+
+/// `resect xr` on xr-sim with `env` (XRSIM_* knobs) and `args`.
+fn xr(env: &[(&str, &str)], args: &[&str]) -> Output {
+    let mut c = Command::new(EXE);
+    c.arg("xr")
+        .args(args)
+        .env("XR_RUNTIME_JSON", manifest())
+        .env_remove("XR_ENABLE_API_LAYERS");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+fn ok(out: &Output) -> String {
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stdout: {}\nstderr: {stderr}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    stderr
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The parts of a report that the session decides (not timings).
+fn planned(rep: &Value) -> [(&'static str, Value); 4] {
+    ["plan", "regions", "result", "view"].map(|k| (k, rep[k].clone()))
+}
+
+fn headless(session_file: &Path, dir: &Path) -> Value {
+    let out = Command::new(EXE)
+        .args(["replay", "--no-render", "--out"])
+        .arg(dir)
+        .arg(session_file)
+        .output()
+        .unwrap();
+    ok(&out);
+    json(&dir.join("report.json"))
+}
+
+/// Runs one shipped session both ways and checks what the issue asks.
+fn check_session(name: &str, layers: bool) {
+    let dir = scratch(&format!("{name}-{layers}"));
+    let file = session(name);
+    let replayed = headless(&file, &dir.join("replay"));
+    let (client_dump, runtime_dump) = (dir.join("client"), dir.join("runtime"));
+    std::fs::create_dir_all(&runtime_dump).unwrap();
+    let mut env = vec![
+        ("XRSIM_POSES", file.to_str().unwrap()),
+        ("XRSIM_DUMP", runtime_dump.to_str().unwrap()),
+        ("XRSIM_DUMP_EVERY", "120"),
+    ];
+    if layers {
+        env.push(("XR_ENABLE_API_LAYERS", "XR_APILAYER_LUNARG_core_validation"));
+        env.push(("RESECT_VALIDATION", "1"));
+    }
+    let out = xr(
+        &env,
+        &[
+            "phantom:50000",
+            "--dump",
+            client_dump.to_str().unwrap(),
+            "--every",
+            "120",
+            "--out",
+            dir.join("xr").to_str().unwrap(),
+        ],
+    );
+    let stderr = ok(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if layers {
+        // The core validation layer prints what it finds to stdout.
+        for bad in ["VUID", "Error", "ERROR"] {
+            assert!(!stdout.contains(bad), "validation: {stdout}");
+        }
+    }
+    assert!(stdout.contains("the XR session ended"), "{stdout}\n{stderr}");
+    let through_xr = json(&dir.join("xr/report.json"));
+    for ((k, a), (_, b)) in planned(&replayed).iter().zip(planned(&through_xr).iter()) {
+        assert_eq!(a, b, "{name}: '{k}' differs between replay and xr");
+    }
+    assert!(through_xr["session"]["focused_frames"].as_u64().unwrap() > 100);
+    check_dumps(name, &client_dump, &runtime_dump);
+}
+
+/// Both eyes show the organ, hidden regions have no pixels, and what the runtime
+/// read back of the submitted layers is what the client read back.
+fn check_dumps(name: &str, client: &Path, runtime: &Path) {
+    let frames = json(&client.join("frames.json"));
+    let frames = frames.as_array().unwrap();
+    assert!(frames.len() >= 3, "{name}: {} frames dumped", frames.len());
+    for f in frames {
+        let n = f["frame"].as_u64().unwrap();
+        let eyes = f["eyes"].as_array().unwrap();
+        assert_eq!(eyes.len(), 2);
+        for (k, eye) in eyes.iter().enumerate() {
+            let pixels = eye["region_pixels"].as_object().unwrap();
+            let organ: u64 = pixels.values().map(|v| v.as_u64().unwrap()).sum();
+            assert!(organ > 2000, "{name} frame {n} eye {k}: {organ} organ pixels");
+            for hidden in eye["hidden"].as_array().unwrap() {
+                let h = hidden.as_str().unwrap();
+                assert!(
+                    pixels.get(h).is_none_or(|v| v.as_u64() == Some(0)),
+                    "{name} frame {n} eye {k}: hidden region {h} drawn"
+                );
+            }
+            let ours = resect::render::load_png_rgba(client.join(eye["file"].as_str().unwrap()))
+                .unwrap();
+            let theirs = resect::render::load_png_rgba(runtime.join(format!("frame_{n:06}_eye{k}.png")))
+                .unwrap();
+            assert!(ours == theirs, "{name} frame {n} eye {k}: the runtime saw another image");
+        }
+        // The eyes see the organ from two places.
+        let l = &eyes[0]["region_pixels"];
+        let r = &eyes[1]["region_pixels"];
+        assert!(l != r || frames.len() == 1, "{name} frame {n}: both eyes alike");
+    }
+}
+
+#[test]
+fn figure1_through_openxr_equals_the_headless_replay() {
+    if xr_ready() {
+        check_session("figure1.poses", false);
+    }
+}
+
+#[test]
+fn figure7_through_openxr_equals_the_headless_replay() {
+    if xr_ready() {
+        check_session("figure7.poses", false);
+    }
+}
+
+#[test]
+fn panel_session_under_the_validation_layers_equals_the_headless_replay() {
+    if xr_ready() {
+        check_session("panel.poses", true);
+    }
+}
+
+#[test]
+fn without_a_runtime_the_error_says_so() {
+    let dir = scratch("none");
+    let out = Command::new(EXE)
+        .args(["xr", "phantom:5000", "--out"])
+        .arg(&dir)
+        .env("XR_RUNTIME_JSON", dir.join("no-such-runtime.json"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no OpenXR runtime"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn a_failed_session_creation_is_a_clear_error() {
+    if !xr_ready() {
+        return;
+    }
+    let dir = scratch("fail");
+    let out = xr(
+        &[("XRSIM_FAIL_SESSION", "1")],
+        &["phantom:5000", "--out", dir.to_str().unwrap()],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("xrCreateSession failed"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn focus_loss_pauses_input_and_the_plan_still_comes_out_the_same() {
+    if !xr_ready() {
+        return;
+    }
+    let dir = scratch("unfocus");
+    let file = session("figure1.poses");
+    let replayed = headless(&file, &dir.join("replay"));
+    // Frames 3..40: the first 0.4 s of the session, before the first click.
+    let out = xr(
+        &[("XRSIM_POSES", file.to_str().unwrap()), ("XRSIM_UNFOCUS", "3..40")],
+        &["phantom:50000", "--out", dir.join("xr").to_str().unwrap()],
+    );
+    ok(&out);
+    let rep = json(&dir.join("xr/report.json"));
+    let s = &rep["session"];
+    let (frames, focused) = (s["frames"].as_u64().unwrap(), s["focused_frames"].as_u64().unwrap());
+    assert!(focused + 37 <= frames, "{focused} focused of {frames}");
+    for ((k, a), (_, b)) in planned(&replayed).iter().zip(planned(&rep).iter()) {
+        assert_eq!(a, b, "'{k}' differs after a focus loss");
+    }
+}
+
+#[test]
+fn session_loss_and_exit_requests_end_cleanly_keeping_the_plan() {
+    if !xr_ready() {
+        return;
+    }
+    let file = session("figure1.poses");
+    for (knob, value, says) in [
+        ("XRSIM_LOSE_AT", "900", "was lost"),
+        ("XRSIM_EXIT_AFTER", "900", "the XR session ended"),
+    ] {
+        let dir = scratch(knob);
+        let out = xr(
+            &[("XRSIM_POSES", file.to_str().unwrap()), (knob, value)],
+            &["phantom:50000", "--op", "plane:0,0,0,1,0,0", "--out", dir.to_str().unwrap()],
+        );
+        ok(&out);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains(says), "{knob}: {stdout}");
+        let rep = json(&dir.join("report.json"));
+        let ops = rep["plan"]["operations"].as_array().unwrap();
+        // The plan given on the command line is kept, with what the pen added.
+        assert!(!ops.is_empty(), "{knob}: {rep}");
+        assert_eq!(ops[0]["op"], "plane:0,0,0,1,0,0", "{knob}");
+        let frames = rep["session"]["frames"].as_u64().unwrap();
+        assert!((850..=960).contains(&frames), "{knob}: {frames} frames");
+    }
+}
+
+#[test]
+fn resect_alone_picks_xr_when_a_runtime_is_active_and_the_mirror_otherwise() {
+    let dir = scratch("default");
+    // No runtime, no display: the mirror is chosen, and says why it cannot open.
+    let out = Command::new(EXE)
+        .current_dir(&dir)
+        .env("XR_RUNTIME_JSON", dir.join("none.json"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stdout.contains("starting the desktop mirror"), "{stdout}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    if !xr_ready() {
+        return;
+    }
+    let out = Command::new(EXE)
+        .current_dir(&dir)
+        .env("XR_RUNTIME_JSON", manifest())
+        .env("XRSIM_EXIT_AFTER", "20")
+        .output()
+        .unwrap();
+    ok(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("starting the head-mounted mode"), "{stdout}");
+    assert!(dir.join("out/xr/report.json").is_file());
+}
