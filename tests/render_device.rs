@@ -63,6 +63,9 @@ fn device_reports_vulkan_1_3_and_msaa() {
     eprintln!("{info:?}, msaa {}×", renderer.msaa_samples());
     assert!(info.api_version.starts_with("1.3") || info.api_version.starts_with("1.4"));
     assert!([1, 4].contains(&renderer.msaa_samples()));
+    if info.name.contains("llvmpipe") {
+        assert!(info.multiview, "lavapipe offers multiview: {info:?}");
+    }
     support::assert_validation_clean(&renderer);
 }
 

@@ -55,16 +55,7 @@ impl<'a> ExternalTarget<'a> {
         layers: u32,
     ) -> Result<ExternalTarget<'a>, RenderError> {
         let format = vk::Format::from_raw(format);
-        let gpu = &renderer.gpu;
-        // SAFETY: a query on the live physical device.
-        let props = unsafe {
-            gpu.instance
-                .get_physical_device_format_properties(gpu.physical, format)
-        };
-        if !props
-            .optimal_tiling_features
-            .contains(vk::FormatFeatureFlags::BLIT_DST)
-        {
+        if !renderer.gpu.can_blit_into(format) {
             return Err(RenderError::External {
                 detail: format!("the device cannot blit into {format:?} images"),
             });

@@ -39,7 +39,9 @@ use std::path::Path;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
-pub use device::{DeviceInfo, RendererOptions, Validation, ValidationReport};
+pub use device::{
+    DeviceInfo, RendererOptions, Validation, ValidationReport, VulkanCreator, VulkanHandles,
+};
 /// The egui version panels are drawn with (egui-ash-renderer pins it).
 pub use egui;
 pub use external::{ExternalTarget, ExternalTestImages};
@@ -55,7 +57,7 @@ pub use window::{
 pub use winit;
 
 use buffers::{as_bytes, GpuBuffer, MeshCache};
-use device::Gpu;
+use device::{Gpu, OwnVulkan};
 use panel::{PanelPass, PanelPush};
 use pipeline::{
     Pipelines, PushConstants, StyleGpu, MODE_HIDDEN, PASS_GHOST, PASS_OPAQUE, PASS_XRAY,
@@ -82,6 +84,22 @@ pub enum RenderError {
         wanted: Option<String>,
         /// Every device the loader reported.
         available: String,
+    },
+    /// A [`VulkanCreator`] step (an OpenXR runtime's, or the renderer's own) failed.
+    #[error("{step} failed: {detail}")]
+    Creator {
+        /// Which step, e.g. `creating the Vulkan device (VulkanCreator::create_device)`.
+        step: &'static str,
+        /// The creator's message.
+        detail: String,
+    },
+    /// The physical device a [`VulkanCreator`] named lacks what the renderer needs.
+    #[error("the Vulkan device {name} named by the creator cannot be used: it lacks {missing}")]
+    UnsuitableDevice {
+        /// The device's name.
+        name: String,
+        /// What is missing, comma-separated (e.g. `the Vulkan 1.3 feature dynamicRendering`).
+        missing: String,
     },
     /// Validation was required but the layer is not installed.
     #[error("the Vulkan validation layer VK_LAYER_KHRONOS_validation is not installed; install the Debian package vulkan-validationlayers (or unset RESECT_VALIDATION)")]
@@ -404,6 +422,21 @@ impl Renderer {
         Renderer::with_extensions(&options, &[], false)
     }
 
+    /// Like [`Renderer::new`] on an instance and device made by `creator` (an OpenXR
+    /// runtime's, see [`VulkanCreator`]) from the renderer's create infos. The
+    /// creator's physical device must offer what the renderer needs (Vulkan 1.3 with
+    /// dynamic rendering and synchronization2, independent blending, a graphics queue):
+    /// the error names what is missing. [`RendererOptions::gpu_name`] is not used.
+    ///
+    /// # Safety
+    /// `creator` upholds the [`VulkanCreator`] contract.
+    pub unsafe fn with_creator(
+        options: RendererOptions,
+        creator: &mut dyn VulkanCreator,
+    ) -> Result<Renderer, RenderError> {
+        Renderer::with_gpu(Gpu::new(&options, &[], false, creator)?)
+    }
+
     /// Like [`Renderer::new`], adding instance extensions (window surfaces) and, with
     /// `swapchain`, the device's `VK_KHR_swapchain`.
     pub(crate) fn with_extensions(
@@ -411,7 +444,15 @@ impl Renderer {
         instance_extensions: &[*const std::ffi::c_char],
         swapchain: bool,
     ) -> Result<Renderer, RenderError> {
-        let gpu = Gpu::new(options, instance_extensions, swapchain)?;
+        let mut own = OwnVulkan::new(options);
+        let gpu = Gpu::new(options, instance_extensions, swapchain, &mut own)
+            // The creator's own error says more than its text does.
+            .map_err(|e| own.error.take().unwrap_or(e))?;
+        Renderer::with_gpu(gpu)
+    }
+
+    /// Creates the pipelines and per-frame objects on `gpu`.
+    fn with_gpu(gpu: Gpu) -> Result<Renderer, RenderError> {
         let samples = gpu.msaa_samples(pipeline::COLOR_FORMAT)
             & gpu.msaa_samples(pipeline::ACCUM_FORMAT)
             & gpu.msaa_samples(pipeline::REVEAL_FORMAT);
@@ -508,6 +549,18 @@ impl Renderer {
     /// The device in use.
     pub fn device_info(&self) -> &DeviceInfo {
         &self.gpu.info
+    }
+
+    /// The raw Vulkan handles (for `XrGraphicsBindingVulkanKHR`). The renderer keeps
+    /// owning them; they live as long as the renderer.
+    pub fn vulkan_handles(&self) -> VulkanHandles {
+        self.gpu.handles()
+    }
+
+    /// Whether a raw VkFormat can be a colour target the renderer blits into (for
+    /// choosing a swapchain format; see [`ExternalTarget`] on `_SRGB` formats).
+    pub fn can_blit_into(&self, format: i32) -> bool {
+        self.gpu.can_blit_into(vk::Format::from_raw(format))
     }
 
     /// MSAA sample count of the colour passes (1 or 4).

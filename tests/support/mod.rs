@@ -241,3 +241,31 @@ pub fn check_golden(frame: &Frame, name: &str) {
         );
     }
 }
+
+/// The phantom (`target_tets`) cut at x = 0 through the app's scene builder, seen from
+/// the −x side with the left lobe (the plane's inside) ghosted: the opaque, ghost (OIT)
+/// and gizmo passes all draw. Returns the scene and the region ids (outside, inside).
+pub fn cut_phantom_scene(target_tets: usize) -> (Scene, [u32; 2]) {
+    use resect::app::scene::{build_scene, region_ids, View};
+    use resect::mesh::phantom;
+    let ph = phantom::generate(&phantom::PhantomParams { target_tets }).unwrap();
+    let mut p =
+        resect::partition::Partition::new(ph.mesh, resect::geom::Tolerances::default()).unwrap();
+    p.apply(&resect::partition::Tool::Plane {
+        point: [0.0; 3],
+        normal: [1.0, 0.0, 0.0],
+    })
+    .unwrap();
+    let ids = region_ids(&p);
+    let bb = p.mesh.bounds();
+    let f = |x: [f64; 3]| [x[0] as f32, x[1] as f32, x[2] as f32];
+    let camera = Camera::fit_from(f(bb.min), f(bb.max), [-1.0, 0.2, 0.3], [0.0, 0.0, 1.0]);
+    let view = View {
+        ghosted: resect::partition::region::RegionSet::side(0, true),
+        ..View::default()
+    };
+    (
+        build_scene(&p, &view, &[], Some(camera)),
+        [ids[&0], ids[&1]],
+    )
+}
