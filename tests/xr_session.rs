@@ -59,6 +59,8 @@ fn xr(env: &[(&str, &str)], args: &[&str]) -> Output {
     c.arg("xr")
         .args(args)
         .env("XR_RUNTIME_JSON", manifest())
+        // Small views keep a whole session cheap on a CPU renderer.
+        .env("XRSIM_VIEW_SIZE", "256")
         .env_remove("XR_ENABLE_API_LAYERS");
     for (k, v) in env {
         c.env(k, v);

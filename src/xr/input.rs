@@ -42,6 +42,8 @@ pub struct XrInput {
     buttons: Buttons,
     tip_threshold: f32,
     last_t: f64,
+    /// The previous focused frame's time.
+    last_time: Option<xr::Time>,
 }
 
 /// Seconds of an XrTime (nanoseconds).
@@ -116,6 +118,7 @@ impl XrInput {
             buttons: Buttons::default(),
             tip_threshold: super::profiles::TIP_THRESHOLD,
             last_t: f64::NEG_INFINITY,
+            last_time: None,
         })
     }
 
@@ -196,13 +199,19 @@ impl XrInput {
             if was == is {
                 continue;
             }
-            // The pen where it was when the button changed (within this frame's span).
-            let edge_t = if changed { seconds(at).clamp(self.last_t.max(t - 1.0), t) } else { t };
+            // The pen where it was when the button changed, within this frame's span
+            // (a runtime's lastChangeTime; this frame's time if it gives none).
+            let from = self.last_time.map_or(i64::MIN, xr::Time::as_nanos);
+            let at = if changed {
+                xr::Time::from_nanos(at.as_nanos().clamp(from.min(now.as_nanos()), now.as_nanos()))
+            } else {
+                now
+            };
             frame.edges.push(ButtonEdge {
-                t: edge_t,
+                t: seconds(at),
                 button,
                 pressed: is,
-                pen: self.locate(&self.pen_space, xr_time(edge_t)),
+                pen: self.locate(&self.pen_space, at),
             });
         }
         frame.edges.sort_by(|a, b| a.t.total_cmp(&b.t));
@@ -210,6 +219,7 @@ impl XrInput {
         frame.buttons = buttons;
         frame.pen = self.locate(&self.pen_space, now);
         frame.panel = self.locate(&self.panel_space, now);
+        self.last_time = Some(now);
         Ok(frame)
     }
 }

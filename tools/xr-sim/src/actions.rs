@@ -462,14 +462,16 @@ pub(crate) unsafe fn sync_actions(
         return Ok(xr::Result::SESSION_NOT_FOCUSED);
     }
     let now = st.frames.last_display_time();
+    // When the change happened (lastChangeTime), if one is applied in this sync.
+    let mut change_at = None;
     // One button change per sync, so a press shorter than a frame is still seen.
     if let Some(file) = &s.instance.poses {
         let changes = file.button_changes();
         let pose_now = st.timeline.pose_time(now);
         if let Some(&(t, b)) = changes.get(st.input.cursor).filter(|c| c.0 <= pose_now) {
-            let _ = t;
             st.input.buttons = b;
             st.input.cursor += 1;
+            change_at = Some(st.timeline.mark(t));
         }
     }
     st.input.active = active.iter().map(|a| a.action_set.into_raw()).collect();
@@ -484,7 +486,7 @@ pub(crate) unsafe fn sync_actions(
         let v = st.input.value(pen, key.0, key.1);
         let entry = st.input.values.entry(key).or_insert((0.0, false, 0));
         let changed = entry.0 != v;
-        *entry = (v, changed, if changed { now } else { entry.2 });
+        *entry = (v, changed, if changed { change_at.unwrap_or(now) } else { entry.2 });
     }
     Ok(xr::Result::SUCCESS)
 }

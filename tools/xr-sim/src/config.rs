@@ -38,6 +38,9 @@ pub struct Config {
     pub pen_hand: Hand,
     /// `XRSIM_HAPTICS`: append every haptic pulse as a JSON line to this file.
     pub haptics: Option<PathBuf>,
+    /// `XRSIM_VIEW_SIZE=N`: the recommended image size of each view, N×N pixels
+    /// (16 to the maximum 2048; default 640). Small views make long replays cheap.
+    pub view_size: u32,
 }
 
 impl Default for Config {
@@ -53,6 +56,7 @@ impl Default for Config {
             profile: None,
             pen_hand: Hand::Right,
             haptics: None,
+            view_size: crate::instance::VIEW_SIZE,
         }
     }
 }
@@ -109,6 +113,16 @@ pub fn from_vars(var: impl Fn(&str) -> Option<String>) -> Result<Config, String>
     if dump_every == 0 {
         return Err("XRSIM_DUMP_EVERY=0: expected at least 1".into());
     }
+    let view_size = match number("XRSIM_VIEW_SIZE")? {
+        None => crate::instance::VIEW_SIZE,
+        Some(n) if (16..=u64::from(crate::instance::MAX_VIEW_SIZE)).contains(&n) => n as u32,
+        Some(n) => {
+            return Err(format!(
+                "XRSIM_VIEW_SIZE={n}: expected 16 to {} pixels",
+                crate::instance::MAX_VIEW_SIZE
+            ))
+        }
+    };
     Ok(Config {
         poses: var("XRSIM_POSES").map(PathBuf::from),
         dump: var("XRSIM_DUMP").map(PathBuf::from),
@@ -120,6 +134,7 @@ pub fn from_vars(var: impl Fn(&str) -> Option<String>) -> Result<Config, String>
         profile: var("XRSIM_PROFILE"),
         pen_hand,
         haptics: var("XRSIM_HAPTICS").map(PathBuf::from),
+        view_size,
     })
 }
 

@@ -413,7 +413,7 @@ pub(crate) unsafe fn enumerate_view_configuration_views(
     count: *mut u32,
     views: *mut xr::ViewConfigurationView,
 ) -> XrResult {
-    get(instance)?;
+    let size = get(instance)?.config.view_size;
     check_system(system)?;
     check_view_config(ty)?;
     // SAFETY: forwarded contract.
@@ -425,8 +425,8 @@ pub(crate) unsafe fn enumerate_view_configuration_views(
             xr::StructureType::VIEW_CONFIGURATION_VIEW,
             2,
             |_, v| {
-                v.recommended_image_rect_width = VIEW_SIZE;
-                v.recommended_image_rect_height = VIEW_SIZE;
+                v.recommended_image_rect_width = size;
+                v.recommended_image_rect_height = size;
                 v.max_image_rect_width = MAX_VIEW_SIZE;
                 v.max_image_rect_height = MAX_VIEW_SIZE;
                 v.recommended_swapchain_sample_count = 1;

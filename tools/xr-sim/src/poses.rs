@@ -25,10 +25,19 @@ impl Pose {
         p: Vec3::ZERO,
     };
 
-    /// `self * other` (apply `other` first).
+    /// `self * other` (apply `other` first). Composing with a pose that does not
+    /// rotate keeps the other orientation bit for bit (a device located in STAGE
+    /// space is exactly the pose file's), otherwise the product is renormalised.
     pub fn mul(&self, other: &Pose) -> Pose {
+        let q = if self.q == Quat::IDENTITY {
+            other.q
+        } else if other.q == Quat::IDENTITY {
+            self.q
+        } else {
+            (self.q * other.q).normalize()
+        };
         Pose {
-            q: (self.q * other.q).normalize(),
+            q,
             p: self.p + self.q * other.p,
         }
     }
@@ -173,7 +182,8 @@ impl PoseFile {
             };
         }
         let a = &self.samples[i - 1];
-        let Some(b) = self.samples.get(i) else {
+        // At a sample's own time its values exactly (as resect's replay samples).
+        let Some(b) = self.samples.get(i).filter(|_| t > a.t) else {
             return Devices {
                 head: a.head,
                 pen: a.pen,

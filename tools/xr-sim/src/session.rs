@@ -53,6 +53,9 @@ pub(crate) struct State {
 pub struct Timeline {
     /// (display time ns, pose time s) of each waited frame.
     anchors: Vec<(i64, f64)>,
+    /// (display time ns, pose time s) of moments between frames handed out as
+    /// `lastChangeTime` (see [`Timeline::mark`]).
+    marks: Vec<(i64, f64)>,
 }
 
 impl Timeline {
@@ -73,9 +76,25 @@ impl Timeline {
         pose
     }
 
-    /// The pose time for a display time: from the latest frame at or before it,
-    /// never past the next frame's pose time.
+    /// The display time of pose time `pose` (at or before the latest frame's), for a
+    /// button change's `lastChangeTime`. The pair is remembered, so a space located
+    /// at that display time is sampled at exactly `pose`: the pen where it was
+    /// when the button changed, as in the pose file.
+    pub fn mark(&mut self, pose: f64) -> i64 {
+        let Some(&(d, p)) = self.anchors.last() else {
+            return T0;
+        };
+        let display = d - ((p - pose).max(0.0) * 1e9).round() as i64;
+        self.marks.push((display, pose));
+        display
+    }
+
+    /// The pose time for a display time: a marked moment's own, else from the
+    /// latest frame at or before it, never past the next frame's pose time.
     pub fn pose_time(&self, display: i64) -> f64 {
+        if let Some(&(_, p)) = self.marks.iter().rev().find(|m| m.0 == display) {
+            return p;
+        }
         let i = self.anchors.partition_point(|a| a.0 <= display);
         if i == 0 {
             let first = self.anchors.first().map_or(T0, |a| a.0);
