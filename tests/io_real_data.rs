@@ -1,133 +1,157 @@
-//! The shared SPL liver data loads through every reader that has a file for it,
-//! validates, and matches the figures printed in `shared/data/README.md`, the
-//! `*_validation.json` files and `liver_build_report.json`.
-//!
-//! Missing data is a failure, never a skip.
+//! The repository's real liver sample (`assets/liver-spl`, from the SPL Liver Atlas)
+//! is intact (its checksums), loads through resect's readers, validates, and matches
+//! the figures stated in its `sample.json` (computed by `tools/make_liver_sample.py`
+//! with numpy, plus the upstream validation figures) and in its README.
 
+mod common;
+
+use common::sample_dir;
 use resect::mesh::io::{read_surface, read_tet_mesh, read_tet_mesh_raw};
 use resect::mesh::validate::validate;
-use std::path::{Path, PathBuf};
-
-fn data_dir() -> PathBuf {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/liver-spl");
-    assert!(
-        d.join("tet/liver_spl_50k.msh").is_file(),
-        "shared test data missing: expected {} (the SPL liver data set in shared/data; see its README). \
-         These tests must not be skipped.",
-        d.display()
-    );
-    d
-}
+use std::path::Path;
 
 fn json(p: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+fn stated() -> serde_json::Value {
+    json(&sample_dir().join("sample.json"))
+}
+
 fn ml(mm3: f64) -> f64 {
     mm3 / 1000.0
 }
 
-/// Checks a tet mesh against its validation JSON and README volume.
-fn check_tet(name: &str, readme_ml: f64, decimals: i32) -> f64 {
-    let d = data_dir();
-    let path = d.join(format!("tet/{name}.msh"));
+fn close(a: f64, b: f64, rel: f64) -> bool {
+    ((a - b) / b).abs() <= rel
+}
+
+#[test]
+fn sample_files_match_their_checksums() {
+    let out = std::process::Command::new("sha256sum")
+        .args(["--check", "--strict", "SHA256SUMS"])
+        .current_dir(sample_dir())
+        .output()
+        .expect("sha256sum (coreutils) runs");
+    assert!(
+        out.status.success(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Every file of the sample is listed, so none can change unnoticed.
+    let sums = std::fs::read_to_string(sample_dir().join("SHA256SUMS")).unwrap();
+    let listed: std::collections::BTreeSet<String> = sums
+        .lines()
+        .map(|l| l.split_once("  ").expect("'hash  path' lines").1.to_owned())
+        .collect();
+    for sub in ["", "segments", "vessels"] {
+        for e in std::fs::read_dir(sample_dir().join(sub)).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(sample_dir()).unwrap().display().to_string();
+            if p.is_file() && rel != "SHA256SUMS" && rel != "README.md" {
+                assert!(listed.contains(&rel), "{rel} is not in SHA256SUMS");
+            }
+        }
+    }
+}
+
+#[test]
+fn tet_mesh_loads_validates_and_matches_its_stated_figures() {
+    let j = &stated()["mesh"];
+    let up = &j["upstream_validation"];
+    let path = sample_dir().join(j["file"].as_str().unwrap());
     let (mesh, report) = read_tet_mesh(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(report.flipped, 0, "the data set is positively oriented");
+    assert_eq!(report.flipped, 0, "the sample is positively oriented");
     assert_eq!(report.unused_count, 0);
     let v = validate(&mesh);
-    assert!(v.is_valid(), "{name}: {:?}", v.problems);
-    let j = json(&d.join(format!("tet/{name}_validation.json")));
-    assert_eq!(mesh.num_vertices() as u64, j["n_nodes"].as_u64().unwrap());
-    assert_eq!(mesh.num_tets() as u64, j["n_tets"].as_u64().unwrap());
+    assert!(v.is_valid(), "{:?}", v.problems);
+    assert_eq!(mesh.num_vertices(), 10_121);
+    assert_eq!(mesh.num_tets(), 51_472);
+    assert_eq!(mesh.num_vertices() as u64, up["n_nodes"].as_u64().unwrap());
+    assert_eq!(mesh.num_tets() as u64, up["n_tets"].as_u64().unwrap());
     assert_eq!(
         v.boundary_faces as u64,
-        j["faces_boundary_1"].as_u64().unwrap()
+        up["faces_boundary_1"].as_u64().unwrap()
     );
     assert_eq!(
         v.interior_faces as u64,
-        j["faces_shared_by_2"].as_u64().unwrap()
+        up["faces_shared_by_2"].as_u64().unwrap()
     );
     let vol = mesh.volume();
-    let jv = j["total_volume_mm3"].as_f64().unwrap();
+    let stated_volume = j["volume_mm3"].as_f64().unwrap();
     assert!(
-        ((vol - jv) / jv).abs() < 1e-12,
-        "{name}: volume {vol} vs JSON {jv}"
+        close(vol, stated_volume, 1e-12),
+        "volume {vol} vs stated {stated_volume}"
     );
-    let tol = 0.5 * 10f64.powi(-decimals);
+    let uv = up["total_volume_mm3"].as_f64().unwrap();
+    assert!(close(vol, uv, 1e-12), "volume {vol} vs upstream {uv}");
     assert!(
-        (ml(vol) - readme_ml).abs() <= tol,
-        "{name}: {} mL, README says {readme_ml} mL",
+        (ml(vol) - 2729.64).abs() <= 0.005,
+        "{} mL, the README says 2,729.64 mL",
         ml(vol)
     );
     assert_eq!(mesh.material_counts(), vec![(1, mesh.num_tets())]);
     let (lo, hi) = (0..mesh.num_tets())
         .map(|t| mesh.tet_volume(t))
         .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
-    let (jlo, jhi) = (
-        j["min_tet_volume_mm3"].as_f64().unwrap(),
-        j["max_tet_volume_mm3"].as_f64().unwrap(),
-    );
-    assert!(
-        ((lo - jlo) / jlo).abs() < 1e-9,
-        "{name}: smallest tet {lo} vs {jlo}"
-    );
-    assert!(
-        ((hi - jhi) / jhi).abs() < 1e-9,
-        "{name}: largest tet {hi} vs {jhi}"
-    );
-    vol
-}
-
-#[test]
-fn liver_50k_msh_loads_validates_and_matches_readme() {
-    check_tet("liver_spl_50k", 2729.64, 2);
-    let raw = read_tet_mesh_raw(&data_dir().join("tet/liver_spl_50k.msh")).unwrap();
-    // The boundary triangles of the file are skipped and counted.
-    assert_eq!(raw.ignored_elements, 6936);
-}
-
-#[test]
-fn liver_280k_msh_loads_validates_and_matches_readme() {
-    check_tet("liver_spl_280k", 2728.7, 1);
-}
-
-#[test]
-fn liver_50k_tetgen_matches_msh() {
-    let d = data_dir();
-    let (msh, _) = read_tet_mesh(&d.join("tet/liver_spl_50k.msh")).unwrap();
-    for p in ["tet/liver_spl_50k.node", "tet/liver_spl_50k.ele"] {
-        let (tg, rep) = read_tet_mesh(&d.join(p)).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(rep.flipped, 0);
-        assert!(validate(&tg).is_valid());
-        // Node i of the .msh is line i of the .node: the same arrays.
-        assert_eq!(tg.positions, msh.positions);
-        assert_eq!(tg.tets, msh.tets);
-        let (a, b) = (tg.volume(), msh.volume());
-        assert!(((a - b) / b).abs() <= 1e-12, "{a} vs {b}");
-        assert!((ml(a) - 2729.64).abs() <= 0.005);
+    for (ours, key) in [(lo, "min_tet_volume_mm3"), (hi, "max_tet_volume_mm3")] {
+        let s = up[key].as_f64().unwrap();
+        assert!(close(ours, s, 1e-9), "{key}: {ours} vs {s}");
     }
+    // The boundary triangles of the file are skipped and counted.
+    let raw = read_tet_mesh_raw(&path).unwrap();
+    assert_eq!(
+        raw.ignored_elements as u64,
+        j["boundary_triangles"].as_u64().unwrap()
+    );
+}
+
+/// Loads a surface of the sample and checks it against its `sample.json` entry.
+fn check_surface(entry: &serde_json::Value) -> f64 {
+    let file = entry["file"].as_str().unwrap();
+    let s = read_surface(&sample_dir().join(file)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.triangles.len() as u64,
+        entry["triangles"].as_u64().unwrap(),
+        "{file}"
+    );
+    assert_eq!(
+        s.positions.len() as u64,
+        entry["vertices"].as_u64().unwrap(),
+        "{file}"
+    );
+    let (v, sv) = (s.volume(), entry["volume_mm3"].as_f64().unwrap());
+    assert!(close(v, sv, 1e-9), "{file}: volume {v} vs stated {sv}");
+    let b = s.bounds();
+    let sb: Vec<f64> = entry["bounds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    // serde_json reads decimals to within an ulp or so, not always exactly.
+    let ours = [b.min, b.max].concat();
+    assert!(
+        ours.iter().zip(&sb).all(|(a, b)| (a - b).abs() <= 1e-9),
+        "{file}: bounds {ours:?}, stated {sb:?}"
+    );
+    v
 }
 
 #[test]
-fn liver_surface_stl_matches_readme_and_build_report() {
-    let d = data_dir();
-    let s = read_surface(&d.join("liver_surface.stl")).unwrap_or_else(|e| panic!("{e}"));
-    let rep = json(&d.join("liver_build_report.json"));
-    let ls = &rep["liver_surface"];
-    assert_eq!(s.triangles.len(), 39_860);
-    assert_eq!(s.triangles.len() as u64, ls["faces"].as_u64().unwrap());
-    assert_eq!(s.positions.len() as u64, ls["vertices"].as_u64().unwrap());
-    let v = s.volume();
+fn liver_surface_matches_its_stated_volume_and_the_tet_mesh() {
+    let v = check_surface(&stated()["liver_surface"]);
     assert!((ml(v) - 2730.3).abs() <= 0.05, "{} mL", ml(v));
-    let jv = ls["signed_volume_mm3"].as_f64().unwrap();
-    assert!(((v - jv) / jv).abs() < 1e-6, "{v} vs {jv}");
+    let (mesh, _) = read_tet_mesh(&sample_dir().join("liver_50k.msh")).unwrap();
+    // The tet mesh was made from this envelope: within 0.05 % of its volume.
+    assert!(close(mesh.volume(), v, 5e-4), "{} vs {v}", mesh.volume());
 }
 
 #[test]
 fn segment_surfaces_match_readme_volumes() {
-    let d = data_dir();
-    let rep = json(&d.join("liver_build_report.json"));
+    let j = stated();
     let readme = [
         ("I", 54.0),
         ("II", 255.0),
@@ -139,21 +163,9 @@ fn segment_surfaces_match_readme_volumes() {
         ("VII", 552.8),
         ("VIII", 358.5),
     ];
+    assert_eq!(j["segments"].as_object().unwrap().len(), readme.len());
     for (seg, vol_ml) in readme {
-        let s = read_surface(&d.join(format!("segments/segment_{seg}.stl")))
-            .unwrap_or_else(|e| panic!("{e}"));
-        let r = &rep["segments"][seg]["surface"];
-        assert_eq!(
-            s.triangles.len() as u64,
-            r["faces"].as_u64().unwrap(),
-            "segment {seg}"
-        );
-        assert_eq!(
-            s.positions.len() as u64,
-            r["vertices"].as_u64().unwrap(),
-            "segment {seg}"
-        );
-        let v = s.volume();
+        let v = check_surface(&j["segments"][seg]);
         assert!(
             (ml(v) - vol_ml).abs() <= 0.05,
             "segment {seg}: {} mL vs {vol_ml}",
@@ -163,27 +175,31 @@ fn segment_surfaces_match_readme_volumes() {
 }
 
 #[test]
-fn vessel_surfaces_load_with_report_counts() {
-    let d = data_dir();
-    let rep = json(&d.join("liver_build_report.json"));
-    let vessels = rep["vessels"]
-        .as_object()
-        .expect("vessels in the build report");
-    assert!(!vessels.is_empty());
-    for (name, r) in vessels {
-        let s =
-            read_surface(&d.join(format!("vessels/{name}.stl"))).unwrap_or_else(|e| panic!("{e}"));
-        let r = r.get("surface").unwrap_or(r);
-        assert_eq!(
-            s.triangles.len() as u64,
-            r["faces"].as_u64().unwrap(),
-            "{name}"
-        );
-        let jv = r["signed_volume_mm3"].as_f64().unwrap();
+fn vessel_surfaces_and_centerlines_are_all_there() {
+    let j = stated();
+    let vessels = j["vessels"].as_object().expect("vessels in sample.json");
+    let names: Vec<&str> = vessels.keys().map(String::as_str).collect();
+    assert_eq!(
+        names,
+        [
+            "caudate_veins",
+            "hepatic_vein_left",
+            "hepatic_vein_middle",
+            "hepatic_vein_right",
+            "ivc",
+            "portal_vein_left",
+            "portal_vein_main",
+            "portal_vein_right"
+        ]
+    );
+    for (name, entry) in vessels {
+        let v = check_surface(entry);
         assert!(
-            ((s.volume() - jv) / jv).abs() < 1e-4,
-            "{name}: {} vs {jv}",
-            s.volume()
+            v > 0.0,
+            "{name}: a closed outward surface has positive volume"
         );
+        let line = sample_dir().join(entry["centerline"].as_str().unwrap());
+        let text = std::fs::read_to_string(&line).unwrap();
+        assert!(text.contains("<PolyData>"), "{}", line.display());
     }
 }

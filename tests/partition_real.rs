@@ -1,19 +1,13 @@
-//! Plane partitioning of the real CT-derived liver meshes and of the phantom:
+//! Plane partitioning of the real CT-derived liver sample and of the phantom:
 //! every invariant after every operation, determinism across thread counts.
 
 mod common;
 
-use common::{check_invariants, same_partition, shared_data};
+use common::{check_invariants, same_partition, sample_liver};
 use proptest::prelude::*;
 use resect::geom::Tolerances;
-use resect::mesh::{io, phantom, TetMesh};
+use resect::mesh::{phantom, TetMesh};
 use resect::partition::{Partition, Tool};
-
-fn liver(name: &str) -> TetMesh {
-    let (m, _) = io::read_tet_mesh(&shared_data(&format!("liver-spl/tet/{name}")))
-        .expect("liver mesh loads");
-    m
-}
 
 fn plane_through(m: &TetMesh, f: [f64; 3], n: [f64; 3]) -> Tool {
     let b = m.bounds();
@@ -25,8 +19,8 @@ fn plane_through(m: &TetMesh, f: [f64; 3], n: [f64; 3]) -> Tool {
 }
 
 #[test]
-fn liver_50k_sequence_of_planes() {
-    let m = liver("liver_spl_50k.msh");
+fn liver_sequence_of_planes() {
+    let m = sample_liver();
     let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
     let planes = [
         ([0.5, 0.5, 0.5], [1.0, 0.0, 0.0]),
@@ -58,8 +52,8 @@ fn liver_50k_sequence_of_planes() {
 }
 
 #[test]
-fn liver_280k_plane_is_deterministic_across_threads() {
-    let m = liver("liver_spl_280k.msh");
+fn liver_planes_are_deterministic_across_threads() {
+    let m = sample_liver();
     let tools = [
         plane_through(&m, [0.5, 0.5, 0.5], [1.0, 0.31, 0.17]),
         plane_through(&m, [0.4, 0.5, 0.6], [0.0, 0.2, 1.0]),
@@ -110,10 +104,10 @@ fn phantom_planes_keep_invariants_and_materials() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 6, .. ProptestConfig::default() })]
     #[test]
-    fn liver_50k_random_planes(
+    fn liver_random_planes(
         planes in prop::collection::vec(((0.2f64..0.8, 0.2f64..0.8, 0.2f64..0.8), (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0)), 1..3)
     ) {
-        let m = liver("liver_spl_50k.msh");
+        let m = sample_liver();
         let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
         for ((x, y, z), (a, b, c)) in planes {
             if a * a + b * b + c * c < 1e-3 {
@@ -144,10 +138,10 @@ proptest! {
 }
 
 #[test]
-fn liver_280k_random_planes_keep_invariants() {
-    let m = liver("liver_spl_280k.msh");
+fn liver_fixed_pseudo_random_planes_keep_invariants() {
+    let m = sample_liver();
     let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
-    // A fixed pseudo-random sequence (the 50k test covers proptest shrinking).
+    // A fixed pseudo-random sequence (the proptest above covers shrinking).
     let mut s = 0x2545f4914f6cdd1du64;
     let mut r = move || {
         s ^= s << 13;

@@ -2,9 +2,9 @@
 
 mod common;
 
-use common::{check_invariants, shared_data};
+use common::{check_invariants, sample_liver};
 use resect::geom::Tolerances;
-use resect::mesh::{io, phantom, TetMesh};
+use resect::mesh::{phantom, TetMesh};
 use resect::partition::region::{set_volume, RegionSet};
 use resect::partition::{Partition, Tool};
 use std::f64::consts::PI;
@@ -49,8 +49,8 @@ fn sphere_error(m: &TetMesh, c: [f64; 3], r: f64) -> f64 {
 }
 
 #[test]
-fn sphere_in_the_280k_liver_within_half_a_percent() {
-    let (m, _) = io::read_tet_mesh(&shared_data("liver-spl/tet/liver_spl_280k.msh")).unwrap();
+fn sphere_in_the_liver_within_its_deviation_tolerance() {
+    let m = sample_liver();
     let (c, depth) = deep_point(&m);
     let r = (depth * 0.8).min(30.0);
     assert!(
@@ -58,7 +58,15 @@ fn sphere_in_the_280k_liver_within_half_a_percent() {
         "the liver should hold a sphere of radius > 15 mm, depth {depth}"
     );
     let e = sphere_error(&m, c, r);
-    assert!(e < 5e-3, "sphere r={r} at {c:?}: volume error {e}");
+    // The cut surface stays within `max_deviation` of the sphere, so the inside
+    // volume is off by at most its area times that: a relative 3·dev/r. (On the
+    // 280k-tet liver the error was below 0.5 %; this 50k mesh has 8 mm edges.)
+    let dev = Tolerances::default().max_deviation(m.bounds().diagonal());
+    let bound = 3.0 * dev / r;
+    assert!(
+        e < bound,
+        "sphere r={r} at {c:?}: volume error {e}, bound {bound} (deviation {dev} mm)"
+    );
 }
 
 #[test]

@@ -19,7 +19,8 @@ use std::time::Instant;
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     /// Meshes: `phantom:N`, `box:N` (a cube grid of about N tets) or a file path.
-    /// Default: phantoms of 50k, 280k, 1M and 4M tets and the shared liver meshes.
+    /// Default: phantoms of 50k, 280k, 1M and 4M tets, the repository's 50k-tet liver
+    /// (assets/liver-spl) and the files listed in RESECT_BENCH_MESHES (':'-separated).
     #[arg(long = "mesh")]
     meshes: Vec<String>,
     /// Repetitions per measurement (the median is reported).
@@ -259,15 +260,13 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         specs = ["phantom:50k", "phantom:280k", "phantom:1m", "phantom:4m"]
             .map(String::from)
             .to_vec();
-        let root =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/liver-spl/tet");
-        for f in ["liver_spl_50k.msh", "liver_spl_280k.msh"] {
-            let p = root.join(f);
-            if p.exists() {
-                specs.push(p.display().to_string());
-            } else {
-                eprintln!("note: {} not found, not benchmarked", p.display());
-            }
+        // The repository's real liver, then any larger meshes named outside it
+        // (e.g. the 280k-tet SPL mesh; see docs/benchmarks.md).
+        let sample =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/liver-spl/liver_50k.msh");
+        specs.push(sample.display().to_string());
+        if let Some(list) = std::env::var_os("RESECT_BENCH_MESHES") {
+            specs.extend(std::env::split_paths(&list).map(|p| p.display().to_string()));
         }
     }
     let reps = a.reps.max(1);

@@ -40,7 +40,7 @@ enum Cmd {
     Mesh(MeshCmd),
     /// Partition a mesh with one or more tools and write the regions and a report.
     Partition(PartitionArgs),
-    /// Measure partition and extraction speed on phantoms and the shared liver meshes.
+    /// Measure partition and extraction speed on phantoms and real liver meshes.
     Bench(bench::BenchArgs),
     /// Render a still image of the partitioned organ (headless, Vulkan).
     #[cfg(feature = "gpu")]

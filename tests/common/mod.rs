@@ -7,18 +7,17 @@ use resect::partition::interface::{extract, is_closed};
 use resect::partition::region::{region_stats, RegionSet};
 use resect::partition::Partition;
 
-/// Path of a file under ../shared/data relative to the repository root; panics
-/// with a clear message if it is missing (tests never skip silently).
-pub fn shared_data(rel: &str) -> std::path::PathBuf {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "shared test data missing: {} (expected ../shared/data beside the repository)",
-        p.display()
-    );
-    p
+/// The repository's real liver sample (`assets/liver-spl`, see its README).
+pub fn sample_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/liver-spl")
+}
+
+/// The sample's 50k-tet liver mesh.
+pub fn sample_liver() -> TetMesh {
+    let p = sample_dir().join("liver_50k.msh");
+    resect::mesh::io::read_tet_mesh(&p)
+        .unwrap_or_else(|e| panic!("the liver sample loads: {e}"))
+        .0
 }
 
 /// Checks invariants 1–3 and the partition's bookkeeping; `input` is the mesh
