@@ -30,7 +30,8 @@ resect_install_deps() {
   fi
 }
 
-# Python venv with numpy + meshio for ../shared/tools/check_mesh.py.
+# Python venv with numpy + meshio for tools/check_partition.py (the independent
+# checker) and tools/make_liver_sample.py.
 resect_peer_venv() {
   local venv="${RESECT_VENV:-$HOME/.cache/resect/venv}"
   if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import numpy, meshio" 2>/dev/null; then

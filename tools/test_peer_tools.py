@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Checks of check_partition.py and vtk_clip_bench.py on a unit-cube tet grid.
+"""Checks of check_partition.py and vtk_clip_bench.py on a unit-cube tet grid, and that
+check_partition.py rejects deliberately broken meshes.
 
 Run with the peer venv (see vtk_clip_bench.py):
 
-    /work/venv-peer/bin/python tools/test_peer_tools.py
+    python tools/test_peer_tools.py   (tools/test runs it in the venv of tools/deps.sh)
 
 The vtk_clip_bench checks are skipped when vtk is not installed. The last line is
 'N passed, N failed'; the exit code is 1 if any check failed.
@@ -91,6 +92,79 @@ def test_check_partition(tmp):
     check("missing file: exit 2", rc == 2 and "none.vtu" in err, (rc, err))
 
 
+def conformity_of(tmp, name, pts, tets, extra=()):
+    """check_partition's exit code and JSON on a mesh with every tet in region 0."""
+    path = os.path.join(tmp, name)
+    code = np.zeros(len(tets), dtype=np.int64)
+    meshio.write(path, meshio.Mesh(pts, [("tetra", tets)], cell_data={"code": [code]}))
+    rc, out, err = run([os.path.join(HERE, "check_partition.py"), path, *extra])
+    return rc, (json.loads(out) if out else {"err": err})
+
+
+def test_conformity(tmp):
+    k = 4
+    pts, tets = cube_grid(k)
+    rc, r = conformity_of(tmp, "good.vtu", pts, tets, ["--volume", "1.0"])
+    c = r.get("conformity", {})
+    check("conforming cube: exit 0, ok", rc == 0 and r.get("ok") and c.get("ok"), r)
+    check("conforming cube: boundary of 12 k^2 triangles, none open",
+          c.get("boundary_faces") == 12 * k * k and c.get("open_boundary_edges") == 0, c)
+    check("conforming cube: every interior triangle in two tets",
+          c.get("interior_faces") == (4 * len(tets) - 12 * k * k) // 2, c)
+    check("conservation holds", r.get("conservation", {}).get("ok") is True, r.get("conservation"))
+
+    rc, r = conformity_of(tmp, "lost.vtu", pts, tets, ["--volume", "1.5"])
+    check("volume not conserved: exit 1", rc == 1 and r["conservation"]["ok"] is False
+          and r["conformity"]["ok"], r.get("conservation"))
+
+    inverted = tets.copy()
+    inverted[5] = inverted[5][[0, 2, 1, 3]]
+    rc, r = conformity_of(tmp, "inverted.vtu", pts, inverted)
+    c = r["conformity"]
+    check("inverted tet: exit 1, one non-positive tet, its faces overlap their neighbours'",
+          rc == 1 and not r["ok"] and c["nonpositive_tets"] == 1 and c["same_orientation_faces"] > 0, c)
+
+    overlap = np.concatenate([tets, tets[:1]])
+    rc, r = conformity_of(tmp, "overlap.vtu", pts, overlap)
+    c = r["conformity"]
+    check("a tet twice: exit 1, four triangles in three tets",
+          rc == 1 and c["overfull_faces"] + c["same_orientation_faces"] >= 4 and c["overfull_faces"] >= 1, c)
+
+    # A crack: one tet uses a copy of an interior vertex instead of the vertex.
+    interior = next(v for v in np.unique(tets)
+                    if np.all((pts[v] > 0) & (pts[v] < 1)))
+    cracked_pts = np.concatenate([pts, pts[interior][None]])
+    cracked = tets.copy()
+    t = np.nonzero((tets == interior).any(axis=1))[0][0]
+    cracked[t][cracked[t] == interior] = len(pts)
+    rc, r = conformity_of(tmp, "cracked.vtu", cracked_pts, cracked)
+    c = r["conformity"]
+    check("a duplicate vertex: exit 1, counted",
+          rc == 1 and c["duplicate_vertices"] == 1, c)
+
+    # A T-junction: split one boundary cube's tets in two across a face's edge on one
+    # side only; the neighbour keeps the unsplit triangle.
+    tj_pts = np.concatenate([pts, [[0.5 / k, 0.0, 0.5 / k]]])
+    m = len(pts)
+    # The tet holding the boundary triangle of the y = 0 face that contains the edge
+    # from (0,0,0) to (1/k,0,1/k): split it at the edge's midpoint.
+    tj = None
+    origin = int(np.nonzero(np.all(pts == 0, axis=1))[0][0])
+    far = int(np.nonzero(np.all(np.isclose(pts, [1 / k, 0, 1 / k]), axis=1))[0][0])
+    for i, tet in enumerate(tets):
+        if origin in tet and far in tet:
+            tj = i
+            break
+    a, b = origin, far
+    tet = tets[tj]
+    halves = [np.where(tet == b, m, tet), np.where(tet == a, m, tet)]
+    split = np.concatenate([np.delete(tets, tj, axis=0), np.array(halves)])
+    rc, r = conformity_of(tmp, "tjunction.vtu", tj_pts, split)
+    c = r["conformity"]
+    check("a T-junction (an edge split on one side only): exit 1, one hanging vertex",
+          rc == 1 and c["hanging_vertices"] == 1 and c["nonpositive_tets"] == 0, c)
+
+
 def test_vtk_clip_bench(tmp):
     try:
         import vtkmodules  # noqa: F401
@@ -145,6 +219,7 @@ def test_vtk_clip_bench(tmp):
 def main():
     with tempfile.TemporaryDirectory() as tmp:
         test_check_partition(tmp)
+        test_conformity(tmp)
         test_vtk_clip_bench(tmp)
     line = f"{RESULTS['passed']} passed, {RESULTS['failed']} failed"
     if RESULTS["skipped"]:
