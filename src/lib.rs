@@ -1,7 +1,7 @@
 //! resect — global partitioning of tetrahedral meshes for resection planning.
 //!
 //! The geometry core (`geom`, `mesh`, `partition`) is usable without a GPU or a
-//! window; see ARCHITECTURE in the README for the module graph.
+//! window; see docs/ARCHITECTURE.md for the module graph, data flow and invariants.
 #![warn(missing_docs)]
 // Geometry code indexes parallel coordinate arrays by axis; iterator forms read worse.
 #![allow(clippy::needless_range_loop)]
