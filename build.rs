@@ -1,4 +1,5 @@
-//! Build step: compiles `shaders/*.wgsl` to SPIR-V 1.3 in `OUT_DIR` (feature `gpu` only).
+//! Build step: compiles `shaders/*.wgsl` to SPIR-V 1.3 in `OUT_DIR` (feature `gpu` only),
+//! and names the git commit being built in `RESECT_VERSION` (for `resect --version`).
 //!
 //! A shader that does not parse or validate fails the build with naga's report, which
 //! names the file and line. Shaders are written for Vulkan's clip space (Y down, Z in
@@ -6,8 +7,36 @@
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
+    version();
     #[cfg(feature = "gpu")]
     shaders::compile_all();
+}
+
+/// `RESECT_VERSION` = the package version and the commit (`unknown` outside a git
+/// checkout). Reruns when HEAD moves (a commit, a checkout), not on edits.
+fn version() {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it"))
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+    };
+    let commit = git(&["rev-parse", "--short=12", "HEAD"]);
+    for watched in ["HEAD", "logs/HEAD"] {
+        if let Some(p) = git(&["rev-parse", "--path-format=absolute", "--git-path", watched]) {
+            if std::path::Path::new(&p).exists() {
+                println!("cargo:rerun-if-changed={p}");
+            }
+        }
+    }
+    println!(
+        "cargo:rustc-env=RESECT_VERSION={} (commit {})",
+        std::env::var("CARGO_PKG_VERSION").expect("cargo sets it"),
+        commit.as_deref().unwrap_or("unknown")
+    );
 }
 
 #[cfg(feature = "gpu")]

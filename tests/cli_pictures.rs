@@ -330,3 +330,96 @@ fn a_bad_tool_fails_before_the_mesh_is_built() {
         );
     }
 }
+
+/// The real liver sample's mesh and one of its veins.
+fn sample(rel: &str) -> String {
+    format!("{}/assets/liver-spl/{rel}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn surfaces_are_drawn_inside_the_regions_they_lie_in() {
+    if !gpu() {
+        return;
+    }
+    // A bad surface fails, naming the option and the file, before the mesh is loaded.
+    let out = resect(&["render", "--surface", "no-such-vein.ply"]);
+    assert_fails_saying(&out, &["--surface", "no-such-vein.ply"]);
+    let (mesh, ivc) = (sample("liver_50k.msh"), sample("vessels/ivc.ply"));
+    // Seen from above (the default camera), the vena cava stands out of the liver's
+    // top, on the inside (x < 58) of the plane.
+    let plane = [mesh.as_str(), "--op", "plane:58,12,0,1,0,0"];
+    let with_vein = |more: &[&str]| {
+        let mut args = plane.to_vec();
+        args.extend(["--surface", ivc.as_str()]);
+        args.extend(more);
+        render_ids("vein", &args)
+    };
+    let without = render_ids("no-vein", &plane);
+    let shown = with_vein(&[]);
+    assert_eq!(n(&without, "extra"), 0, "{without:?}");
+    assert!(n(&shown, "extra") > 100, "{shown:?}");
+    // Hidden or ghosted with the region it lies in; the other region is untouched.
+    for option in ["--hide", "--ghost"] {
+        let c = with_vein(&[option, "1"]);
+        assert_eq!(n(&c, "extra"), 0, "{option}: {c:?}");
+        assert_eq!(n(&c, "0"), n(&shown, "0"), "{option}: {c:?}");
+    }
+    let other_hidden = with_vein(&["--hide", "0"]);
+    assert_eq!(n(&other_hidden, "extra"), n(&shown, "extra"));
+}
+
+#[test]
+fn camera_up_direction_is_checked() {
+    let out = resect(&["render", "--camera=0,0,10,0,0,0,0,0,1"]);
+    assert_fails_saying(&out, &["--camera 0,0,10,0,0,0,0,0,1", "up direction"]);
+    let out = resect(&["render", "--camera=0,0,10,0,0,0,1,2"]);
+    assert_fails_saying(&out, &["six numbers", "nine"]);
+}
+
+#[test]
+fn version_names_the_commit() {
+    let out = resect(&["--version"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let git = Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned());
+    let commit = git.unwrap_or_else(|| "unknown".into());
+    assert_eq!(
+        text.trim(),
+        format!("resect {} (commit {commit})", env!("CARGO_PKG_VERSION"))
+    );
+}
+
+#[test]
+fn errors_say_each_cause_once_and_logs_have_no_colour_in_a_pipe() {
+    let out = resect(&["mesh", "info", "no-such-dir/liver.msh"]);
+    assert_fails_saying(&out, &["no-such-dir/liver.msh"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        stderr.matches("No such file or directory").count(),
+        1,
+        "{stderr}"
+    );
+    let out = resect(&[
+        "partition",
+        "--phantom-tets",
+        "5000",
+        "--op",
+        "plane:0,0,0,1,0,0",
+    ]);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("phantom:"),
+        "the log line is there: {stderr}"
+    );
+    assert!(
+        !stderr.contains('\u{1b}'),
+        "no ANSI escapes off a terminal: {stderr:?}"
+    );
+}

@@ -10,6 +10,7 @@ mod out;
 mod bench;
 #[cfg(feature = "gpu")]
 mod mirror;
+mod progress;
 #[cfg(feature = "gpu")]
 mod render;
 #[cfg(feature = "gpu")]
@@ -27,7 +28,7 @@ use std::time::Instant;
 /// resect — plan liver resections by partitioning a tetrahedral organ mesh with
 /// cutting tools (planes and analytic shapes now; surfaces later).
 #[derive(Parser, Debug)]
-#[command(name = "resect", version, about, long_about = None)]
+#[command(name = "resect", version = env!("RESECT_VERSION"), about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -143,12 +144,14 @@ pub fn main() -> ExitCode {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        // Colour codes only for a person at a terminal, not in logs or pipes.
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let cli = Cli::parse();
     let code = match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::FAILURE
         }
     };
@@ -159,6 +162,23 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// An error and its causes on one line, each cause once: an error that already
+/// prints its source (an I/O error naming the file, say) does not repeat it.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if text.contains(&s) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&s);
+    }
+    text
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
@@ -242,7 +262,14 @@ pub fn load_mesh(path: &Path) -> Result<TetMesh> {
 /// The built-in phantom's mesh.
 pub fn phantom_mesh(tets: usize) -> Result<TetMesh> {
     let t = Instant::now();
-    let p = phantom::generate(&phantom::PhantomParams { target_tets: tets })?;
+    let p = {
+        let _spinner = progress::Progress::new(
+            0,
+            &format!("generating a phantom of about {tets} tets"),
+            tets >= 1_000_000,
+        );
+        phantom::generate(&phantom::PhantomParams { target_tets: tets })?
+    };
     tracing::info!(
         "phantom: {} tets in {:.0} ms",
         p.mesh.tets.len(),
@@ -408,42 +435,48 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         tol.snap_fraction = s;
     }
     let input = (mesh.positions.len(), mesh.tets.len(), mesh.volume());
+    let big = mesh.tets.len() >= 1_000_000;
     let mut part = Partition::new(mesh, tol)?;
+    let bar = progress::Progress::new(tools.len() as u64, "partitioning", tools.len() > 1 || big);
     for (k, tool) in tools.iter().enumerate() {
         let st = part.apply(tool)?;
-        let total = st
-            .timings_ms
-            .iter()
-            .find(|(n, _)| n == "total")
-            .map_or(0.0, |x| x.1);
-        say!(
-            "op {k}: {} — split {} tets into {}, {} new vertices, {} snapped, degenerate {:.2} %, inside {:.2} mL, {:.1} ms{}",
-            tool.describe(),
-            st.tets_split,
-            st.tets_created,
-            st.vertices_created,
-            st.vertices_snapped,
-            st.degenerate_share * 100.0,
-            st.inside_volume / 1000.0,
-            total,
-            if st.misses_mesh { format!(" ({})", st.note) } else { String::new() }
-        );
-        if st.refine.edges_split > 0 || st.refine.limit_hit {
+        bar.step();
+        bar.suspend(|| {
+            let total = st
+                .timings_ms
+                .iter()
+                .find(|(n, _)| n == "total")
+                .map_or(0.0, |x| x.1);
             say!(
-                "op {k}: refined {} edges in {} rounds{}",
-                st.refine.edges_split,
-                st.refine.rounds,
-                if st.refine.limit_hit {
-                    format!(
-                        "; stopped at a limit with {} tets still deviating more than max_deviation (cut approximately)",
-                        st.refine.unresolved
-                    )
-                } else {
-                    String::new()
-                }
+                "op {k}: {} — split {} tets into {}, {} new vertices, {} snapped, degenerate {:.2} %, inside {:.2} mL, {:.1} ms{}",
+                tool.describe(),
+                st.tets_split,
+                st.tets_created,
+                st.vertices_created,
+                st.vertices_snapped,
+                st.degenerate_share * 100.0,
+                st.inside_volume / 1000.0,
+                total,
+                if st.misses_mesh { format!(" ({})", st.note) } else { String::new() }
             );
-        }
+            if st.refine.edges_split > 0 || st.refine.limit_hit {
+                say!(
+                    "op {k}: refined {} edges in {} rounds{}",
+                    st.refine.edges_split,
+                    st.refine.rounds,
+                    if st.refine.limit_hit {
+                        format!(
+                            "; stopped at a limit with {} tets still deviating more than max_deviation (cut approximately)",
+                            st.refine.unresolved
+                        )
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+        });
     }
+    drop(bar);
     let t_ex = Instant::now();
     let iface = partition::interface::extract(&part, &RegionSet::all());
     let extract_ms = t_ex.elapsed().as_secs_f64() * 1e3;

@@ -28,14 +28,20 @@ pub struct SceneArgs {
     /// in them). Repeatable.
     #[arg(long)]
     pub ghost: Vec<String>,
+    /// A surface drawn inside the organ as the phantom's vessels are (.stl, .obj, .ply,
+    /// .gltf, .glb): each piece is shown, ghosted or hidden with the region it lies in.
+    /// Repeatable (e.g. every file of assets/liver-spl/vessels).
+    #[arg(long = "surface")]
+    pub surfaces: Vec<PathBuf>,
     /// Size of the phantom when no mesh is given.
     #[arg(long, default_value_t = 100_000)]
     pub phantom_tets: usize,
     /// Vulkan device name substring (default: discrete, then integrated, then CPU).
     #[arg(long)]
     pub gpu: Option<String>,
-    /// Camera as EX,EY,EZ,TX,TY,TZ (eye and target, mesh units); near and far follow
-    /// from the eye and what is drawn. Default: fits the organ into the image.
+    /// Camera as EX,EY,EZ,TX,TY,TZ[,UX,UY,UZ] (eye, target and up direction, mesh
+    /// units; up defaults to +Y); near and far follow from the eye and what is drawn.
+    /// Default: fits the organ into the image.
     #[arg(long)]
     pub camera: Option<String>,
 }
@@ -118,27 +124,51 @@ pub(super) fn visibility_patterns(a: &SceneArgs) -> [Patterns<'_>; 2] {
     ]
 }
 
-/// Eye and target of `--camera EX,EY,EZ,TX,TY,TZ`.
-fn parse_camera(s: &str) -> Result<([f32; 3], [f32; 3])> {
-    let bad = || anyhow::anyhow!("--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ");
+/// Eye, target and (optionally) up direction of `--camera EX,EY,EZ,TX,TY,TZ[,UX,UY,UZ]`.
+type CameraSpec = ([f32; 3], [f32; 3], Option<[f32; 3]>);
+
+/// Parses `--camera`.
+fn parse_camera(s: &str) -> Result<CameraSpec> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ (or nine, with UX,UY,UZ)"
+        )
+    };
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())
         .collect::<Result<_, _>>()
         .map_err(|_| bad())?;
-    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
+    if !(v.len() == 6 || v.len() == 9) || v.iter().any(|x| !x.is_finite()) {
         return Err(bad());
     }
     let (eye, target) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
     if eye == target {
         bail!("--camera {s}: the eye and the target are the same point, so there is no view direction");
     }
-    Ok((eye, target))
+    let up = (v.len() == 9).then(|| [v[6], v[7], v[8]]);
+    if let Some(u) = up {
+        let (f, u) = (
+            glam::Vec3::from(target) - glam::Vec3::from(eye),
+            glam::Vec3::from(u),
+        );
+        if f.normalize().cross(u.normalize_or_zero()).length() < 1e-3 {
+            bail!("--camera {s}: the up direction is zero or along the view direction");
+        }
+    }
+    Ok((eye, target, up))
 }
 
-/// The unpartitioned mesh of `a` and, for the phantom, its vessel surfaces.
+/// The unpartitioned mesh of `a` and its vessel surfaces: the phantom's, or none for
+/// a mesh file; then the `--surface` files (read first: a bad one fails before a large
+/// mesh is loaded).
 pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurface>)> {
-    let (mesh, vessels) = match &a.mesh {
+    let surfaces = a
+        .surfaces
+        .iter()
+        .map(|p| resect::mesh::io::read_surface(p).context("--surface"))
+        .collect::<Result<Vec<_>>>()?;
+    let (mesh, mut vessels) = match &a.mesh {
         Some(p) => (load_mesh(p)?, Vec::new()),
         None => {
             let ph = resect::mesh::phantom::generate(&resect::mesh::phantom::PhantomParams {
@@ -147,6 +177,7 @@ pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurfac
             (ph.mesh, ph.vessels)
         }
     };
+    vessels.extend(surfaces);
     Ok((Partition::new(mesh, Tolerances::default())?, vessels))
 }
 
@@ -208,9 +239,14 @@ fn picture_camera(
             w as f32 / h as f32,
         ));
     };
-    let (eye, target) = parse_camera(spec)?;
+    let (eye, target, up) = parse_camera(spec)?;
     let (lo, hi) = scene.bounds().unwrap_or((f(bb.min), f(bb.max)));
-    Camera::looking_at(eye, target, lo, hi).with_context(|| format!("--camera {spec}"))
+    let mut camera =
+        Camera::looking_at(eye, target, lo, hi).with_context(|| format!("--camera {spec}"))?;
+    if let Some(up) = up {
+        camera.up = up;
+    }
+    Ok(camera)
 }
 
 pub(super) fn renderer_options(gpu: &Option<String>) -> RendererOptions {

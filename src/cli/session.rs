@@ -117,7 +117,10 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         size,
     };
     let t = std::time::Instant::now();
+    let spinner =
+        super::progress::Progress::new(0, &format!("replaying {}", a.session.display()), true);
     let outcome = replay(&mut client, &mut source, renderer.as_mut(), &opts)?;
+    drop(spinner);
     let wall = t.elapsed().as_secs_f64();
     if let Some(r) = &renderer {
         let v = r.validation_report();
