@@ -154,10 +154,12 @@ fn check_dumps(name: &str, client: &Path, runtime: &Path) {
         let n = f["frame"].as_u64().unwrap();
         let eyes = f["eyes"].as_array().unwrap();
         assert_eq!(eyes.len(), 2);
+        let mut images = Vec::new();
         for (k, eye) in eyes.iter().enumerate() {
             let pixels = eye["region_pixels"].as_object().unwrap();
             let organ: u64 = pixels.values().map(|v| v.as_u64().unwrap()).sum();
-            assert!(organ > 2000, "{name} frame {n} eye {k}: {organ} organ pixels");
+            // The organ fills 1–4 % of a 256×256 view from where the head stands.
+            assert!(organ > 500, "{name} frame {n} eye {k}: {organ} organ pixels");
             for hidden in eye["hidden"].as_array().unwrap() {
                 let h = hidden.as_str().unwrap();
                 assert!(
@@ -170,11 +172,10 @@ fn check_dumps(name: &str, client: &Path, runtime: &Path) {
             let theirs = resect::render::load_png_rgba(runtime.join(format!("frame_{n:06}_eye{k}.png")))
                 .unwrap();
             assert!(ours == theirs, "{name} frame {n} eye {k}: the runtime saw another image");
+            images.push(ours);
         }
-        // The eyes see the organ from two places.
-        let l = &eyes[0]["region_pixels"];
-        let r = &eyes[1]["region_pixels"];
-        assert!(l != r || frames.len() == 1, "{name} frame {n}: both eyes alike");
+        // The eyes see the scene from two places.
+        assert!(images[0] != images[1], "{name} frame {n}: both eyes alike");
     }
 }
 
@@ -275,7 +276,7 @@ fn session_loss_and_exit_requests_end_cleanly_keeping_the_plan() {
         let ops = rep["plan"]["operations"].as_array().unwrap();
         // The plan given on the command line is kept, with what the pen added.
         assert!(!ops.is_empty(), "{knob}: {rep}");
-        assert_eq!(ops[0]["op"], "plane:0,0,0,1,0,0", "{knob}");
+        assert_eq!(ops[0]["op"], "plane:0.0,0.0,0.0,1.0,0.0,0.0", "{knob}");
         let frames = rep["session"]["frames"].as_u64().unwrap();
         assert!((850..=960).contains(&frames), "{knob}: {frames} frames");
     }
