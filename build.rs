@@ -3,6 +3,12 @@
 //! A shader that does not parse or validate fails the build with naga's report, which
 //! names the file and line. Shaders are written for Vulkan's clip space (Y down, Z in
 //! [0, 1]), so naga's `ADJUST_COORDINATE_SPACE` Y flip is switched off.
+//!
+//! A shader with lines ending in `// multiview-only` or `// mono-only` is compiled
+//! twice: `NAME.spv` without the multiview-only lines (one view, as every device runs
+//! it) and `NAME_multiview.spv` without the mono-only lines (single-pass stereo with
+//! `@builtin(view_index)`, for devices with multiview). Dropped lines become empty,
+//! so naga's line numbers stay those of the file.
 
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
@@ -12,7 +18,7 @@ fn main() {
 
 #[cfg(feature = "gpu")]
 mod shaders {
-    use std::path::{Path, PathBuf};
+    use std::path::PathBuf;
 
     /// The package directory, read when the script runs: `env!` would bake in the
     /// directory the script was compiled in, and a target directory copied from
@@ -35,31 +41,72 @@ mod shaders {
         sources.sort();
         for path in sources {
             println!("cargo:rerun-if-changed={}", path.display());
-            let words = compile(&path);
-            let stem = path.file_stem().expect("a .wgsl file has a stem");
-            let target = out.join(stem).with_extension("spv");
-            let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
-            std::fs::write(&target, bytes)
-                .unwrap_or_else(|e| fail(&format!("cannot write {}: {e}", target.display())));
+            let shown = path
+                .strip_prefix(manifest_dir())
+                .unwrap_or(&path)
+                .display()
+                .to_string();
+            let source = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| fail(&format!("cannot read {shown}: {e}")));
+            let stem = path
+                .file_stem()
+                .expect("a .wgsl file has a stem")
+                .to_string_lossy();
+            let has_variants = source.lines().any(|l| marker(l).is_some());
+            let mut outputs = vec![(stem.to_string(), variant(&source, Variant::Mono))];
+            if has_variants {
+                let multiview = variant(&source, Variant::Multiview);
+                outputs.push((format!("{stem}_multiview"), multiview));
+            }
+            for (name, text) in outputs {
+                let words = compile(&text, &format!("{shown} ({name})"));
+                let target = out.join(name).with_extension("spv");
+                let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+                std::fs::write(&target, bytes)
+                    .unwrap_or_else(|e| fail(&format!("cannot write {}: {e}", target.display())));
+            }
         }
     }
 
-    fn compile(path: &Path) -> Vec<u32> {
-        let shown = path
-            .strip_prefix(manifest_dir())
-            .unwrap_or(path)
-            .display()
-            .to_string();
-        let source = std::fs::read_to_string(path)
-            .unwrap_or_else(|e| fail(&format!("cannot read {shown}: {e}")));
-        let module = naga::front::wgsl::parse_str(&source)
-            .unwrap_or_else(|e| fail(&e.emit_to_string_with_path(&source, &shown)));
+    #[derive(Clone, Copy, PartialEq, Eq)]
+    enum Variant {
+        Mono,
+        Multiview,
+    }
+
+    /// The variant a marked line belongs to alone.
+    fn marker(line: &str) -> Option<Variant> {
+        let line = line.trim_end();
+        if line.ends_with("// multiview-only") {
+            Some(Variant::Multiview)
+        } else if line.ends_with("// mono-only") {
+            Some(Variant::Mono)
+        } else {
+            None
+        }
+    }
+
+    /// `source` with the other variant's lines emptied (line numbers unchanged).
+    fn variant(source: &str, keep: Variant) -> String {
+        source
+            .lines()
+            .map(|line| match marker(line) {
+                Some(only) if only != keep => "",
+                _ => line,
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    fn compile(source: &str, shown: &str) -> Vec<u32> {
+        let module = naga::front::wgsl::parse_str(source)
+            .unwrap_or_else(|e| fail(&e.emit_to_string_with_path(source, shown)));
         let info = naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
             naga::valid::Capabilities::MULTIVIEW | naga::valid::Capabilities::IMMEDIATES,
         )
         .validate(&module)
-        .unwrap_or_else(|e| fail(&e.emit_to_string_with_path(&source, &shown)));
+        .unwrap_or_else(|e| fail(&e.emit_to_string_with_path(source, shown)));
         let mut options = naga::back::spv::Options {
             lang_version: (1, 3),
             ..Default::default()

@@ -5,6 +5,8 @@
 // clip volume, where they are clipped away before rasterisation.
 // Push constants are `var<immediate>` in naga 31 WGSL.
 // Clip space is Vulkan's: Y down, depth in [0, 1] (the build turns off naga's Y flip).
+// Compiled twice (build.rs): one view with the camera in push constants, and multiview
+// (single-pass stereo) where view k takes eye k's camera from the `views` uniform.
 
 const MODE_OPAQUE: u32 = 0u;
 const MODE_GHOST: u32 = 1u;
@@ -30,13 +32,31 @@ struct PushConstants {
     _pad1: u32,
 }
 
+// Both eyes' cameras for single-pass stereo (`StereoViewsGpu` in pipeline.rs).
+struct Views { // multiview-only
+    clip_from_world: array<mat4x4<f32>, 2>, // multiview-only
+    eye: array<vec4<f32>, 2>, // multiview-only
+} // multiview-only
+
 @group(0) @binding(0) var<storage, read> styles: array<Style>;
+@group(0) @binding(3) var<uniform> views: Views; // multiview-only
 var<immediate> pc: PushConstants;
+
+fn clip_from_world(view: u32) -> mat4x4<f32> {
+    return pc.clip_from_world; // mono-only
+    return views.clip_from_world[view]; // multiview-only
+}
+
+fn eye_position(view: u32) -> vec3<f32> {
+    return pc.eye.xyz; // mono-only
+    return views.eye[view].xyz; // multiview-only
+}
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) style_index: u32,
+    @builtin(view_index) view: u32, // multiview-only
 }
 
 struct VertexOut {
@@ -44,21 +64,26 @@ struct VertexOut {
     @location(0) world: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) @interpolate(flat) style: u32,
+    @location(3) @interpolate(flat) view: u32,
 }
 
 @vertex
 fn vs_main(v: VertexIn) -> VertexOut {
     var out: VertexOut;
+    let view = 0u; // mono-only
+    let view = v.view; // multiview-only
     let style = pc.style_base + v.style_index;
     out.style = style;
+    out.view = view;
     out.world = v.position;
     out.normal = v.normal;
     if styles[style].mode == pc.pass_mode {
         var p = v.position;
+        let eye = eye_position(view);
         if pc.pass_mode == MODE_GHOST {
-            p = pc.eye.xyz + (p - pc.eye.xyz) * (1.0 - pc.ghost_pull);
+            p = eye + (p - eye) * (1.0 - pc.ghost_pull);
         }
-        out.clip = pc.clip_from_world * vec4<f32>(p, 1.0);
+        out.clip = clip_from_world(view) * vec4<f32>(p, 1.0);
     } else {
         // Every vertex of the triangle lands on the same point outside the clip volume.
         out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
@@ -69,7 +94,7 @@ fn vs_main(v: VertexIn) -> VertexOut {
 // Two-sided headlight: Lambert term against the direction to the eye, plus ambient.
 fn shade(in: VertexOut) -> vec3<f32> {
     let base = styles[in.style].color.rgb;
-    let to_eye = normalize(pc.eye.xyz - in.world);
+    let to_eye = normalize(eye_position(in.view) - in.world);
     let len = length(in.normal);
     var lambert = 1.0;
     if len > 1e-12 {

@@ -81,9 +81,15 @@ fn external_array_images_get_one_eye_per_layer_and_stay_with_their_owner() {
     };
     let scene = side_by_side();
     let (_, views) = eyes(&scene);
+    // Twice: a multiview frame uses one frame slot, and each slot makes its style
+    // table on first use; after two frames the allocator's state is settled.
     let stereo = renderer
         .render_stereo_offscreen(&scene, views, W, H)
         .unwrap();
+    let again = renderer
+        .render_stereo_offscreen(&scene, views, W, H)
+        .unwrap();
+    assert_eq!(again, stereo);
     let before = renderer.memory_report();
     let images = ExternalTestImages::allocate(&renderer, 3, W, H, 2).unwrap();
     {
@@ -136,4 +142,143 @@ fn external_array_images_get_one_eye_per_layer_and_stay_with_their_owner() {
     let again = renderer.render_offscreen(&scene, W, H).unwrap();
     assert!(again.region_pixels(1) > 1000);
     assert_validation_clean(&renderer);
+}
+
+/// A UI panel (egui, one red button) facing +Z at the origin in front of a sphere, and
+/// the camera that fits it; `frame` 0 is egui's invisible sizing pass.
+fn panel_scene(ctx: &resect::render::egui::Context) -> Scene {
+    use resect::render::egui;
+    let (w, h) = (200.0, 140.0);
+    let input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(
+            egui::Pos2::ZERO,
+            egui::vec2(w, h),
+        )),
+        ..Default::default()
+    };
+    let output = ctx.run_ui(input, |ui| {
+        egui::Window::new("Tools")
+            .fixed_pos([8.0, 8.0])
+            .show(ui.ctx(), |ui| {
+                ui.add(egui::Button::new("CUT").fill(egui::Color32::from_rgb(230, 40, 30)));
+            });
+    });
+    let corners = resect::app::gizmo::panel_face(glam::Mat4::IDENTITY, 4.0);
+    Scene {
+        camera: Camera::fit([-0.6, -0.45, -0.4], [0.6, 0.45, 0.1]),
+        organ: sphere([0.0, 0.0, -0.3], 0.25, 1),
+        panel: Some(resect::render::PanelQuad {
+            corners,
+            pixels: (w as u32, h as u32),
+            ui: std::sync::Arc::new(resect::render::PanelUi::from_output(ctx, output)),
+        }),
+        ..Scene::default()
+    }
+}
+
+/// The cut phantom with every region opaque and no translucent gizmo.
+fn opaque(scene: &Scene) -> Scene {
+    use resect::render::DrawMode;
+    let mut scene = scene.clone();
+    for style in &mut scene.styles {
+        if let DrawMode::Ghost { .. } = style.mode {
+            style.mode = DrawMode::Opaque;
+        }
+    }
+    scene.extra.retain(|(_, color)| color[3] >= 1.0);
+    scene
+}
+
+/// Single-pass multiview stereo (one pass, view mask 0b11, 2-layer images) gives the
+/// frames of one pass per eye: offscreen and into external layers, for the cut phantom
+/// (opaque) and for a UI panel in front of a sphere. Translucent scenes (the phantom with
+/// a ghosted lobe and its plane gizmo) take one pass per eye (see `stereo_path`).
+#[test]
+fn multiview_frames_equal_one_pass_per_eye_frames() {
+    let Some(mut multiview) = renderer() else {
+        return;
+    };
+    let Some(mut two_pass) = renderer_with(resect::render::RendererOptions {
+        two_pass_stereo: true,
+        ..Default::default()
+    }) else {
+        return;
+    };
+    use resect::render::StereoPath;
+    assert!(
+        multiview.device_info().multiview,
+        "Vulkan 1.1+ devices have multiview"
+    );
+    let (ghosted, [_, inside]) = cut_phantom_scene(5_000);
+    let phantom = opaque(&ghosted);
+    assert_eq!(multiview.stereo_path(&phantom, 2), StereoPath::Multiview);
+    assert_eq!(
+        multiview.stereo_path(&ghosted, 2),
+        StereoPath::OnePassPerEye
+    );
+    assert_eq!(two_pass.stereo_path(&phantom, 2), StereoPath::OnePassPerEye);
+    let ctx = resect::render::egui::Context::default();
+    ctx.global_style_mut(|style| style.animation_time = 0.0);
+    let sizing_pass = panel_scene(&ctx);
+    let panel = panel_scene(&ctx);
+    let aspect = W as f32 / H as f32;
+    let scenes = [
+        ("sizing", &sizing_pass),
+        ("phantom", &phantom),
+        ("panel", &panel),
+        ("ghosted phantom", &ghosted),
+    ];
+    for (name, scene) in scenes {
+        let views = scene.camera.stereo(IPD, aspect);
+        let one = multiview
+            .render_stereo_offscreen(scene, views, W, H)
+            .unwrap();
+        let two = two_pass
+            .render_stereo_offscreen(scene, views, W, H)
+            .unwrap();
+        for eye in 0..2 {
+            let (a, b) = (&one[eye], &two[eye]);
+            assert_eq!(a.ids, b.ids, "{name}, eye {eye}: ids");
+            let (max, over) = image_difference(&a.rgba, &b.rgba, 0);
+            eprintln!("{name}, eye {eye}: colour differs by at most {max} in {over} px");
+            assert_eq!((max, over), (0, 0), "{name}, eye {eye}: colour");
+        }
+        assert_ne!(one[0].ids, one[1].ids, "{name}: the eyes differ");
+    }
+    let views = phantom.camera.stereo(IPD, aspect);
+    let expected = multiview
+        .render_stereo_offscreen(&phantom, views, W, H)
+        .unwrap();
+    assert!(expected.iter().all(|f| f.region_pixels(inside) > 500));
+    let panel_views = panel.camera.stereo(IPD, aspect);
+    let panel_frames = two_pass
+        .render_stereo_offscreen(&panel, panel_views, W, H)
+        .unwrap();
+    for frame in &panel_frames {
+        let red = frame
+            .rgba
+            .chunks_exact(4)
+            .filter(|p| p[0] > 180 && p[1] < 90)
+            .count();
+        assert!(red > 50, "the panel's button is drawn: {red} px");
+    }
+
+    // External layers: one multiview pass and two single-view passes put the same
+    // pixels into the same layers.
+    let [left_eye, right_eye] = views;
+    for renderer in [&mut multiview, &mut two_pass] {
+        let images = ExternalTestImages::allocate(renderer, 1, W, H, 2).unwrap();
+        {
+            let target = images.target(renderer).unwrap();
+            renderer
+                .render_external(&phantom, &target, 0, &[left_eye, right_eye])
+                .unwrap();
+        }
+        for layer in 0..2u32 {
+            let pixels = images.read_layer(renderer, 0, layer).unwrap();
+            assert_eq!(pixels, expected[layer as usize].rgba, "layer {layer}");
+        }
+        images.destroy(renderer);
+        assert_validation_clean(renderer);
+    }
 }

@@ -112,6 +112,9 @@ pub struct RendererOptions {
     pub validation: Validation,
     /// Path of the Vulkan loader library; `None` uses the system's `libvulkan.so.1`.
     pub vulkan_library: Option<std::path::PathBuf>,
+    /// Draw stereo one pass per eye even where single-pass multiview is available (for
+    /// comparing the two paths, or to work around a driver).
+    pub two_pass_stereo: bool,
 }
 
 /// Messages the validation layer reported since the device was created.

@@ -6,10 +6,14 @@
 //! them ([`Renderer::render_external`](super::Renderer::render_external)). The owner
 //! frees them, after the GPU is done (e.g. after `Renderer::wait_idle`).
 //!
-//! Stereo uses one array layer per eye. Each layer is drawn in its own pass through
-//! the single-view pipelines and blitted into its layer; multiview (view mask 0b11)
-//! would draw both in one pass but needs a second set of pipelines and 2-layer
-//! intermediate images, which is not done yet.
+//! Stereo uses one array layer per eye. On a device with multiview, a 2-layer target is
+//! drawn in one pass with view mask 0b11 into 2-layer intermediate images (ids, opaque,
+//! panel quad; the OIT ghost and composite passes exist for multiview too), and both
+//! layers are blitted at once;
+//! otherwise, for scenes with translucent surfaces (see [`stereo_path`]), or with
+//! [`RendererOptions::two_pass_stereo`](super::RendererOptions), each layer is drawn in
+//! its own pass through the single-view pipelines and blitted
+//! into its layer ([`stereo_path`]).
 
 use std::marker::PhantomData;
 
@@ -18,6 +22,35 @@ use ash::vk::{self, Handle};
 use super::buffers::GpuBuffer;
 use super::target::layer_copy;
 use super::{raw_image_barrier, RenderError, Renderer, VkResultExt};
+
+/// How a stereo frame is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StereoPath {
+    /// Both eyes in one pass (view mask 0b11) into 2-layer images.
+    Multiview,
+    /// One pass per eye (layer) through the single-view pipelines.
+    OnePassPerEye,
+}
+
+/// The path for `layers` views: multiview when the device offers it, there are exactly
+/// two layers, two passes are not forced and the scene has nothing translucent.
+///
+/// Translucent scenes (ghosts, x-ray) go one pass per eye for now: on lavapipe the
+/// multiview OIT passes accumulate about one translucent layer more than the per-eye
+/// passes do (found by `multiview_frames_equal_one_pass_per_eye_frames`, not explained
+/// yet), while opaque surfaces, ids and the panel come out bit-identical.
+pub fn stereo_path(
+    multiview: bool,
+    layers: u32,
+    forced_two_pass: bool,
+    translucent: bool,
+) -> StereoPath {
+    if multiview && layers == 2 && !forced_two_pass && !translucent {
+        StereoPath::Multiview
+    } else {
+        StereoPath::OnePassPerEye
+    }
+}
 
 /// Images of one size, format and layer count that the renderer draws into but does not
 /// own. They must be 2D, one mip level, single-sampled, created with
@@ -331,7 +364,7 @@ impl ExternalTestImages {
                     cmd,
                     &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
                 );
-                let region = layer_copy(self.width, self.height, layer);
+                let region = layer_copy(self.width, self.height, layer, 0);
                 device.cmd_copy_image_to_buffer(
                     cmd,
                     image,
@@ -390,6 +423,32 @@ impl ExternalTestImages {
                 device.destroy_image(image, None);
                 device.free_memory(memory, None);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{stereo_path, StereoPath};
+
+    #[test]
+    fn multiview_only_for_two_layers_on_a_multiview_device_unless_forced() {
+        use StereoPath::{Multiview, OnePassPerEye};
+        let cases = [
+            ((true, 2, false, false), Multiview),
+            ((true, 2, true, false), OnePassPerEye),
+            ((true, 2, false, true), OnePassPerEye),
+            ((false, 2, false, false), OnePassPerEye),
+            ((true, 1, false, false), OnePassPerEye),
+            ((true, 3, false, false), OnePassPerEye),
+            ((false, 1, true, true), OnePassPerEye),
+        ];
+        for ((multiview, layers, forced, translucent), expected) in cases {
+            assert_eq!(
+                stereo_path(multiview, layers, forced, translucent),
+                expected,
+                "multiview {multiview}, {layers} layers, forced {forced}, translucent {translucent}"
+            );
         }
     }
 }

@@ -44,7 +44,7 @@ pub use device::{
 };
 /// The egui version panels are drawn with (egui-ash-renderer pins it).
 pub use egui;
-pub use external::{ExternalTarget, ExternalTestImages};
+pub use external::{stereo_path, ExternalTarget, ExternalTestImages, StereoPath};
 pub use scene::{
     decode_region_id, encode_region_id, Camera, CameraError, DrawMode, EyeView, PanelQuad, PanelUi,
     RegionStyle, Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, ID_XRAY,
@@ -58,11 +58,12 @@ pub use winit;
 
 use buffers::{as_bytes, GpuBuffer, MeshCache};
 use device::{Gpu, OwnVulkan};
-use panel::{PanelPass, PanelPush};
+use panel::{PanelDraw, PanelPass, PanelPush, PanelStereoPush};
 use pipeline::{
-    Pipelines, PushConstants, StyleGpu, MODE_HIDDEN, PASS_GHOST, PASS_OPAQUE, PASS_XRAY,
+    PipelineSet, Pipelines, PushConstants, StereoViewsGpu, StyleGpu, MODE_HIDDEN, PASS_GHOST,
+    PASS_OPAQUE, PASS_XRAY, STEREO_VIEW_MASK,
 };
-use target::{layer_copy, subresource, Image, Target};
+use target::{all_layers, layer_copy, subresource, Image, Target};
 
 /// Clear colour of the background (linear RGBA).
 pub const BACKGROUND_COLOR: [f32; 4] = [0.08, 0.09, 0.11, 1.0];
@@ -349,6 +350,8 @@ struct FrameSlot {
     /// Serial of the last frame submitted from this slot (0: none).
     serial: u64,
     styles: Option<GpuBuffer>,
+    /// Both eyes' cameras for multiview frames (uniform, binding 3).
+    views: Option<GpuBuffer>,
     set: vk::DescriptorSet,
 }
 
@@ -373,6 +376,8 @@ pub struct Renderer {
     cpu_clock_start: f64,
     /// Panel frames that had to wait for every frame in flight.
     panel_waits: u64,
+    /// [`RendererOptions::two_pass_stereo`].
+    two_pass_stereo: bool,
     // Dropped last: everything above is destroyed in Renderer::drop first.
     gpu: Gpu,
 }
@@ -388,6 +393,7 @@ pub(crate) enum Output {
     },
     /// Blitted into one array layer of an external image, left in
     /// `COLOR_ATTACHMENT_OPTIMAL`.
+    /// (Every layer of a stereo target, from `layer` on.)
     Layer {
         image: vk::Image,
         layer: u32,
@@ -406,8 +412,10 @@ pub(crate) struct FramePlan {
     has_opaque: bool,
     has_ghost: bool,
     has_xray: bool,
+    /// 0 for one view, [`STEREO_VIEW_MASK`] for both eyes in one pass.
+    view_mask: u32,
     /// The panel quad's push constants and the UI to draw into its image.
-    panel: Option<(PanelPush, std::sync::Arc<PanelUi>)>,
+    panel: Option<(PanelDraw, std::sync::Arc<PanelUi>)>,
 }
 
 /// One mesh to draw in a frame.
@@ -434,7 +442,8 @@ impl Renderer {
         options: RendererOptions,
         creator: &mut dyn VulkanCreator,
     ) -> Result<Renderer, RenderError> {
-        Renderer::with_gpu(Gpu::new(&options, &[], false, creator)?)
+        let gpu = Gpu::new(&options, &[], false, creator)?;
+        Renderer::with_gpu(gpu, &options)
     }
 
     /// Like [`Renderer::new`], adding instance extensions (window surfaces) and, with
@@ -448,11 +457,11 @@ impl Renderer {
         let gpu = Gpu::new(options, instance_extensions, swapchain, &mut own)
             // The creator's own error says more than its text does.
             .map_err(|e| own.error.take().unwrap_or(e))?;
-        Renderer::with_gpu(gpu)
+        Renderer::with_gpu(gpu, options)
     }
 
     /// Creates the pipelines and per-frame objects on `gpu`.
-    fn with_gpu(gpu: Gpu) -> Result<Renderer, RenderError> {
+    fn with_gpu(gpu: Gpu, options: &RendererOptions) -> Result<Renderer, RenderError> {
         let samples = gpu.msaa_samples(pipeline::COLOR_FORMAT)
             & gpu.msaa_samples(pipeline::ACCUM_FORMAT)
             & gpu.msaa_samples(pipeline::REVEAL_FORMAT);
@@ -471,6 +480,10 @@ impl Renderer {
             vk::DescriptorPoolSize {
                 ty: vk::DescriptorType::SAMPLED_IMAGE,
                 descriptor_count: 2 * FRAMES_IN_FLIGHT as u32,
+            },
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::UNIFORM_BUFFER,
+                descriptor_count: FRAMES_IN_FLIGHT as u32,
             },
         ];
         let pool_info = vk::DescriptorPoolCreateInfo::default()
@@ -491,6 +504,7 @@ impl Renderer {
             cpu: FrameCpuTimes::default(),
             cpu_clock_start: 0.0,
             panel_waits: 0,
+            two_pass_stereo: options.two_pass_stereo,
             gpu,
         };
         // On error, Drop destroys whatever was made so far.
@@ -515,6 +529,7 @@ impl Renderer {
             fence: vk::Fence::null(),
             serial: 0,
             styles: None,
+            views: None,
             set: vk::DescriptorSet::null(),
         };
         let result = (|| {
@@ -535,6 +550,14 @@ impl Renderer {
             // SAFETY: the pool was sized for one set per slot.
             slot.set = unsafe { device.allocate_descriptor_sets(&set_info) }
                 .vk("vkAllocateDescriptorSets")?[0];
+            slot.views = Some(GpuBuffer::new(
+                device,
+                &mut self.gpu.allocator,
+                "stereo-views",
+                std::mem::size_of::<StereoViewsGpu>() as u64,
+                vk::BufferUsageFlags::UNIFORM_BUFFER,
+                MemoryLocation::CpuToGpu,
+            )?);
             Ok(())
         })();
         match result {
@@ -620,17 +643,31 @@ impl Renderer {
         height: u32,
         view: &EyeView,
     ) -> Result<Frame, RenderError> {
+        let mut frames = self.render_views_offscreen(scene, width, height, &[*view])?;
+        Ok(frames.remove(0))
+    }
+
+    /// Draws `scene` once per view (two views: both eyes in one multiview pass, one
+    /// layer each) and reads every layer back.
+    fn render_views_offscreen(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        views: &[EyeView],
+    ) -> Result<Vec<Frame>, RenderError> {
         // The memory estimate reads the system's figures: only for a new target size.
+        let layers = views.len() as u32;
         let same_size = self
             .target
             .as_ref()
-            .is_some_and(|t| (t.width, t.height) == (width, height));
+            .is_some_and(|t| (t.width, t.height, t.layers) == (width, height, layers));
         if same_size {
             self.check_size(width, height)?;
         } else {
-            self.check_offscreen_size(width, height)?;
+            self.check_frame_memory(width, height, layers)?;
         }
-        let plan = self.prepare_frame_view(scene, width, height, view)?;
+        let plan = self.prepare_frame_view(scene, width, height, views)?;
         let slot_index = self.record_submit(plan, &Output::Readback)?;
         self.wait_slot(slot_index)?;
         Ok(self.read_back())
@@ -650,9 +687,11 @@ impl Renderer {
     /// Draws `scene` once per eye (`views[0]` left, `views[1]` right; `scene.camera` is
     /// not used) into `width`×`height` images and reads both back, ids included.
     ///
-    /// Stereo is drawn as two passes through the single-view pipelines, one per eye,
-    /// exactly like two [`Renderer::render_offscreen`] calls with those views: the
-    /// frames are what [`Renderer::render_external`] puts into layers 0 and 1.
+    /// On a device with multiview both eyes are drawn in one pass into 2-layer images;
+    /// otherwise (or with [`RendererOptions::two_pass_stereo`]) as two passes through
+    /// the single-view pipelines, exactly like two [`Renderer::render_offscreen`] calls
+    /// with those views ([`Renderer::stereo_path`]). The frames are what
+    /// [`Renderer::render_external`] puts into layers 0 and 1.
     pub fn render_stereo_offscreen(
         &mut self,
         scene: &Scene,
@@ -660,17 +699,44 @@ impl Renderer {
         width: u32,
         height: u32,
     ) -> Result<[Frame; 2], RenderError> {
-        Ok([
-            self.render_view_offscreen(scene, width, height, &views[0])?,
-            self.render_view_offscreen(scene, width, height, &views[1])?,
-        ])
+        match self.stereo_path(scene, 2) {
+            StereoPath::Multiview => {
+                let mut frames = self.render_views_offscreen(scene, width, height, &views)?;
+                let right = frames.pop().expect("two layers read back");
+                let left = frames.pop().expect("two layers read back");
+                Ok([left, right])
+            }
+            StereoPath::OnePassPerEye => Ok([
+                self.render_view_offscreen(scene, width, height, &views[0])?,
+                self.render_view_offscreen(scene, width, height, &views[1])?,
+            ]),
+        }
+    }
+
+    /// How `scene` with `layers` views is drawn on this renderer ([`stereo_path`] of
+    /// the device's multiview, [`RendererOptions::two_pass_stereo`] and whether the
+    /// scene has translucent surfaces).
+    pub fn stereo_path(&self, scene: &Scene, layers: u32) -> StereoPath {
+        let translucent = !scene.xray.is_empty()
+            || scene.extra.iter().any(|(_, color)| color[3] < 1.0)
+            || scene.styles.iter().any(|s| match s.mode {
+                DrawMode::Ghost { .. } => true,
+                DrawMode::Opaque | DrawMode::Hidden => false,
+            });
+        stereo_path(
+            self.gpu.info.multiview,
+            layers,
+            self.two_pass_stereo,
+            translucent,
+        )
     }
 
     /// Draws `scene` into image `image_index` of `target` (images the renderer did not
     /// allocate, e.g. an OpenXR swapchain's), layer `k` seen through `views[k]`. One
     /// view per array layer is required.
     ///
-    /// Each layer is drawn in its own pass and blitted into its layer; the image is
+    /// Two layers on a device with multiview are drawn in one pass ([`stereo_path`]),
+    /// otherwise each layer in its own pass; each is blitted into its layer, the image
     /// left in `COLOR_ATTACHMENT_OPTIMAL` (what OpenXR expects at release) and the
     /// previous contents of the drawn layers are discarded. The work is submitted to
     /// the renderer's queue; this returns without waiting for it (a later submit on
@@ -703,12 +769,19 @@ impl Renderer {
         }
         let (width, height) = (target.width, target.height);
         self.check_size(width, height)?;
-        for (layer, view) in views.iter().enumerate() {
-            let plan = self.prepare_frame_view(scene, width, height, view)?;
+        let extent = vk::Extent2D { width, height };
+        let passes: Vec<(u32, &[EyeView])> = match self.stereo_path(scene, target.layers) {
+            StereoPath::Multiview => vec![(0, views)],
+            StereoPath::OnePassPerEye => (0..views.len())
+                .map(|k| (k as u32, &views[k..k + 1]))
+                .collect(),
+        };
+        for (layer, pass_views) in passes {
+            let plan = self.prepare_frame_view(scene, width, height, pass_views)?;
             let output = Output::Layer {
                 image,
-                layer: layer as u32,
-                extent: vk::Extent2D { width, height },
+                layer,
+                extent,
             };
             self.record_submit(plan, &output)?;
         }
@@ -736,8 +809,14 @@ impl Renderer {
     /// CPU device the system memory available now). The other half is left to the
     /// meshes, the driver and everything else running.
     pub fn check_offscreen_size(&self, width: u32, height: u32) -> Result<(), RenderError> {
+        self.check_frame_memory(width, height, 1)
+    }
+
+    /// [`Renderer::check_offscreen_size`] for a target of `layers` layers.
+    fn check_frame_memory(&self, width: u32, height: u32, layers: u32) -> Result<(), RenderError> {
         self.check_size(width, height)?;
-        let needed = target::estimated_bytes(width, height, self.pipelines.samples.as_raw());
+        let samples = self.pipelines.samples.as_raw();
+        let needed = target::estimated_bytes(width, height, samples) * u64::from(layers);
         let (total, memory) = self.gpu.frame_memory();
         let allowed = total / 2;
         if needed > allowed {
@@ -754,18 +833,19 @@ impl Renderer {
     }
 
     /// Waits for the next slot, (re)creates the target, uploads meshes and styles; the
-    /// frame is seen through `view` (not `scene.camera`).
-    fn prepare_frame_view(
+    /// frame is seen through `views` (not `scene.camera`): one view, or two drawn in one
+    /// multiview pass into a 2-layer target (the device must have multiview).
+    pub(crate) fn prepare_frame_view(
         &mut self,
         scene: &Scene,
         width: u32,
         height: u32,
-        view: &EyeView,
+        views: &[EyeView],
     ) -> Result<FramePlan, RenderError> {
         let start = std::time::Instant::now();
         self.cpu = FrameCpuTimes::default();
         self.cpu_clock_start = thread_cpu_ms();
-        let plan = self.prepare_frame_inner(scene, width, height, view);
+        let plan = self.prepare_frame_inner(scene, (width, height), views);
         self.cpu.prepare_ms = ms_since(start) - self.cpu.wait_ms;
         plan
     }
@@ -773,18 +853,26 @@ impl Renderer {
     fn prepare_frame_inner(
         &mut self,
         scene: &Scene,
-        width: u32,
-        height: u32,
-        view: &EyeView,
+        (width, height): (u32, u32),
+        views: &[EyeView],
     ) -> Result<FramePlan, RenderError> {
+        let (view, stereo) = match views {
+            [view] => (view, None),
+            [left, right] => (left, Some([left, right])),
+            _ => unreachable!("callers pass one view or two (one per layer)"),
+        };
+        let layers = views.len() as u32;
         let serial = self.serial + 1;
         let slot_index = (serial % FRAMES_IN_FLIGHT as u64) as usize;
         self.wait_slot(slot_index)?;
+        if stereo.is_some() {
+            self.pipelines.ensure_multiview(&self.gpu.device)?;
+        }
 
         if self
             .target
             .as_ref()
-            .is_none_or(|t| t.width != width || t.height != height)
+            .is_none_or(|t| (t.width, t.height, t.layers) != (width, height, layers))
         {
             // A size change is rare: wait for all frames instead of double-buffering
             // the targets.
@@ -795,8 +883,7 @@ impl Renderer {
             let target = Target::new(
                 &self.gpu.device,
                 &mut self.gpu.allocator,
-                width,
-                height,
+                (width, height, layers),
                 self.pipelines.samples,
             )?;
             self.target = Some(target);
@@ -806,17 +893,20 @@ impl Renderer {
         let panel = match &scene.panel {
             Some(quad) => {
                 self.prepare_panel(quad)?;
-                let c = quad.corners;
-                let push = PanelPush {
-                    clip_from_world,
-                    corners: c.map(|p| [p[0], p[1], p[2], 1.0]),
-                };
-                Some((push, quad.ui.clone()))
+                Some((panel_draw(quad, view, stereo), quad.ui.clone()))
             }
             None => None,
         };
         let (items, styles) = self.prepare_scene(scene, serial)?;
         self.write_styles(slot_index, &styles)?;
+        let eyes = stereo.unwrap_or([view, view]);
+        let stereo_views = StereoViewsGpu {
+            clip_from_world: eyes.map(|v| v.clip_from_world.to_cols_array_2d()),
+            eye: eyes.map(|v| v.eye.extend(1.0).into()),
+        };
+        let slot = &mut self.slots[slot_index];
+        let buffer = slot.views.as_mut().expect("every slot has a views buffer");
+        buffer.write(as_bytes(std::slice::from_ref(&stereo_views)));
         let push = PushConstants {
             clip_from_world,
             eye: view.eye.extend(1.0).into(),
@@ -836,6 +926,11 @@ impl Renderer {
                 .iter()
                 .any(|s| s.mode == PASS_GHOST || s.mode == PASS_XRAY),
             has_xray: styles.iter().any(|s| s.mode == PASS_XRAY),
+            view_mask: if stereo.is_some() {
+                STEREO_VIEW_MASK
+            } else {
+                0
+            },
             panel,
         })
     }
@@ -1012,6 +1107,12 @@ impl Renderer {
             image_view: target.reveal.view,
             image_layout: vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
         }];
+        let views = slot.views.as_ref().expect("every slot has a views buffer");
+        let views_info = [vk::DescriptorBufferInfo {
+            buffer: views.buffer,
+            offset: 0,
+            range: vk::WHOLE_SIZE,
+        }];
         let writes = [
             vk::WriteDescriptorSet::default()
                 .dst_set(slot.set)
@@ -1028,6 +1129,11 @@ impl Renderer {
                 .dst_binding(2)
                 .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
                 .image_info(&reveal_info),
+            vk::WriteDescriptorSet::default()
+                .dst_set(slot.set)
+                .dst_binding(3)
+                .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
+                .buffer_info(&views_info),
         ];
         // SAFETY: the slot's fence was waited, so no pending command buffer uses the
         // set; the buffer and views are live.
@@ -1050,8 +1156,16 @@ impl Renderer {
             has_opaque,
             has_ghost,
             has_xray,
+            view_mask,
             ..
         } = *plan;
+        let set: PipelineSet = if view_mask == 0 {
+            self.pipelines.mono
+        } else {
+            self.pipelines
+                .multiview
+                .expect("prepare_frame made the multiview pipelines")
+        };
         let device = &self.gpu.device;
         let slot = &self.slots[slot_index];
         let target = self.target.as_ref().expect("target exists while recording");
@@ -1205,14 +1319,15 @@ impl Renderer {
                 &vk::RenderingInfo::default()
                     .render_area(area)
                     .layer_count(1)
+                    .view_mask(view_mask)
                     .color_attachments(&id_color)
                     .depth_attachment(&id_depth),
             );
             if has_opaque {
-                draw_items(self.pipelines.id, PASS_OPAQUE);
+                draw_items(set.id, PASS_OPAQUE);
             }
             if has_xray {
-                draw_items(self.pipelines.xray_id, PASS_XRAY);
+                draw_items(set.xray_id, PASS_XRAY);
             }
             device.cmd_end_rendering(cmd);
 
@@ -1245,14 +1360,15 @@ impl Renderer {
                 &vk::RenderingInfo::default()
                     .render_area(area)
                     .layer_count(1)
+                    .view_mask(view_mask)
                     .color_attachments(&lit_color)
                     .depth_attachment(&lit_depth),
             );
             if has_opaque {
-                draw_items(self.pipelines.opaque, PASS_OPAQUE);
+                draw_items(set.opaque, PASS_OPAQUE);
             }
-            if let (Some((push, _)), Some(pass)) = (&plan.panel, &self.panel) {
-                pass.record_quad(device, cmd, push);
+            if let (Some((draw, _)), Some(pass)) = (&plan.panel, &self.panel) {
+                pass.record_quad(device, cmd, draw);
             }
             device.cmd_end_rendering(cmd);
 
@@ -1313,12 +1429,13 @@ impl Renderer {
                     &vk::RenderingInfo::default()
                         .render_area(area)
                         .layer_count(1)
+                        .view_mask(view_mask)
                         .color_attachments(&oit_colors)
                         .depth_attachment(&oit_depth),
                 );
-                draw_items(self.pipelines.ghost, PASS_GHOST);
+                draw_items(set.ghost, PASS_GHOST);
                 if has_xray {
-                    draw_items(self.pipelines.xray, PASS_XRAY);
+                    draw_items(set.xray, PASS_XRAY);
                 }
                 device.cmd_end_rendering(cmd);
 
@@ -1378,13 +1495,10 @@ impl Renderer {
                     &vk::RenderingInfo::default()
                         .render_area(area)
                         .layer_count(1)
+                        .view_mask(view_mask)
                         .color_attachments(&composite_color),
                 );
-                device.cmd_bind_pipeline(
-                    cmd,
-                    vk::PipelineBindPoint::GRAPHICS,
-                    self.pipelines.composite,
-                );
+                device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, set.composite);
                 device.cmd_bind_descriptor_sets(
                     cmd,
                     vk::PipelineBindPoint::GRAPHICS,
@@ -1463,7 +1577,11 @@ impl Renderer {
                 cmd,
                 &vk::DependencyInfo::default().image_memory_barriers(&to_copy),
             );
-            let region = layer_copy(target.width, target.height, 0);
+            // Layer after layer, each 4 bytes per pixel (RGBA8 and R32_UINT alike).
+            let layer_bytes = u64::from(target.width) * u64::from(target.height) * 4;
+            let regions: Vec<vk::BufferImageCopy> = (0..target.layers)
+                .map(|l| layer_copy(target.width, target.height, l, u64::from(l) * layer_bytes))
+                .collect();
             let readbacks = [
                 (&target.color, target.color_readback.as_ref()),
                 (&target.ids, target.id_readback.as_ref()),
@@ -1476,7 +1594,7 @@ impl Renderer {
                     image.image,
                     vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                     buffer.buffer,
-                    &[region],
+                    &regions,
                 );
                 host_barriers.push(
                     vk::BufferMemoryBarrier2::default()
@@ -1498,14 +1616,15 @@ impl Renderer {
         }
     }
 
-    /// Blits the final colour into array layer `dst.1` of image `dst.0` (a swapchain
-    /// or external image) and leaves it in `final_layout` (`PRESENT_SRC_KHR` or
-    /// `COLOR_ATTACHMENT_OPTIMAL`). The layer's previous contents are discarded.
+    /// Blits the final colour's layers (one, or both eyes of a stereo target) into array
+    /// layers `dst.1..` of image `dst.0` (a swapchain or external image) and leaves them
+    /// in `final_layout` (`PRESENT_SRC_KHR` or `COLOR_ATTACHMENT_OPTIMAL`). The layers'
+    /// previous contents are discarded.
     ///
     /// # Safety
     /// `cmd` is recording; `target.color` is in `COLOR_ATTACHMENT_OPTIMAL` with its last
     /// writes in colour-attachment output; the image supports `TRANSFER_DST` and
-    /// blitting into its format, has `extent` and the layer, and is waited for (a
+    /// blitting into its format, has `extent` and the layers, and is waited for (a
     /// swapchain's acquire semaphore) at the `BLIT` stage or earlier.
     unsafe fn record_blit(
         &self,
@@ -1521,6 +1640,7 @@ impl Renderer {
         let blit_stage = vk::PipelineStageFlags2::BLIT;
         let range = vk::ImageSubresourceRange {
             base_array_layer: layer,
+            layer_count: target.layers,
             ..subresource(color)
         };
         let swap_barrier = |src, dst, old, new| {
@@ -1561,7 +1681,7 @@ impl Renderer {
             aspect_mask: color,
             mip_level: 0,
             base_array_layer: 0,
-            layer_count: 1,
+            layer_count: target.layers,
         };
         let dst_layers = vk::ImageSubresourceLayers {
             base_array_layer: layer,
@@ -1673,41 +1793,63 @@ impl Renderer {
         self.cpu
     }
 
-    fn read_back(&mut self) -> Frame {
+    /// The read-back frames, one per target layer.
+    fn read_back(&mut self) -> Vec<Frame> {
         let start = std::time::Instant::now();
-        let frame = self.read_back_inner();
+        let frames = self.read_back_inner();
         self.cpu.readback_ms = ms_since(start);
-        frame
+        frames
     }
 
-    fn read_back_inner(&self) -> Frame {
+    fn read_back_inner(&self) -> Vec<Frame> {
         let target = self.target.as_ref().expect("target exists after a frame");
+        let layer_bytes = target.width as usize * target.height as usize * 4;
         let rgba = target
             .color_readback
             .as_ref()
             .expect("read-back buffer exists")
-            .read()
-            .to_vec();
+            .read();
         let id_bytes = target
             .id_readback
             .as_ref()
             .expect("read-back buffer exists")
             .read();
-        let ids = id_bytes
-            .chunks_exact(4)
-            .map(|b| u32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
-            .collect();
-        Frame {
-            width: target.width,
-            height: target.height,
-            rgba,
-            ids,
-        }
+        rgba.chunks_exact(layer_bytes)
+            .zip(id_bytes.chunks_exact(layer_bytes))
+            .map(|(rgba, ids)| Frame {
+                width: target.width,
+                height: target.height,
+                rgba: rgba.to_vec(),
+                ids: ids
+                    .chunks_exact(4)
+                    .map(|b| u32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
+                    .collect(),
+            })
+            .collect()
     }
 }
 
 fn ms_since(start: std::time::Instant) -> f64 {
     start.elapsed().as_secs_f64() * 1e3
+}
+
+/// The panel quad's push constants: world corners and the camera for one view; for
+/// both eyes in one pass, each eye's clip-space corners.
+fn panel_draw(quad: &PanelQuad, view: &EyeView, stereo: Option<[&EyeView; 2]>) -> PanelDraw {
+    let world = quad.corners.map(|p| glam::Vec4::new(p[0], p[1], p[2], 1.0));
+    match stereo {
+        None => PanelDraw::Mono(PanelPush {
+            clip_from_world: view.clip_from_world.to_cols_array_2d(),
+            corners: world.map(Into::into),
+        }),
+        Some([left, right]) => {
+            let clip = |eye: &EyeView| world.map(|p| (eye.clip_from_world * p).into());
+            PanelDraw::Stereo(PanelStereoPush {
+                left: clip(left),
+                right: clip(right),
+            })
+        }
+    }
 }
 
 fn style_gpu(color: [f32; 4], mode: DrawMode, id_value: u32) -> StyleGpu {
@@ -1732,7 +1874,7 @@ fn image_barrier<'a>(
     old: vk::ImageLayout,
     new: vk::ImageLayout,
 ) -> vk::ImageMemoryBarrier2<'a> {
-    raw_image_barrier(image.image, subresource(aspect), src, dst, old, new)
+    raw_image_barrier(image.image, all_layers(aspect), src, dst, old, new)
 }
 
 /// A layout transition of `range` of any image (also ones the renderer does not own).
@@ -1805,7 +1947,10 @@ fn destroy_slot(gpu: &mut Gpu, mut slot: FrameSlot) {
         gpu.device.destroy_fence(slot.fence, None);
         gpu.device.destroy_command_pool(slot.pool, None);
     }
-    if let Some(buffer) = slot.styles.take() {
+    for buffer in [slot.styles.take(), slot.views.take()]
+        .into_iter()
+        .flatten()
+    {
         buffer.destroy(&gpu.device, &mut gpu.allocator);
     }
 }

@@ -20,6 +20,7 @@ use std::sync::{Arc, Mutex};
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 
+use super::buffers::as_bytes;
 use super::device::Gpu;
 use super::pipeline::{self, PipelineDesc, COLOR_FORMAT, WRITE_ALL};
 use super::target::Image;
@@ -30,6 +31,8 @@ use super::{image_barrier, PanelUi, RenderError, VkResultExt, PANEL_BACKGROUND};
 pub(crate) const PANEL_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
 
 static PANEL_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/panel.spv"));
+static PANEL_MULTIVIEW_SPV: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/panel_multiview.spv"));
 
 /// Push constants of `shaders/panel.wgsl` (128 bytes, the guaranteed minimum).
 #[repr(C)]
@@ -37,6 +40,22 @@ static PANEL_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/panel.spv"))
 pub(crate) struct PanelPush {
     pub clip_from_world: [[f32; 4]; 4],
     pub corners: [[f32; 4]; 4],
+}
+
+/// Push constants of the multiview `shaders/panel.wgsl`: each eye's corners already in
+/// its clip space (128 bytes too).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PanelStereoPush {
+    pub left: [[f32; 4]; 4],
+    pub right: [[f32; 4]; 4],
+}
+
+/// How a frame draws the panel quad: one view, or both eyes in one multiview pass.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum PanelDraw {
+    Mono(PanelPush),
+    Stereo(PanelStereoPush),
 }
 
 fn egui_error(what: &str, e: egui_ash_renderer::RendererError) -> RenderError {
@@ -56,6 +75,8 @@ pub(crate) struct PanelPass {
     set_layout: vk::DescriptorSetLayout,
     layout: vk::PipelineLayout,
     pipeline: vk::Pipeline,
+    /// The quad for single-pass stereo (view mask 0b11), on devices with multiview.
+    pipeline_multiview: vk::Pipeline,
     descriptor_pool: vk::DescriptorPool,
     set: vk::DescriptorSet,
     /// Textures egui asked to free after a frame that may still be in flight.
@@ -77,6 +98,7 @@ impl PanelPass {
             set_layout: vk::DescriptorSetLayout::null(),
             layout: vk::PipelineLayout::null(),
             pipeline: vk::Pipeline::null(),
+            pipeline_multiview: vk::Pipeline::null(),
             descriptor_pool: vk::DescriptorPool::null(),
             set: vk::DescriptorSet::null(),
             pending_free: Vec::new(),
@@ -161,24 +183,12 @@ impl PanelPass {
         self.set = unsafe { device.allocate_descriptor_sets(&set_info) }
             .vk("vkAllocateDescriptorSets")?[0];
 
-        let module = pipeline::shader_module(device, PANEL_SPV)?;
-        let no_blend = vk::PipelineColorBlendAttachmentState::default().color_write_mask(WRITE_ALL);
-        let built = pipeline::build(
-            device,
-            self.layout,
-            &PipelineDesc {
-                vs: (module, c"vs_panel"),
-                fs: (module, c"fs_panel"),
-                vertex_input: false,
-                color_formats: &[COLOR_FORMAT],
-                blends: &[no_blend],
-                depth: Some((true, vk::CompareOp::LESS)),
-                samples,
-            },
-        );
-        // SAFETY: the pipeline keeps no reference to its module after creation.
-        unsafe { device.destroy_shader_module(module, None) };
-        self.pipeline = built?;
+        self.pipeline = self.quad_pipeline(device, samples, PANEL_SPV, 0)?;
+        if gpu.info.multiview {
+            let mask = pipeline::STEREO_VIEW_MASK;
+            self.pipeline_multiview =
+                self.quad_pipeline(device, samples, PANEL_MULTIVIEW_SPV, mask)?;
+        }
 
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: gpu.instance.clone(),
@@ -215,6 +225,35 @@ impl PanelPass {
         Ok(())
     }
 
+    /// The quad pipeline from `spv` for `view_mask`, matching the opaque pass.
+    fn quad_pipeline(
+        &self,
+        device: &ash::Device,
+        samples: vk::SampleCountFlags,
+        spv: &[u8],
+        view_mask: u32,
+    ) -> Result<vk::Pipeline, RenderError> {
+        let module = pipeline::shader_module(device, spv)?;
+        let no_blend = vk::PipelineColorBlendAttachmentState::default().color_write_mask(WRITE_ALL);
+        let built = pipeline::build(
+            device,
+            self.layout,
+            &PipelineDesc {
+                vs: (module, c"vs_panel"),
+                fs: (module, c"fs_panel"),
+                vertex_input: false,
+                color_formats: &[COLOR_FORMAT],
+                blends: &[no_blend],
+                depth: Some((true, vk::CompareOp::LESS)),
+                samples,
+                view_mask,
+            },
+        );
+        // SAFETY: the pipeline keeps no reference to its module after creation.
+        unsafe { device.destroy_shader_module(module, None) };
+        built
+    }
+
     /// Whether preparing a panel of `pixels` for `ui` changes something a frame in
     /// flight may still use: the image (first frame, new size) or egui's textures.
     pub fn needs_idle(&self, pixels: (u32, u32), ui: &PanelUi) -> bool {
@@ -244,7 +283,7 @@ impl PanelPass {
                 &gpu.device,
                 &mut gpu.allocator,
                 "panel",
-                pixels,
+                (pixels.0, pixels.1, 1),
                 PANEL_FORMAT,
                 vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
                 vk::SampleCountFlags::TYPE_1,
@@ -385,19 +424,28 @@ impl PanelPass {
     ///
     /// # Safety
     /// `cmd` is inside the opaque pass's rendering scope (colour `COLOR_FORMAT` and
-    /// depth, the sample count given to [`PanelPass::new`]), after
+    /// depth, the sample count given to [`PanelPass::new`], view mask 0 for
+    /// [`PanelDraw::Mono`] and 0b11 for [`PanelDraw::Stereo`], which needs a device with
+    /// multiview), after
     /// [`PanelPass::record_ui`] in the same command buffer; the viewport and scissor are
     /// set.
     pub unsafe fn record_quad(
         &self,
         device: &ash::Device,
         cmd: vk::CommandBuffer,
-        push: &PanelPush,
+        draw: &PanelDraw,
     ) {
+        let (pipeline, bytes) = match draw {
+            PanelDraw::Mono(push) => (self.pipeline, as_bytes(std::slice::from_ref(push))),
+            PanelDraw::Stereo(push) => (
+                self.pipeline_multiview,
+                as_bytes(std::slice::from_ref(push)),
+            ),
+        };
         // SAFETY: see the function's contract; the set points at the panel image, which
         // record_ui left in SHADER_READ_ONLY_OPTIMAL.
         unsafe {
-            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, self.pipeline);
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
             device.cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::GRAPHICS,
@@ -406,13 +454,7 @@ impl PanelPass {
                 &[self.set],
                 &[],
             );
-            device.cmd_push_constants(
-                cmd,
-                self.layout,
-                vk::ShaderStageFlags::VERTEX,
-                0,
-                super::buffers::as_bytes(std::slice::from_ref(push)),
-            );
+            device.cmd_push_constants(cmd, self.layout, vk::ShaderStageFlags::VERTEX, 0, bytes);
             device.cmd_draw(cmd, 6, 1, 0, 0);
         }
     }
@@ -427,6 +469,7 @@ impl PanelPass {
         // freed with its pool; null handles are ignored.
         unsafe {
             device.destroy_pipeline(self.pipeline, None);
+            device.destroy_pipeline(self.pipeline_multiview, None);
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_pool(self.descriptor_pool, None);
             device.destroy_descriptor_set_layout(self.set_layout, None);

@@ -1,9 +1,12 @@
-//! Shader modules, the shared descriptor/pipeline layout and the six graphics pipelines.
+//! Shader modules, the shared descriptor/pipeline layout and the six graphics pipelines,
+//! once for one view and, on devices with multiview, once for single-pass stereo.
 //!
 //! All pipelines use dynamic rendering (no render pass objects) and one pipeline layout:
-//! set 0 holds the per-frame style table (binding 0) and the OIT accumulation and
-//! revealage images (bindings 1, 2) read by the composite pass; push constants carry the
-//! camera and the current mesh's style base and pass.
+//! set 0 holds the per-frame style table (binding 0), the OIT accumulation and
+//! revealage images (bindings 1, 2) read by the composite pass and both eyes' cameras
+//! (binding 3, read by the multiview shaders); push constants carry the camera (one
+//! view) and the current mesh's style base and pass. The multiview set renders with view
+//! mask 0b11 into 2-layer images (`*_multiview.spv`, see build.rs).
 
 use ash::vk;
 
@@ -60,12 +63,38 @@ pub(crate) struct StyleGpu {
     pub _pad: [u32; 2],
 }
 
+/// Both eyes' cameras for the multiview shaders (`Views` in `surface.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct StereoViewsGpu {
+    pub clip_from_world: [[[f32; 4]; 4]; 2],
+    pub eye: [[f32; 4]; 2],
+}
+
+/// View mask of single-pass stereo: views 0 and 1 draw array layers 0 and 1.
+pub(crate) const STEREO_VIEW_MASK: u32 = 0b11;
+
 static SURFACE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/surface.spv"));
 static COMPOSITE_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite.spv"));
+static SURFACE_MULTIVIEW_SPV: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/surface_multiview.spv"));
+static COMPOSITE_MULTIVIEW_SPV: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/composite_multiview.spv"));
 
+/// The layouts and both pipeline sets.
 pub(crate) struct Pipelines {
     pub set_layout: vk::DescriptorSetLayout,
     pub layout: vk::PipelineLayout,
+    /// One view (mono frames, and stereo one pass per eye).
+    pub mono: PipelineSet,
+    /// Single-pass stereo, made by [`Pipelines::ensure_multiview`] on first use.
+    pub multiview: Option<PipelineSet>,
+    pub samples: vk::SampleCountFlags,
+}
+
+/// The six pipelines of a frame, for one view mask.
+#[derive(Clone, Copy)]
+pub(crate) struct PipelineSet {
     /// Region ids into R32_UINT, 1×, depth test and write.
     pub id: vk::Pipeline,
     /// Lit opaque surfaces into RGBA8, MSAA, depth test and write.
@@ -79,7 +108,6 @@ pub(crate) struct Pipelines {
     /// X-ray parts behind the opaque depth into the OIT targets (depth test GREATER,
     /// the complement of the ghost pass's LESS: each fragment lands in one of them).
     pub xray: vk::Pipeline,
-    pub samples: vk::SampleCountFlags,
 }
 
 pub(crate) fn shader_module(
@@ -103,6 +131,8 @@ pub(crate) struct PipelineDesc<'a> {
     pub blends: &'a [vk::PipelineColorBlendAttachmentState],
     pub depth: Option<(bool, vk::CompareOp)>,
     pub samples: vk::SampleCountFlags,
+    /// 0 for one view, [`STEREO_VIEW_MASK`] for single-pass stereo.
+    pub view_mask: u32,
 }
 
 pub(crate) fn build(
@@ -176,6 +206,7 @@ pub(crate) fn build(
     let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
     let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
     let mut rendering = vk::PipelineRenderingCreateInfo::default()
+        .view_mask(desc.view_mask)
         .color_attachment_formats(desc.color_formats)
         .depth_attachment_format(if desc.depth.is_some() {
             DEPTH_FORMAT
@@ -209,171 +240,142 @@ pub(crate) fn build(
 
 pub(crate) const WRITE_ALL: vk::ColorComponentFlags = vk::ColorComponentFlags::RGBA;
 
-impl Pipelines {
-    pub fn new(device: &ash::Device, samples: vk::SampleCountFlags) -> Result<Self, RenderError> {
-        let bindings = [
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(0)
-                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(1)
-                .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT),
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(1)
-                .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
-                .descriptor_count(1)
-                .stage_flags(vk::ShaderStageFlags::FRAGMENT),
-            vk::DescriptorSetLayoutBinding::default()
-                .binding(2)
-                .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
-                .descriptor_count(1)
-                .stage_flags(vk::ShaderStageFlags::FRAGMENT),
-        ];
-        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-        // SAFETY: set_info is valid for the call.
-        let set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) }
-            .vk("vkCreateDescriptorSetLayout")?;
-        let ranges = [vk::PushConstantRange {
-            stage_flags: vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
-            offset: 0,
-            size: std::mem::size_of::<PushConstants>() as u32,
-        }];
-        let set_layouts = [set_layout];
-        let layout_info = vk::PipelineLayoutCreateInfo::default()
-            .set_layouts(&set_layouts)
-            .push_constant_ranges(&ranges);
-        // SAFETY: layout_info and the set layout are valid.
-        let layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
-            .vk("vkCreatePipelineLayout")?;
+/// Blend states of the passes (see [`PipelineSet::new`]).
+struct Blends {
+    none: vk::PipelineColorBlendAttachmentState,
+    accum: vk::PipelineColorBlendAttachmentState,
+    reveal: vk::PipelineColorBlendAttachmentState,
+    over: vk::PipelineColorBlendAttachmentState,
+}
 
-        let surface = shader_module(device, SURFACE_SPV)?;
-        let composite = shader_module(device, COMPOSITE_SPV)?;
-        let no_blend = vk::PipelineColorBlendAttachmentState::default().color_write_mask(WRITE_ALL);
-        let accum_blend = vk::PipelineColorBlendAttachmentState::default()
-            .blend_enable(true)
-            .src_color_blend_factor(vk::BlendFactor::ONE)
-            .dst_color_blend_factor(vk::BlendFactor::ONE)
-            .color_blend_op(vk::BlendOp::ADD)
-            .src_alpha_blend_factor(vk::BlendFactor::ONE)
-            .dst_alpha_blend_factor(vk::BlendFactor::ONE)
-            .alpha_blend_op(vk::BlendOp::ADD)
-            .color_write_mask(WRITE_ALL);
-        // revealage *= (1 - alpha)
-        let reveal_blend = vk::PipelineColorBlendAttachmentState::default()
-            .blend_enable(true)
-            .src_color_blend_factor(vk::BlendFactor::ZERO)
-            .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_COLOR)
-            .color_blend_op(vk::BlendOp::ADD)
-            .src_alpha_blend_factor(vk::BlendFactor::ZERO)
-            .dst_alpha_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
-            .alpha_blend_op(vk::BlendOp::ADD)
-            .color_write_mask(vk::ColorComponentFlags::R);
-        let over_blend = vk::PipelineColorBlendAttachmentState::default()
-            .blend_enable(true)
-            .src_color_blend_factor(vk::BlendFactor::SRC_ALPHA)
-            .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
-            .color_blend_op(vk::BlendOp::ADD)
-            .src_alpha_blend_factor(vk::BlendFactor::ZERO)
-            .dst_alpha_blend_factor(vk::BlendFactor::ONE)
-            .alpha_blend_op(vk::BlendOp::ADD)
-            .color_write_mask(WRITE_ALL);
+fn blends() -> Blends {
+    let none = vk::PipelineColorBlendAttachmentState::default().color_write_mask(WRITE_ALL);
+    let accum = vk::PipelineColorBlendAttachmentState::default()
+        .blend_enable(true)
+        .src_color_blend_factor(vk::BlendFactor::ONE)
+        .dst_color_blend_factor(vk::BlendFactor::ONE)
+        .color_blend_op(vk::BlendOp::ADD)
+        .src_alpha_blend_factor(vk::BlendFactor::ONE)
+        .dst_alpha_blend_factor(vk::BlendFactor::ONE)
+        .alpha_blend_op(vk::BlendOp::ADD)
+        .color_write_mask(WRITE_ALL);
+    // revealage *= (1 - alpha)
+    let reveal = vk::PipelineColorBlendAttachmentState::default()
+        .blend_enable(true)
+        .src_color_blend_factor(vk::BlendFactor::ZERO)
+        .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_COLOR)
+        .color_blend_op(vk::BlendOp::ADD)
+        .src_alpha_blend_factor(vk::BlendFactor::ZERO)
+        .dst_alpha_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
+        .alpha_blend_op(vk::BlendOp::ADD)
+        .color_write_mask(vk::ColorComponentFlags::R);
+    let over = vk::PipelineColorBlendAttachmentState::default()
+        .blend_enable(true)
+        .src_color_blend_factor(vk::BlendFactor::SRC_ALPHA)
+        .dst_color_blend_factor(vk::BlendFactor::ONE_MINUS_SRC_ALPHA)
+        .color_blend_op(vk::BlendOp::ADD)
+        .src_alpha_blend_factor(vk::BlendFactor::ZERO)
+        .dst_alpha_blend_factor(vk::BlendFactor::ONE)
+        .alpha_blend_op(vk::BlendOp::ADD)
+        .color_write_mask(WRITE_ALL);
+    Blends {
+        none,
+        accum,
+        reveal,
+        over,
+    }
+}
 
-        let result = (|| {
-            // Region ids and OIT surfaces each come in two depth tests: the normal
-            // pass and the x-ray pass.
-            let ids = |depth| {
-                build(
-                    device,
-                    layout,
-                    &PipelineDesc {
-                        vs: (surface, c"vs_main"),
-                        fs: (surface, c"fs_id"),
-                        vertex_input: true,
-                        color_formats: &[ID_FORMAT],
-                        blends: &[no_blend],
-                        depth: Some(depth),
-                        samples: vk::SampleCountFlags::TYPE_1,
-                    },
-                )
-            };
-            let oit = |depth| {
-                build(
-                    device,
-                    layout,
-                    &PipelineDesc {
-                        vs: (surface, c"vs_main"),
-                        fs: (surface, c"fs_oit"),
-                        vertex_input: true,
-                        color_formats: &[ACCUM_FORMAT, REVEAL_FORMAT],
-                        blends: &[accum_blend, reveal_blend],
-                        depth: Some(depth),
-                        samples,
-                    },
-                )
-            };
-            let id = ids((true, vk::CompareOp::LESS))?;
-            let opaque = build(
-                device,
-                layout,
-                &PipelineDesc {
-                    vs: (surface, c"vs_main"),
-                    fs: (surface, c"fs_lit"),
-                    vertex_input: true,
-                    color_formats: &[COLOR_FORMAT],
-                    blends: &[no_blend],
-                    depth: Some((true, vk::CompareOp::LESS)),
-                    samples,
-                },
-            )?;
-            let ghost = oit((false, vk::CompareOp::LESS))?;
-            let composite = build(
-                device,
-                layout,
-                &PipelineDesc {
-                    vs: (composite, c"vs_fullscreen"),
-                    fs: (composite, c"fs_composite"),
-                    vertex_input: false,
-                    color_formats: &[COLOR_FORMAT],
-                    blends: &[over_blend],
-                    depth: None,
-                    samples: vk::SampleCountFlags::TYPE_1,
-                },
-            )?;
-            let xray_id = ids((false, vk::CompareOp::ALWAYS))?;
-            let xray = oit((false, vk::CompareOp::GREATER))?;
-            Ok::<_, RenderError>([id, opaque, ghost, composite, xray_id, xray])
-        })();
+impl PipelineSet {
+    /// Builds the six pipelines from the surface and composite SPIR-V for `view_mask`.
+    fn new(
+        device: &ash::Device,
+        layout: vk::PipelineLayout,
+        samples: vk::SampleCountFlags,
+        (surface_spv, composite_spv): (&[u8], &[u8]),
+        view_mask: u32,
+    ) -> Result<PipelineSet, RenderError> {
+        let surface = shader_module(device, surface_spv)?;
+        let composite = match shader_module(device, composite_spv) {
+            Ok(m) => m,
+            Err(e) => {
+                // SAFETY: the module is unused.
+                unsafe { device.destroy_shader_module(surface, None) };
+                return Err(e);
+            }
+        };
+        let result =
+            PipelineSet::build_all(device, layout, samples, (surface, composite), view_mask);
         // SAFETY: pipelines keep no reference to their shader modules after creation.
         unsafe {
             device.destroy_shader_module(surface, None);
             device.destroy_shader_module(composite, None);
         }
-        let [id, opaque, ghost, composite, xray_id, xray] = match result {
-            Ok(p) => p,
-            Err(e) => {
-                // SAFETY: nothing uses the layouts yet. (Pipelines built before the
-                // failing one leak; creation only fails when the device is lost.)
-                unsafe {
-                    device.destroy_pipeline_layout(layout, None);
-                    device.destroy_descriptor_set_layout(set_layout, None);
-                }
-                return Err(e);
-            }
-        };
-        Ok(Pipelines {
-            set_layout,
-            layout,
-            id,
-            opaque,
-            ghost,
-            composite,
-            xray_id,
-            xray,
+        result
+    }
+
+    fn build_all(
+        device: &ash::Device,
+        layout: vk::PipelineLayout,
+        samples: vk::SampleCountFlags,
+        (surface, composite): (vk::ShaderModule, vk::ShaderModule),
+        view_mask: u32,
+    ) -> Result<PipelineSet, RenderError> {
+        let b = blends();
+        let surface_desc = |fs, color_formats, blends, depth, samples| PipelineDesc {
+            vs: (surface, c"vs_main"),
+            fs: (surface, fs),
+            vertex_input: true,
+            color_formats,
+            blends,
+            depth: Some(depth),
             samples,
+            view_mask,
+        };
+        let one = vk::SampleCountFlags::TYPE_1;
+        let oit_formats = [ACCUM_FORMAT, REVEAL_FORMAT];
+        let oit_blends = [b.accum, b.reveal];
+        let no_blend = [b.none];
+        // Region ids and OIT surfaces each come in two depth tests: the normal pass and
+        // the x-ray pass. (Pipelines built before a failing one leak; creation only
+        // fails when the device is lost.)
+        let ids = |depth| {
+            build(
+                device,
+                layout,
+                &surface_desc(c"fs_id", &[ID_FORMAT], &no_blend, depth, one),
+            )
+        };
+        let oit = |depth| {
+            build(
+                device,
+                layout,
+                &surface_desc(c"fs_oit", &oit_formats, &oit_blends, depth, samples),
+            )
+        };
+        let lit = (true, vk::CompareOp::LESS);
+        let opaque = surface_desc(c"fs_lit", &[COLOR_FORMAT], &no_blend, lit, samples);
+        let composite_desc = PipelineDesc {
+            vs: (composite, c"vs_fullscreen"),
+            fs: (composite, c"fs_composite"),
+            vertex_input: false,
+            color_formats: &[COLOR_FORMAT],
+            blends: &[b.over],
+            depth: None,
+            samples: one,
+            view_mask,
+        };
+        Ok(PipelineSet {
+            id: ids((true, vk::CompareOp::LESS))?,
+            opaque: build(device, layout, &opaque)?,
+            ghost: oit((false, vk::CompareOp::LESS))?,
+            composite: build(device, layout, &composite_desc)?,
+            xray_id: ids((false, vk::CompareOp::ALWAYS))?,
+            xray: oit((false, vk::CompareOp::GREATER))?,
         })
     }
 
-    /// Destroys the pipelines and layouts. The GPU must be idle.
-    pub fn destroy(&self, device: &ash::Device) {
+    fn destroy(&self, device: &ash::Device) {
         // SAFETY: the caller guarantees no command buffer using them is pending.
         unsafe {
             for p in [
@@ -386,6 +388,93 @@ impl Pipelines {
             ] {
                 device.destroy_pipeline(p, None);
             }
+        }
+    }
+}
+
+impl Pipelines {
+    pub fn new(device: &ash::Device, samples: vk::SampleCountFlags) -> Result<Self, RenderError> {
+        let vertex_fragment = vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT;
+        let binding = |binding, ty, stages| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(ty)
+                .descriptor_count(1)
+                .stage_flags(stages)
+        };
+        let sampled = vk::DescriptorType::SAMPLED_IMAGE;
+        let fragment = vk::ShaderStageFlags::FRAGMENT;
+        let bindings = [
+            binding(0, vk::DescriptorType::STORAGE_BUFFER, vertex_fragment),
+            binding(1, sampled, fragment),
+            binding(2, sampled, fragment),
+            binding(3, vk::DescriptorType::UNIFORM_BUFFER, vertex_fragment),
+        ];
+        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // SAFETY: set_info is valid for the call.
+        let set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) }
+            .vk("vkCreateDescriptorSetLayout")?;
+        let ranges = [vk::PushConstantRange {
+            stage_flags: vertex_fragment,
+            offset: 0,
+            size: std::mem::size_of::<PushConstants>() as u32,
+        }];
+        let set_layouts = [set_layout];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&set_layouts)
+            .push_constant_ranges(&ranges);
+        // SAFETY: layout_info and the set layout are valid.
+        let layout = match unsafe { device.create_pipeline_layout(&layout_info, None) } {
+            Ok(layout) => layout,
+            Err(result) => {
+                // SAFETY: nothing uses the set layout yet.
+                unsafe { device.destroy_descriptor_set_layout(set_layout, None) };
+                return Err(RenderError::Vulkan {
+                    call: "vkCreatePipelineLayout",
+                    result,
+                });
+            }
+        };
+        let spv = (SURFACE_SPV, COMPOSITE_SPV);
+        match PipelineSet::new(device, layout, samples, spv, 0) {
+            Ok(mono) => Ok(Pipelines {
+                set_layout,
+                layout,
+                mono,
+                multiview: None,
+                samples,
+            }),
+            Err(e) => {
+                // SAFETY: nothing uses the layouts yet.
+                unsafe {
+                    device.destroy_pipeline_layout(layout, None);
+                    device.destroy_descriptor_set_layout(set_layout, None);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// The single-pass stereo pipelines, built on first use. The device must have
+    /// multiview enabled.
+    pub fn ensure_multiview(&mut self, device: &ash::Device) -> Result<PipelineSet, RenderError> {
+        if let Some(set) = self.multiview {
+            return Ok(set);
+        }
+        let spv = (SURFACE_MULTIVIEW_SPV, COMPOSITE_MULTIVIEW_SPV);
+        let set = PipelineSet::new(device, self.layout, self.samples, spv, STEREO_VIEW_MASK)?;
+        self.multiview = Some(set);
+        Ok(set)
+    }
+
+    /// Destroys the pipelines and layouts. The GPU must be idle.
+    pub fn destroy(&self, device: &ash::Device) {
+        self.mono.destroy(device);
+        if let Some(set) = &self.multiview {
+            set.destroy(device);
+        }
+        // SAFETY: the caller guarantees no command buffer using them is pending.
+        unsafe {
             device.destroy_pipeline_layout(self.layout, None);
             device.destroy_descriptor_set_layout(self.set_layout, None);
         }

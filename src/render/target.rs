@@ -25,7 +25,7 @@ impl Image {
         device: &ash::Device,
         allocator: &mut Allocator,
         name: &str,
-        extent: (u32, u32),
+        (width, height, layers): (u32, u32, u32),
         format: vk::Format,
         usage: vk::ImageUsageFlags,
         samples: vk::SampleCountFlags,
@@ -34,12 +34,12 @@ impl Image {
             .image_type(vk::ImageType::TYPE_2D)
             .format(format)
             .extent(vk::Extent3D {
-                width: extent.0,
-                height: extent.1,
+                width,
+                height,
                 depth: 1,
             })
             .mip_levels(1)
-            .array_layers(1)
+            .array_layers(layers)
             .samples(samples)
             .tiling(vk::ImageTiling::OPTIMAL)
             .usage(usage)
@@ -61,7 +61,7 @@ impl Image {
                 // SAFETY: the image has no memory and is unused.
                 unsafe { device.destroy_image(image, None) };
                 return Err(RenderError::Allocation {
-                    what: format!("{name} ({}×{})", extent.0, extent.1),
+                    what: format!("{name} ({width}×{height})"),
                     source,
                 });
             }
@@ -87,11 +87,20 @@ impl Image {
         } else {
             vk::ImageAspectFlags::COLOR
         };
+        // A stereo target's images are 2D arrays, one layer per eye (multiview).
+        let view_type = if layers > 1 {
+            vk::ImageViewType::TYPE_2D_ARRAY
+        } else {
+            vk::ImageViewType::TYPE_2D
+        };
         let view_info = vk::ImageViewCreateInfo::default()
             .image(image)
-            .view_type(vk::ImageViewType::TYPE_2D)
+            .view_type(view_type)
             .format(format)
-            .subresource_range(subresource(aspect));
+            .subresource_range(vk::ImageSubresourceRange {
+                layer_count: layers,
+                ..subresource(aspect)
+            });
         // SAFETY: the image is bound to memory and the view matches its format.
         match unsafe { device.create_image_view(&view_info, None) } {
             Ok(view) => result.view = view,
@@ -131,10 +140,24 @@ pub(crate) fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceR
     }
 }
 
-/// A whole-image copy of colour array layer `layer` to or from a tightly packed buffer.
-pub(crate) fn layer_copy(width: u32, height: u32, layer: u32) -> vk::BufferImageCopy {
+/// Every array layer of `aspect` (barriers on whole target images).
+pub(crate) fn all_layers(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        layer_count: vk::REMAINING_ARRAY_LAYERS,
+        ..subresource(aspect)
+    }
+}
+
+/// A whole-image copy of colour array layer `layer` to or from a tightly packed buffer,
+/// starting `buffer_offset` bytes into it.
+pub(crate) fn layer_copy(
+    width: u32,
+    height: u32,
+    layer: u32,
+    buffer_offset: u64,
+) -> vk::BufferImageCopy {
     vk::BufferImageCopy {
-        buffer_offset: 0,
+        buffer_offset,
         buffer_row_length: 0,
         buffer_image_height: 0,
         image_subresource: vk::ImageSubresourceLayers {
@@ -152,10 +175,12 @@ pub(crate) fn layer_copy(width: u32, height: u32, layer: u32) -> vk::BufferImage
     }
 }
 
-/// All images of an offscreen frame of one size.
+/// All images of an offscreen frame of one size and layer count (1, or 2 for
+/// single-pass stereo: every image is a 2-layer array, one layer per eye).
 pub(crate) struct Target {
     pub width: u32,
     pub height: u32,
+    pub layers: u32,
     /// Final colour, 1× (resolve target, composite target, copy source).
     pub color: Image,
     /// Multisampled colour, when `samples` > 1.
@@ -170,7 +195,7 @@ pub(crate) struct Target {
     pub accum_ms: Option<Image>,
     pub reveal: Image,
     pub reveal_ms: Option<Image>,
-    /// Host-visible copies of `color` and `ids`.
+    /// Host-visible copies of `color` and `ids`, layer after layer.
     pub color_readback: Option<GpuBuffer>,
     pub id_readback: Option<GpuBuffer>,
 }
@@ -207,12 +232,11 @@ impl Target {
     pub fn new(
         device: &ash::Device,
         allocator: &mut Allocator,
-        width: u32,
-        height: u32,
+        (width, height, layers): (u32, u32, u32),
         samples: vk::SampleCountFlags,
     ) -> Result<Target, RenderError> {
         use vk::ImageUsageFlags as U;
-        let extent = (width, height);
+        let extent = (width, height, layers);
         let one = vk::SampleCountFlags::TYPE_1;
         let multi = samples != one;
         let mut made: Vec<Image> = Vec::new();
@@ -301,6 +325,7 @@ impl Target {
         let mut target = Target {
             width,
             height,
+            layers,
             color: take(slots[0]).expect("colour exists"),
             color_ms: take(slots[1]),
             depth: take(slots[2]).expect("depth exists"),
@@ -313,7 +338,7 @@ impl Target {
             color_readback: None,
             id_readback: None,
         };
-        let bytes = u64::from(width) * u64::from(height) * 4;
+        let bytes = u64::from(width) * u64::from(height) * 4 * u64::from(layers);
         let readbacks = GpuBuffer::new(
             device,
             allocator,

@@ -502,7 +502,7 @@ impl App<'_> {
             .eye_view(extent.width as f32 / extent.height as f32);
         let plan = self
             .renderer
-            .prepare_frame_view(scene, extent.width, extent.height, &view)?;
+            .prepare_frame_view(scene, extent.width, extent.height, &[view])?;
         let acquired = state.acquired[plan.slot_index];
         // SAFETY: the slot's fence was waited in prepare_frame, so the previous submit
         // that waited on `acquired` is complete and the semaphore is unsignalled.

@@ -11,10 +11,15 @@ use resect::render::{
 /// A renderer with the validation layer on, or `None` (after printing why) when this
 /// machine has no Vulkan device. With `RESECT_REQUIRE_GPU=1` a missing device panics.
 pub fn renderer() -> Option<Renderer> {
+    renderer_with(RendererOptions::default())
+}
+
+/// [`renderer`] with `options` (validation and the device name are set here).
+pub fn renderer_with(options: RendererOptions) -> Option<Renderer> {
     let options = RendererOptions {
         validation: Validation::Required,
         gpu_name: std::env::var("RESECT_GPU").ok(),
-        ..Default::default()
+        ..options
     };
     match Renderer::new(options) {
         Ok(r) => Some(r),
