@@ -6,7 +6,7 @@
 // Geometry code indexes parallel coordinate arrays by axis; iterator forms read worse.
 #![allow(clippy::needless_range_loop)]
 
-#[cfg(feature = "gpu")]
+#[cfg(feature = "ui")]
 pub mod app;
 pub mod geom;
 pub mod interact;
@@ -16,3 +16,5 @@ pub mod partition;
 pub mod plan;
 #[cfg(feature = "gpu")]
 pub mod render;
+#[cfg(feature = "ui")]
+pub mod view;

@@ -23,7 +23,7 @@ use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
 use crate::plan::{volumes, History, Plan, ViewRegion, Visibility, Volumes};
-use crate::render::{Camera, DrawMode, PanelQuad, PanelUi, RegionStyle, Scene, SurfaceMesh};
+use crate::view::{Camera, DrawMode, PanelQuad, PanelUi, RegionStyle, Scene, SurfaceMesh};
 
 /// Seconds between preview requests while a tool moves (≥ 10 Hz).
 const PREVIEW_PERIOD_S: f64 = 0.08;

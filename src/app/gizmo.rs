@@ -1,6 +1,6 @@
 //! Models of what the user handles: tool gizmos (plane, sphere, ellipsoid, capped
 //! cylinder, deformable grid), the pen and the panel, as plain [`SurfaceMesh`]es for
-//! [`Scene::extra`](crate::render::Scene::extra).
+//! [`Scene::extra`](crate::view::Scene::extra).
 //!
 //! Invariant: every solid here is closed and consistently oriented (each edge used
 //! twice, in opposite directions; triangles counter-clockwise seen from outside). The
@@ -12,7 +12,7 @@
 //! Units: gizmos take scene (mesh) units; the pen and panel have physical sizes in
 //! metres and a `units_per_metre` factor that converts them to mesh units.
 
-use crate::render::SurfaceMesh;
+use crate::view::SurfaceMesh;
 use glam::{Mat4, Vec3};
 
 /// Segments around the axis of revolved shapes.

@@ -1,6 +1,6 @@
 //! Scene building: the per-region interfaces of a partition (extracted from its
 //! candidate list, so the cost follows the interface size), tumour surfaces and
-//! extra surfaces, as a [`render::Scene`](crate::render::Scene).
+//! extra surfaces, as a [`view::Scene`](crate::view::Scene).
 //!
 //! Surfaces inside the organ (tumours, vessels) are [`InnerSurface`]s: each triangle
 //! knows the region it lies in and is drawn as that region is (hidden, ghosted or
@@ -13,7 +13,7 @@ use crate::partition::region::{point_codes, RegionSet};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
 use crate::plan::Visibility;
-use crate::render::{Camera, DrawMode, RegionStyle, Scene, SurfaceMesh};
+use crate::view::{Camera, DrawMode, RegionStyle, Scene, SurfaceMesh};
 use std::collections::BTreeMap;
 
 /// What to show of the regions.

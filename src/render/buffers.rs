@@ -13,8 +13,8 @@ use ash::vk;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme, Allocator};
 use gpu_allocator::MemoryLocation;
 
-use super::scene::SurfaceMesh;
 use super::{RenderError, VkResultExt};
+use crate::view::SurfaceMesh;
 
 /// A buffer with its memory. Must be released with [`GpuBuffer::destroy`].
 pub(crate) struct GpuBuffer {

@@ -30,7 +30,6 @@ mod external;
 mod panel;
 mod pipeline;
 mod record;
-mod scene;
 mod target;
 mod window;
 
@@ -40,17 +39,17 @@ use std::path::Path;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
+pub use crate::view::{
+    decode_region_id, encode_region_id, Camera, CameraError, DrawMode, EyeView, PanelQuad, PanelUi,
+    RegionStyle, Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, ID_XRAY,
+    PANEL_BACKGROUND, XRAY_ALPHA_FACTOR,
+};
 pub use device::{
     DeviceInfo, RendererOptions, Validation, ValidationReport, VulkanCreator, VulkanHandles,
 };
 /// The egui version panels are drawn with (egui-ash-renderer pins it).
 pub use egui;
 pub use external::{stereo_path, ExternalTarget, ExternalTestImages, StereoPath};
-pub use scene::{
-    decode_region_id, encode_region_id, Camera, CameraError, DrawMode, EyeView, PanelQuad, PanelUi,
-    RegionStyle, Scene, SurfaceMesh, DEFAULT_REGION_COLOR, ID_BACKGROUND, ID_EXTRA, ID_XRAY,
-    PANEL_BACKGROUND, XRAY_ALPHA_FACTOR,
-};
 pub use window::{
     run_window, screenshot_x11, FrameInfo, SceneProvider, WindowOptions, WindowStats,
 };

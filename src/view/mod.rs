@@ -1,8 +1,13 @@
-//! Plain input data for the renderer: triangle meshes, per-region styles and a camera.
+//! What a frame shows, as plain data: triangle meshes, per-region styles, the UI panel's
+//! quad and egui frame, and the camera or per-eye views (with their maths).
 //!
-//! Nothing here knows about tetrahedra; the partition layer extracts interface triangles
-//! and hands them over as `Vec`s. Region ids are arbitrary `u32`s; the id buffer stores
-//! `region + 1` so that 0 can mean background (see [`encode_region_id`]).
+//! A part of its own so the client loop (`app`) can build scenes and be tested without
+//! the GPU stack: `render` draws these types (and re-exports them), but nothing here
+//! needs ash or a device, only glam and egui (feature `ui`). Nothing here knows about
+//! tetrahedra; the partition layer extracts interface triangles and hands them over as
+//! `Vec`s. Region ids are arbitrary `u32`s; the id buffer stores `region + 1` so that 0
+//! can mean background (see [`encode_region_id`]).
+#![forbid(unsafe_code)]
 
 use glam::{Mat4, Vec3, Vec4};
 
