@@ -135,7 +135,10 @@ fn check_session(name: &str, layers: bool) {
             assert!(!stdout.contains(bad), "validation: {stdout}");
         }
     }
-    assert!(stdout.contains("the XR session ended"), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("the XR session ended"),
+        "{stdout}\n{stderr}"
+    );
     let through_xr = json(&dir.join("xr/report.json"));
     for ((k, a), (_, b)) in planned(&replayed).iter().zip(planned(&through_xr).iter()) {
         assert_eq!(a, b, "{name}: '{k}' differs between replay and xr");
@@ -159,7 +162,10 @@ fn check_dumps(name: &str, client: &Path, runtime: &Path) {
             let pixels = eye["region_pixels"].as_object().unwrap();
             let organ: u64 = pixels.values().map(|v| v.as_u64().unwrap()).sum();
             // The organ fills 1–4 % of a 256×256 view from where the head stands.
-            assert!(organ > 500, "{name} frame {n} eye {k}: {organ} organ pixels");
+            assert!(
+                organ > 500,
+                "{name} frame {n} eye {k}: {organ} organ pixels"
+            );
             for hidden in eye["hidden"].as_array().unwrap() {
                 let h = hidden.as_str().unwrap();
                 assert!(
@@ -167,11 +173,15 @@ fn check_dumps(name: &str, client: &Path, runtime: &Path) {
                     "{name} frame {n} eye {k}: hidden region {h} drawn"
                 );
             }
-            let ours = resect::render::load_png_rgba(client.join(eye["file"].as_str().unwrap()))
-                .unwrap();
-            let theirs = resect::render::load_png_rgba(runtime.join(format!("frame_{n:06}_eye{k}.png")))
-                .unwrap();
-            assert!(ours == theirs, "{name} frame {n} eye {k}: the runtime saw another image");
+            let ours =
+                resect::render::load_png_rgba(client.join(eye["file"].as_str().unwrap())).unwrap();
+            let theirs =
+                resect::render::load_png_rgba(runtime.join(format!("frame_{n:06}_eye{k}.png")))
+                    .unwrap();
+            assert!(
+                ours == theirs,
+                "{name} frame {n} eye {k}: the runtime saw another image"
+            );
             images.push(ours);
         }
         // The eyes see the scene from two places.
@@ -241,13 +251,19 @@ fn focus_loss_pauses_input_and_the_plan_still_comes_out_the_same() {
     let replayed = headless(&file, &dir.join("replay"));
     // Frames 3..40: the first 0.4 s of the session, before the first click.
     let out = xr(
-        &[("XRSIM_POSES", file.to_str().unwrap()), ("XRSIM_UNFOCUS", "3..40")],
+        &[
+            ("XRSIM_POSES", file.to_str().unwrap()),
+            ("XRSIM_UNFOCUS", "3..40"),
+        ],
         &["phantom:50000", "--out", dir.join("xr").to_str().unwrap()],
     );
     ok(&out);
     let rep = json(&dir.join("xr/report.json"));
     let s = &rep["session"];
-    let (frames, focused) = (s["frames"].as_u64().unwrap(), s["focused_frames"].as_u64().unwrap());
+    let (frames, focused) = (
+        s["frames"].as_u64().unwrap(),
+        s["focused_frames"].as_u64().unwrap(),
+    );
     assert!(focused + 37 <= frames, "{focused} focused of {frames}");
     for ((k, a), (_, b)) in planned(&replayed).iter().zip(planned(&rep).iter()) {
         assert_eq!(a, b, "'{k}' differs after a focus loss");
@@ -267,7 +283,13 @@ fn session_loss_and_exit_requests_end_cleanly_keeping_the_plan() {
         let dir = scratch(knob);
         let out = xr(
             &[("XRSIM_POSES", file.to_str().unwrap()), (knob, value)],
-            &["phantom:50000", "--op", "plane:0,0,0,1,0,0", "--out", dir.to_str().unwrap()],
+            &[
+                "phantom:50000",
+                "--op",
+                "plane:0,0,0,1,0,0",
+                "--out",
+                dir.to_str().unwrap(),
+            ],
         );
         ok(&out);
         let stdout = String::from_utf8_lossy(&out.stdout);
@@ -308,6 +330,9 @@ fn resect_alone_picks_xr_when_a_runtime_is_active_and_the_mirror_otherwise() {
         .unwrap();
     ok(&out);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("starting the head-mounted mode"), "{stdout}");
+    assert!(
+        stdout.contains("starting the head-mounted mode"),
+        "{stdout}"
+    );
     assert!(dir.join("out/xr/report.json").is_file());
 }

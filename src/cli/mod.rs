@@ -176,8 +176,16 @@ pub fn main() -> ExitCode {
 #[cfg(feature = "gpu")]
 fn default_cmd() -> Cmd {
     let (args, why) = match resect::xr::probe() {
-        Ok(runtime) => (["resect", "xr"], format!("OpenXR runtime {runtime} is active: starting the head-mounted mode (resect xr)")),
-        Err(e) => (["resect", "mirror"], format!("{e}: starting the desktop mirror (resect mirror)")),
+        Ok(runtime) => (
+            ["resect", "xr"],
+            format!(
+                "OpenXR runtime {runtime} is active: starting the head-mounted mode (resect xr)"
+            ),
+        ),
+        Err(e) => (
+            ["resect", "mirror"],
+            format!("{e}: starting the desktop mirror (resect mirror)"),
+        ),
     };
     say!("{why}");
     Cli::parse_from(args).cmd.expect("a subcommand was given")
@@ -185,7 +193,9 @@ fn default_cmd() -> Cmd {
 
 #[cfg(not(feature = "gpu"))]
 fn default_cmd() -> Cmd {
-    Cli::parse_from(["resect", "--help"]).cmd.expect("--help exits")
+    Cli::parse_from(["resect", "--help"])
+        .cmd
+        .expect("--help exits")
 }
 
 /// An error and its causes on one line, each cause once: an error that already

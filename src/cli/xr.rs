@@ -54,7 +54,10 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
     let hidden = patterns("--hide", &a.hide).parse(ops)?;
     let ghosted = patterns("--ghost", &a.ghost).parse(ops)?;
     let plan = Plan::from_tools(tools)?;
-    anyhow::ensure!(a.every > 0, "--every 0: expected at least 1 (every N-th frame)");
+    anyhow::ensure!(
+        a.every > 0,
+        "--every 0: expected at least 1 (every N-th frame)"
+    );
     let spec = a.mesh.clone().unwrap_or_else(|| "phantom:100000".into());
     let base = base_partition(&spec)?;
     let input = (

@@ -137,9 +137,12 @@ impl<'a> ExternalTarget<'a> {
         index: usize,
         layer: u32,
     ) -> Result<Vec<u8>, RenderError> {
-        let image = *self.images.get(index).ok_or_else(|| RenderError::External {
-            detail: format!("image {index} read, the target has {}", self.images.len()),
-        })?;
+        let image = *self
+            .images
+            .get(index)
+            .ok_or_else(|| RenderError::External {
+                detail: format!("image {index} read, the target has {}", self.images.len()),
+            })?;
         if layer >= self.layers {
             return Err(RenderError::External {
                 detail: format!("layer {layer} read, the target has {}", self.layers),
@@ -365,8 +368,7 @@ fn copy_layer(
 ) -> Result<(), RenderError> {
     let pool_info = vk::CommandPoolCreateInfo::default().queue_family_index(queue_family);
     // SAFETY: valid create info for the renderer's queue family.
-    let pool =
-        unsafe { device.create_command_pool(&pool_info, None) }.vk("vkCreateCommandPool")?;
+    let pool = unsafe { device.create_command_pool(&pool_info, None) }.vk("vkCreateCommandPool")?;
     let mut fence = vk::Fence::null();
     // SAFETY: the pool and fence are live and only used here; the renderer's GPU
     // work is finished (read_layer waited), so the image is idle in
@@ -397,8 +399,7 @@ fn copy_layer(
                 base_array_layer: layer,
                 layer_count: 1,
             };
-            let barrier =
-                |src, dst, old, new| raw_image_barrier(image, range, src, dst, old, new);
+            let barrier = |src, dst, old, new| raw_image_barrier(image, range, src, dst, old, new);
             let copy = (
                 vk::PipelineStageFlags2::COPY,
                 vk::AccessFlags2::TRANSFER_READ,

@@ -83,28 +83,56 @@ impl XrInput {
         hands: Hands,
         enabled_extensions: &[&str],
     ) -> Result<XrInput, XrError> {
-        let set = xr_call("xrCreateActionSet", instance.create_action_set("resect", "resect planning", 0))?;
+        let set = xr_call(
+            "xrCreateActionSet",
+            instance.create_action_set("resect", "resect planning", 0),
+        )?;
         let make = |role: Role| (role.action_name(), role.localized_name());
         let actions = Actions {
-            pen_pose: xr_call("xrCreateAction", set.create_action(make(Role::PenPose).0, make(Role::PenPose).1, &[]))?,
-            pen_tip: xr_call("xrCreateAction", set.create_action(make(Role::PenTip).0, make(Role::PenTip).1, &[]))?,
-            pen_secondary: xr_call("xrCreateAction", set.create_action(make(Role::PenSecondary).0, make(Role::PenSecondary).1, &[]))?,
-            panel_pose: xr_call("xrCreateAction", set.create_action(make(Role::PanelPose).0, make(Role::PanelPose).1, &[]))?,
-            pen_haptic: xr_call("xrCreateAction", set.create_action(make(Role::PenHaptic).0, make(Role::PenHaptic).1, &[]))?,
-            panel_haptic: xr_call("xrCreateAction", set.create_action(make(Role::PanelHaptic).0, make(Role::PanelHaptic).1, &[]))?,
+            pen_pose: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PenPose).0, make(Role::PenPose).1, &[]),
+            )?,
+            pen_tip: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PenTip).0, make(Role::PenTip).1, &[]),
+            )?,
+            pen_secondary: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PenSecondary).0, make(Role::PenSecondary).1, &[]),
+            )?,
+            panel_pose: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PanelPose).0, make(Role::PanelPose).1, &[]),
+            )?,
+            pen_haptic: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PenHaptic).0, make(Role::PenHaptic).1, &[]),
+            )?,
+            panel_haptic: xr_call(
+                "xrCreateAction",
+                set.create_action(make(Role::PanelHaptic).0, make(Role::PanelHaptic).1, &[]),
+            )?,
         };
         for profile in Profile::available(enabled_extensions) {
             suggest(instance, &actions, profile, hands)?;
         }
-        xr_call("xrAttachSessionActionSets", session.attach_action_sets(&[&set]))?;
+        xr_call(
+            "xrAttachSessionActionSets",
+            session.attach_action_sets(&[&set]),
+        )?;
         let spaces = reference_spaces(session)?;
         let pen_space = xr_call(
             "xrCreateActionSpace",
-            actions.pen_pose.create_space(session, xr::Path::NULL, xr::Posef::IDENTITY),
+            actions
+                .pen_pose
+                .create_space(session, xr::Path::NULL, xr::Posef::IDENTITY),
         )?;
         let panel_space = xr_call(
             "xrCreateActionSpace",
-            actions.panel_pose.create_space(session, xr::Path::NULL, xr::Posef::IDENTITY),
+            actions
+                .panel_pose
+                .create_space(session, xr::Path::NULL, xr::Posef::IDENTITY),
         )?;
         Ok(XrInput {
             pen_space,
@@ -175,18 +203,33 @@ impl XrInput {
             frame.buttons = self.buttons;
             return Ok(frame);
         }
-        xr_call("xrSyncActions", self.session.sync_actions(&[xr::ActiveActionSet::new(&self.set)]))?;
-        let tip = xr_call("xrGetActionStateFloat", self.actions.pen_tip.state(&self.session, xr::Path::NULL))?;
+        xr_call(
+            "xrSyncActions",
+            self.session
+                .sync_actions(&[xr::ActiveActionSet::new(&self.set)]),
+        )?;
+        let tip = xr_call(
+            "xrGetActionStateFloat",
+            self.actions.pen_tip.state(&self.session, xr::Path::NULL),
+        )?;
         let secondary = xr_call(
             "xrGetActionStateBoolean",
-            self.actions.pen_secondary.state(&self.session, xr::Path::NULL),
+            self.actions
+                .pen_secondary
+                .state(&self.session, xr::Path::NULL),
         )?;
         let buttons = Buttons {
             tip: tip.is_active && tip.current_state >= self.tip_threshold,
             secondary: secondary.is_active && secondary.current_state,
         };
         let changes = [
-            (Button::Tip, self.buttons.tip, buttons.tip, tip.last_change_time, tip.changed_since_last_sync),
+            (
+                Button::Tip,
+                self.buttons.tip,
+                buttons.tip,
+                tip.last_change_time,
+                tip.changed_since_last_sync,
+            ),
             (
                 Button::Secondary,
                 self.buttons.secondary,
@@ -203,7 +246,10 @@ impl XrInput {
             // (a runtime's lastChangeTime; this frame's time if it gives none).
             let from = self.last_time.map_or(i64::MIN, xr::Time::as_nanos);
             let at = if changed {
-                xr::Time::from_nanos(at.as_nanos().clamp(from.min(now.as_nanos()), now.as_nanos()))
+                xr::Time::from_nanos(
+                    at.as_nanos()
+                        .clamp(from.min(now.as_nanos()), now.as_nanos()),
+                )
             } else {
                 now
             };
@@ -246,7 +292,12 @@ impl PoseSource for XrInput {
 }
 
 /// Suggests the bindings of one profile.
-fn suggest(instance: &xr::Instance, a: &Actions, profile: &Profile, hands: Hands) -> Result<(), XrError> {
+fn suggest(
+    instance: &xr::Instance,
+    a: &Actions,
+    profile: &Profile,
+    hands: Hands,
+) -> Result<(), XrError> {
     let paths = profile.bindings(hands);
     let mut bindings = Vec::new();
     for (role, path) in &paths {
@@ -270,7 +321,10 @@ fn suggest(instance: &xr::Instance, a: &Actions, profile: &Profile, hands: Hands
 
 /// The reference space (STAGE when offered, else LOCAL) and the VIEW space.
 fn reference_spaces(session: &xr::Session<xr::Vulkan>) -> Result<(xr::Space, xr::Space), XrError> {
-    let offered = xr_call("xrEnumerateReferenceSpaces", session.enumerate_reference_spaces())?;
+    let offered = xr_call(
+        "xrEnumerateReferenceSpaces",
+        session.enumerate_reference_spaces(),
+    )?;
     let kind = if offered.contains(&xr::ReferenceSpaceType::STAGE) {
         xr::ReferenceSpaceType::STAGE
     } else {

@@ -74,7 +74,9 @@ impl Leave {
     pub fn message(self) -> &'static str {
         match self {
             Leave::Exited => "the XR session ended",
-            Leave::SessionLost => "the XR session was lost (the headset went away); the plan is kept",
+            Leave::SessionLost => {
+                "the XR session was lost (the headset went away); the plan is kept"
+            }
             Leave::InstanceLost => "the OpenXR runtime is shutting down; the plan is kept",
         }
     }

@@ -252,9 +252,7 @@ impl Profile {
     }
 
     /// The profiles usable with the enabled instance extensions.
-    pub fn available<'a>(
-        enabled: &'a [&'a str],
-    ) -> impl Iterator<Item = &'static Profile> + 'a {
+    pub fn available<'a>(enabled: &'a [&'a str]) -> impl Iterator<Item = &'static Profile> + 'a {
         PROFILES
             .iter()
             .filter(move |p| p.extension.is_none_or(|e| enabled.contains(&e)))

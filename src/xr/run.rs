@@ -16,7 +16,7 @@ use super::{xr_call, XrError};
 use crate::app::client::{Client, FrameOut};
 use crate::app::replay::{region_counts, FrameTimes, Percentiles};
 use crate::interact::PoseSource;
-use crate::render::{EyeView, ExternalTarget, Frame, Renderer, RendererOptions};
+use crate::render::{ExternalTarget, EyeView, Frame, Renderer, RendererOptions};
 
 const VIEW_TYPE: xr::ViewConfigurationType = xr::ViewConfigurationType::PRIMARY_STEREO;
 /// The vendor extension of the client-sync handshake (see tools/xr-sim).
@@ -88,7 +88,8 @@ pub struct XrOutcome {
     pub dumped: Vec<XrDumpedFrame>,
 }
 
-type SetClientBusy = unsafe extern "system" fn(xr::sys::Session, xr::sys::Bool32) -> xr::sys::Result;
+type SetClientBusy =
+    unsafe extern "system" fn(xr::sys::Session, xr::sys::Bool32) -> xr::sys::Result;
 
 /// The swapchain of both eyes (one image, two layers).
 struct Swapchain {
@@ -158,7 +159,9 @@ fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
     let entry = unsafe { xr::Entry::load(&()) }
         .map_err(|e| XrError::NoRuntime(format!("the OpenXR loader could not be loaded ({e})")))?;
     let offered = entry.enumerate_extensions().map_err(|e| {
-        XrError::NoRuntime(format!("xrEnumerateInstanceExtensionProperties failed: {e}"))
+        XrError::NoRuntime(format!(
+            "xrEnumerateInstanceExtensionProperties failed: {e}"
+        ))
     })?;
     let mut wanted = xr::ExtensionSet::default();
     let enable = if offered.khr_vulkan_enable2 {
@@ -192,15 +195,17 @@ fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
         engine_version: 1,
         api_version: xr::Version::new(1, 0, 0),
     };
-    let instance = entry.create_instance(&app, &wanted, &[], &()).map_err(|e| match e {
-        xr::sys::Result::ERROR_RUNTIME_UNAVAILABLE | xr::sys::Result::ERROR_RUNTIME_FAILURE => {
-            XrError::NoRuntime(format!("xrCreateInstance failed: {e}"))
-        }
-        result => XrError::Call {
-            call: "xrCreateInstance",
-            result,
-        },
-    })?;
+    let instance = entry
+        .create_instance(&app, &wanted, &[], &())
+        .map_err(|e| match e {
+            xr::sys::Result::ERROR_RUNTIME_UNAVAILABLE | xr::sys::Result::ERROR_RUNTIME_FAILURE => {
+                XrError::NoRuntime(format!("xrCreateInstance failed: {e}"))
+            }
+            result => XrError::Call {
+                call: "xrCreateInstance",
+                result,
+            },
+        })?;
     Ok((instance, enable, names))
 }
 
@@ -235,8 +240,8 @@ impl Xr {
             "xrGetSystem",
             instance.system(xr::FormFactor::HEAD_MOUNTED_DISPLAY),
         )?;
-        let system_name = xr_call("xrGetSystemProperties", instance.system_properties(system))?
-            .system_name;
+        let system_name =
+            xr_call("xrGetSystemProperties", instance.system_properties(system))?.system_name;
         tracing::info!(
             "OpenXR runtime {runtime}, system {system_name}, extensions {}",
             extensions.join(" ")
@@ -309,7 +314,10 @@ fn raw_ptr<H: ash::vk::Handle>(h: H) -> *const std::ffi::c_void {
 }
 
 /// Opaque when offered, else the runtime's first blend mode.
-fn pick_blend(instance: &xr::Instance, system: xr::SystemId) -> Result<xr::EnvironmentBlendMode, XrError> {
+fn pick_blend(
+    instance: &xr::Instance,
+    system: xr::SystemId,
+) -> Result<xr::EnvironmentBlendMode, XrError> {
     let modes = xr_call(
         "xrEnumerateEnvironmentBlendModes",
         instance.enumerate_environment_blend_modes(system, VIEW_TYPE),
@@ -330,7 +338,8 @@ fn check_vulkan_version(instance: &xr::Instance, system: xr::SystemId) -> Result
         instance.graphics_requirements::<xr::Vulkan>(system),
     )?;
     let want = xr::Version::new(1, 3, 0);
-    if want < req.min_api_version_supported || want.major() > req.max_api_version_supported.major() {
+    if want < req.min_api_version_supported || want.major() > req.max_api_version_supported.major()
+    {
         return Err(XrError::Unsupported(format!(
             "it supports Vulkan {} to {}, resect draws with Vulkan 1.3",
             req.min_api_version_supported, req.max_api_version_supported
@@ -386,7 +395,12 @@ impl Xr {
                 exit_asked = true;
                 match self.session.request_exit() {
                     Ok(()) | Err(xr::sys::Result::ERROR_SESSION_NOT_RUNNING) => {}
-                    Err(result) => return Err(XrError::Call { call: "xrRequestExitSession", result }),
+                    Err(result) => {
+                        return Err(XrError::Call {
+                            call: "xrRequestExitSession",
+                            result,
+                        })
+                    }
                 }
             }
             if let Some(leave) = self.frame(client, opts, &mut times)? {
@@ -424,7 +438,8 @@ impl Xr {
             match step {
                 Step::None => {}
                 Step::Begin => {
-                    if let Err(leave) = frame_call("xrBeginSession", self.session.begin(VIEW_TYPE))? {
+                    if let Err(leave) = frame_call("xrBeginSession", self.session.begin(VIEW_TYPE))?
+                    {
                         return Ok(Some(leave));
                     }
                 }
@@ -497,7 +512,12 @@ impl Xr {
             .dump
             .as_ref()
             .filter(|(_, every)| *every > 0 && index % every == 0);
-        if let Some(leave) = self.draw(client, &out, &eyes, dump.map(|d| (&d.0, index, seconds(time))))? {
+        if let Some(leave) = self.draw(
+            client,
+            &out,
+            &eyes,
+            dump.map(|d| (&d.0, index, seconds(time))),
+        )? {
             return Ok(Some(leave));
         }
         let sc = self.swapchain.as_ref().expect("drawn into the swapchain");
@@ -531,15 +551,19 @@ impl Xr {
 
     /// Both eyes' views at `time`, or none when the runtime gives no usable views
     /// (e.g. the head is not tracked).
-    fn eye_views(
-        &self,
-        client: &Client,
-        time: xr::Time,
-    ) -> Result<Option<EyeViews>, XrError> {
-        let (flags, views) = match self.session.locate_views(VIEW_TYPE, time, &self.input.stage) {
+    fn eye_views(&self, client: &Client, time: xr::Time) -> Result<Option<EyeViews>, XrError> {
+        let (flags, views) = match self
+            .session
+            .locate_views(VIEW_TYPE, time, &self.input.stage)
+        {
             Ok(v) => v,
             Err(xr::sys::Result::ERROR_SESSION_LOST) => return Ok(None),
-            Err(result) => return Err(XrError::Call { call: "xrLocateViews", result }),
+            Err(result) => {
+                return Err(XrError::Call {
+                    call: "xrLocateViews",
+                    result,
+                })
+            }
         };
         let need = xr::ViewStateFlags::POSITION_VALID | xr::ViewStateFlags::ORIENTATION_VALID;
         if views.len() != 2 || !flags.contains(need) {
@@ -600,7 +624,10 @@ impl Xr {
     }
 
     fn make_swapchain(&mut self) -> Result<Swapchain, XrError> {
-        let formats = xr_call("xrEnumerateSwapchainFormats", self.session.enumerate_swapchain_formats())?;
+        let formats = xr_call(
+            "xrEnumerateSwapchainFormats",
+            self.session.enumerate_swapchain_formats(),
+        )?;
         let usable = |f: &&u32| self.renderer.can_blit_into(**f as i32);
         let format = PREFERRED_FORMATS
             .iter()
@@ -618,11 +645,20 @@ impl Xr {
         }
         let views = xr_call(
             "xrEnumerateViewConfigurationViews",
-            self.instance.enumerate_view_configuration_views(self.system, VIEW_TYPE),
+            self.instance
+                .enumerate_view_configuration_views(self.system, VIEW_TYPE),
         )?;
         let (width, height) = match views.first() {
-            Some(v) if views.len() == 2 => (v.recommended_image_rect_width, v.recommended_image_rect_height),
-            _ => return Err(XrError::Unsupported(format!("{} views in the stereo configuration", views.len()))),
+            Some(v) if views.len() == 2 => (
+                v.recommended_image_rect_width,
+                v.recommended_image_rect_height,
+            ),
+            _ => {
+                return Err(XrError::Unsupported(format!(
+                    "{} views in the stereo configuration",
+                    views.len()
+                )))
+            }
         };
         let handle = xr_call(
             "xrCreateSwapchain",
@@ -648,7 +684,10 @@ impl Xr {
         let target = unsafe {
             ExternalTarget::from_raw(&self.renderer, &images, format as i32, width, height, 2)
         }?;
-        tracing::info!("swapchain: {} images of {width}×{height}×2, VkFormat {format}", images.len());
+        tracing::info!(
+            "swapchain: {} images of {width}×{height}×2, VkFormat {format}",
+            images.len()
+        );
         self.outcome.swapchain = (i64::from(format), width, height);
         Ok(Swapchain {
             target,

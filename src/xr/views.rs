@@ -55,7 +55,8 @@ pub fn clip_from_eye(fov: Fov, near: f32, far: f32) -> Mat4 {
 /// How one eye sees the organ: `clip_from_mesh` and the eye in mesh space.
 pub fn eye_view(stage_from_eye: &Pose, fov: Fov, stage_from_mesh: &WorldFromMesh) -> EyeView {
     let eye_from_stage = stage_from_eye.inverse().matrix();
-    let clip_from_mesh = clip_from_eye(fov, NEAR_M, FAR_M) * eye_from_stage * stage_from_mesh.matrix();
+    let clip_from_mesh =
+        clip_from_eye(fov, NEAR_M, FAR_M) * eye_from_stage * stage_from_mesh.matrix();
     EyeView {
         clip_from_world: clip_from_mesh,
         eye: stage_from_mesh.inverse_point(stage_from_eye.position),
@@ -76,7 +77,9 @@ pub fn fov_usable(f: &Fov) -> bool {
 /// the head (horizontally), `below` metres under eye height.
 pub fn recentred_organ(stage_from_head: &Pose, ahead: f32, below: f32) -> Vec3 {
     let fwd = stage_from_head.orientation * Vec3::NEG_Z;
-    let flat = Vec3::new(fwd.x, 0.0, fwd.z).try_normalize().unwrap_or(Vec3::NEG_Z);
+    let flat = Vec3::new(fwd.x, 0.0, fwd.z)
+        .try_normalize()
+        .unwrap_or(Vec3::NEG_Z);
     stage_from_head.position + flat * ahead - Vec3::Y * below
 }
 
@@ -122,7 +125,11 @@ mod tests {
         let organ = ndc(v.clip_from_world, Vec3::ZERO);
         assert!(organ.x.abs() < 1.0 && organ.y.abs() < 1.0, "{organ}");
         assert!((0.0..1.0).contains(&organ.z));
-        assert!((v.eye - Vec3::new(0.0, 500.0, 450.0)).length() < 1e-2, "{}", v.eye);
+        assert!(
+            (v.eye - Vec3::new(0.0, 500.0, 450.0)).length() < 1e-2,
+            "{}",
+            v.eye
+        );
         // A point behind the head has w < 0.
         let behind = wfm.inverse_point(Vec3::new(0.0, 1.6, 1.0));
         assert!((v.clip_from_world * behind.extend(1.0)).w < 0.0);
@@ -132,7 +139,10 @@ mod tests {
     fn fovs_and_recentring() {
         assert!(fov_usable(&FOV));
         assert!(!fov_usable(&Fov { left: 0.5, ..FOV }));
-        assert!(!fov_usable(&Fov { up: f32::NAN, ..FOV }));
+        assert!(!fov_usable(&Fov {
+            up: f32::NAN,
+            ..FOV
+        }));
         let head = Pose::new(Vec3::new(1.0, 1.7, 2.0), Quat::from_rotation_y(1.0));
         let c = recentred_organ(&head, 0.45, 0.5);
         assert!((c.y - 1.2).abs() < 1e-6);

@@ -486,7 +486,15 @@ pub(crate) unsafe fn sync_actions(
         let v = st.input.value(pen, key.0, key.1);
         let entry = st.input.values.entry(key).or_insert((0.0, false, 0));
         let changed = entry.0 != v;
-        *entry = (v, changed, if changed { change_at.unwrap_or(now) } else { entry.2 });
+        *entry = (
+            v,
+            changed,
+            if changed {
+                change_at.unwrap_or(now)
+            } else {
+                entry.2
+            },
+        );
     }
     Ok(xr::Result::SUCCESS)
 }
