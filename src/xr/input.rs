@@ -87,32 +87,13 @@ impl XrInput {
             "xrCreateActionSet",
             instance.create_action_set("resect", "resect planning", 0),
         )?;
-        let make = |role: Role| (role.action_name(), role.localized_name());
         let actions = Actions {
-            pen_pose: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PenPose).0, make(Role::PenPose).1, &[]),
-            )?,
-            pen_tip: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PenTip).0, make(Role::PenTip).1, &[]),
-            )?,
-            pen_secondary: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PenSecondary).0, make(Role::PenSecondary).1, &[]),
-            )?,
-            panel_pose: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PanelPose).0, make(Role::PanelPose).1, &[]),
-            )?,
-            pen_haptic: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PenHaptic).0, make(Role::PenHaptic).1, &[]),
-            )?,
-            panel_haptic: xr_call(
-                "xrCreateAction",
-                set.create_action(make(Role::PanelHaptic).0, make(Role::PanelHaptic).1, &[]),
-            )?,
+            pen_pose: action(&set, Role::PenPose)?,
+            pen_tip: action(&set, Role::PenTip)?,
+            pen_secondary: action(&set, Role::PenSecondary)?,
+            panel_pose: action(&set, Role::PanelPose)?,
+            pen_haptic: action(&set, Role::PenHaptic)?,
+            panel_haptic: action(&set, Role::PanelHaptic)?,
         };
         for profile in Profile::available(enabled_extensions) {
             suggest(instance, &actions, profile, hands)?;
@@ -289,6 +270,14 @@ impl PoseSource for XrInput {
         self.last_t = t;
         out
     }
+}
+
+/// The action of a role (its type `T` must be the role's kind).
+fn action<T: xr::ActionTy>(set: &xr::ActionSet, role: Role) -> Result<xr::Action<T>, XrError> {
+    xr_call(
+        "xrCreateAction",
+        set.create_action(role.action_name(), role.localized_name(), &[]),
+    )
 }
 
 /// Suggests the bindings of one profile.

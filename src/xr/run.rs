@@ -152,6 +152,15 @@ fn settle(client: &mut Client) -> Result<(), XrError> {
     Ok(())
 }
 
+/// resect as OpenXR sees it; API version 1.0 (Debian's loader 1.0.20 refuses 1.1).
+const APP: xr::ApplicationInfo<'static> = xr::ApplicationInfo {
+    application_name: "resect",
+    application_version: 1,
+    engine_name: "resect",
+    engine_version: 1,
+    api_version: xr::Version::new(1, 0, 0),
+};
+
 /// The loader and the instance, with the extensions resect uses that the runtime offers.
 fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
     // SAFETY: the Khronos loader (libopenxr_loader.so.1) conforms to the specification;
@@ -188,13 +197,6 @@ fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
         .iter()
         .map(|n| String::from_utf8_lossy(n.strip_suffix(&[0]).unwrap_or(n)).into_owned())
         .collect();
-    let app = xr::ApplicationInfo {
-        application_name: "resect",
-        application_version: 1,
-        engine_name: "resect",
-        engine_version: 1,
-        api_version: xr::Version::new(1, 0, 0),
-    };
     let instance = entry
         .create_instance(&app, &wanted, &[], &())
         .map_err(|e| match e {
@@ -790,15 +792,8 @@ fn dump_frame(
 pub fn probe() -> Result<String, String> {
     // SAFETY: as in create_instance: the Khronos loader conforms to the specification.
     let entry = unsafe { xr::Entry::load(&()) }.map_err(|e| format!("no OpenXR loader ({e})"))?;
-    let app = xr::ApplicationInfo {
-        application_name: "resect",
-        application_version: 1,
-        engine_name: "resect",
-        engine_version: 1,
-        api_version: xr::Version::new(1, 0, 0),
-    };
     let instance = entry
-        .create_instance(&app, &xr::ExtensionSet::default(), &[], &())
+        .create_instance(&APP, &xr::ExtensionSet::default(), &[], &())
         .map_err(|e| format!("xrCreateInstance: {e}"))?;
     let props = instance
         .properties()
