@@ -33,10 +33,12 @@ fn record_writes_a_session_that_replays() {
     let f = PoseFile::read(&poses).unwrap();
     assert_eq!(f.samples.len(), 30);
     assert_eq!(f.header.ops, vec!["plane:0,0,0,1,0,0".to_string()]);
+    // The mirror draws its panel over the window (clicked with the mouse, recorded as
+    // commands): it tracks no panel pose.
     assert!(f
         .samples
         .iter()
-        .all(|s| s.head.is_some() && s.pen.is_some() && s.panel.is_some()));
+        .all(|s| s.head.is_some() && s.pen.is_some() && s.panel.is_none()));
     let r = Command::new(exe)
         .args(["replay", "--no-render", "--out"])
         .arg(dir.join("replay"))

@@ -39,6 +39,7 @@ fn panel_scene(
         panel: Some(PanelQuad {
             corners,
             pixels: PIXELS,
+            window_rect: None,
             ui: Arc::new(ui),
         }),
         ..Scene::default()

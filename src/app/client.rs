@@ -41,6 +41,21 @@ pub struct ClientOptions {
     pub jobs: JobOptions,
 }
 
+/// Where the panel is and where its pointer comes from.
+#[derive(Clone, Copy, Debug)]
+pub enum PanelSource<'a> {
+    /// The input's tracked panel, pointed at with the pen.
+    Tracked,
+    /// Drawn flat over the window at `rect` ([`PanelQuad::window_rect`]), pointed at
+    /// with the mouse: `events` in image pixels.
+    Window {
+        /// Window pixels, `[min x, min y, max x, max y]`.
+        rect: [f32; 4],
+        /// The mouse on the panel since the last frame.
+        events: &'a [crate::interact::PanelEvent],
+    },
+}
+
 /// The organ surface of one (snapshot, view), kept while neither changes.
 struct OrganCache {
     key: (u64, u64, Vec<(u64, Visibility)>),
@@ -63,6 +78,10 @@ pub struct FrameOut {
     pub grab_began: bool,
     /// A panel button was clicked in this frame (a pulse on the panel hand).
     pub panel_clicked: bool,
+    /// The commands the window panel's buttons gave in this frame (applied already,
+    /// like keys: a tool they add goes to the organ's centre); empty for a tracked
+    /// panel.
+    pub window_commands: Vec<Command>,
 }
 
 /// The client state.
@@ -432,6 +451,16 @@ impl Client {
     /// the plan as those commands left it. `submit`: the scene will be drawn (the
     /// panel's texture changes go with it; otherwise they wait).
     pub fn frame(&mut self, input: &crate::interact::InputFrame, submit: bool) -> FrameOut {
+        self.frame_with(input, PanelSource::Tracked, submit)
+    }
+
+    /// [`Client::frame`] with the panel where `source` says.
+    pub fn frame_with(
+        &mut self,
+        input: &crate::interact::InputFrame,
+        source: PanelSource<'_>,
+        submit: bool,
+    ) -> FrameOut {
         let t0 = std::time::Instant::now();
         let job_before = self.jobs.pending() > 0;
         let snapshot_before = self.snapshot.id;
@@ -473,12 +502,22 @@ impl Client {
             self.log.push("tool moved".into());
         }
         self.hovered = upd.hovered || self.interaction.grabbing();
-        let (commands, ui_out) = self.run_panel(&input, &upd.panel_events);
+        let (events, window_rect) = match source {
+            PanelSource::Tracked => (upd.panel_events.as_slice(), None),
+            PanelSource::Window { rect, events } => (events, Some(rect)),
+        };
+        let (commands, ui_out) = self.run_panel(&input, events);
         let panel_clicked = !commands.is_empty();
-        let tip = input.pen.map(|p| {
+        // A tracked panel's tool goes to the pen's tip; the window panel's, like a
+        // key's, to the organ's centre (the tip is wherever the mouse ray ends).
+        let tip = input.pen.filter(|_| window_rect.is_none()).map(|p| {
             let m = wfm.inverse_point(p.position);
             [m.x as f64, m.y as f64, m.z as f64]
         });
+        let window_commands = match window_rect {
+            Some(_) => commands.clone(),
+            None => Vec::new(),
+        };
         for c in commands {
             self.command(c, tip);
         }
@@ -490,7 +529,11 @@ impl Client {
         self.sync_jobs(input.t);
         // What is drawn is the plan after this frame's commands.
         let regions = self.regions();
-        let (scene, region_keys) = self.scene(&input, geometry.as_ref(), &regions, ui_out, submit);
+        let place = match window_rect {
+            Some(rect) => PanelPlace::Window(rect),
+            None => geometry.map_or(PanelPlace::None, PanelPlace::Tracked),
+        };
+        let (scene, region_keys) = self.scene(&input, place, &regions, ui_out, submit);
         FrameOut {
             scene,
             region_keys,
@@ -498,6 +541,7 @@ impl Client {
             during_job: job_before || self.snapshot.id != snapshot_before,
             grab_began: upd.grab_began,
             panel_clicked,
+            window_commands,
         }
     }
 
@@ -594,7 +638,7 @@ impl Client {
     fn scene(
         &mut self,
         input: &crate::interact::InputFrame,
-        geometry: Option<&PanelGeometry>,
+        place: PanelPlace,
         regions: &[ViewRegion],
         ui_out: egui::FullOutput,
         submit: bool,
@@ -674,9 +718,16 @@ impl Client {
         if let Some(pen) = &input.pen {
             extra.push((gizmo::pen(self.mesh_pose(pen), upm), DEVICE_COLOR));
         }
-        let panel = geometry.map(|g| {
-            let m = self.mesh_pose(&g.world_from_panel);
-            extra.push((gizmo::panel(m, upm), DEVICE_COLOR));
+        let corners = match place {
+            PanelPlace::None => None,
+            PanelPlace::Tracked(g) => {
+                let m = self.mesh_pose(&g.world_from_panel);
+                extra.push((gizmo::panel(m, upm), DEVICE_COLOR));
+                Some((gizmo::panel_face(m, upm), None))
+            }
+            PanelPlace::Window(rect) => Some(([[0.0; 3]; 4], Some(rect))),
+        };
+        let panel = corners.map(|(corners, window_rect)| {
             let ctx = self.panel.context();
             let ui = PanelUi {
                 primitives: if submit {
@@ -697,8 +748,9 @@ impl Client {
                 pixels_per_point: ui_out.pixels_per_point,
             };
             PanelQuad {
-                corners: gizmo::panel_face(m, upm),
-                pixels: g.pixels,
+                corners,
+                pixels: self.panel.pixels(),
+                window_rect,
                 ui: Arc::new(ui),
             }
         });
@@ -716,6 +768,17 @@ impl Client {
         };
         (scene, regions.iter().map(|r| r.key).collect())
     }
+}
+
+/// Where a frame's panel is drawn.
+#[derive(Clone, Copy)]
+enum PanelPlace {
+    /// Not at all (no tracked panel).
+    None,
+    /// On the tracked panel.
+    Tracked(PanelGeometry),
+    /// Flat over the window at this rectangle.
+    Window([f32; 4]),
 }
 
 /// Whether each region id is drawn opaque (index = id).

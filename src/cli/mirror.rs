@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use resect::app::client::{Client, ClientOptions};
+use resect::app::client::{Client, ClientOptions, PanelSource};
 use resect::interact::desktop::{DesktopEmulation, MouseButton};
 use resect::interact::panel::Command;
 use resect::interact::pose_file::{Header, PoseWriter, Sample};
@@ -118,7 +118,21 @@ impl render::SceneProvider for Mirror {
             }
         }
         let input = self.emu.frame(t);
+        let events = self.emu.take_panel_events();
+        let rect = self.emu.window_panel().expect("docked in run").rect();
+        let out = self.client.frame_with(
+            &input,
+            PanelSource::Window {
+                rect,
+                events: &events,
+            },
+            true,
+        );
         if let Some(w) = &mut self.writer {
+            // The panel's clicks first, as the client applied them: a replay, with no
+            // panel to click, applies the same commands in the same order.
+            let mut commands = out.window_commands.clone();
+            commands.extend(input.commands.iter().cloned());
             let s = Sample {
                 t,
                 head: input.head,
@@ -126,13 +140,12 @@ impl render::SceneProvider for Mirror {
                 panel: input.panel,
                 buttons: input.buttons,
                 sync,
-                commands: input.commands.clone(),
+                commands,
             };
             if let Err(e) = w.push(&s) {
                 self.error = Some(e);
             }
         }
-        let out = self.client.frame(&input, true);
         self.scene = out.scene;
         Some(&self.scene)
     }
@@ -221,9 +234,11 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         }
         None => None,
     };
+    let mut emu = DesktopEmulation::default();
+    emu.dock_panel(client.panel().pixels());
     let mut m = Mirror {
         client,
-        emu: DesktopEmulation::default(),
+        emu,
         scene: Scene::default(),
         start: Instant::now(),
         frames: a.frames,

@@ -8,7 +8,9 @@
 //!   pointing with the mouse.
 //! - Left button = the pen's tip button, right button = secondary (scale while
 //!   dragging).
-//! - The panel is docked in the lower left of the view (it follows the head).
+//! - The panel is docked in the lower left of the view (it follows the head); with
+//!   [`DesktopEmulation::dock_panel`] it is drawn flat over the window instead
+//!   ([`WindowPanel`]) and the mouse over it clicks its buttons directly.
 //!
 //! No window types here: the mirror forwards its events as plain values.
 
@@ -16,6 +18,7 @@ use glam::{Quat, Vec3};
 
 use super::command::Command;
 use super::pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, WorldFromMesh};
+use super::PanelEvent;
 
 /// Vertical field of view of the head's camera (degrees), shared with the client's
 /// camera so mouse rays match what is drawn.
@@ -39,6 +42,64 @@ pub fn docked_panel(head: &Pose) -> Pose {
         at,
         look_rotation(at - head.position, head.transform_vector(Vec3::Y)),
     )
+}
+
+/// Margin between the window's edges and a panel docked on it, pixels.
+pub const WINDOW_PANEL_MARGIN: f32 = 12.0;
+
+/// The panel drawn flat over the window: where its image lies, in window pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowPanel {
+    /// Window pixel of the image's top-left corner.
+    pub origin: (f32, f32),
+    /// Window pixels per image pixel (1 unless the window is too small for the panel).
+    pub scale: f32,
+    /// The panel image's size in pixels.
+    pub pixels: (u32, u32),
+}
+
+impl WindowPanel {
+    /// The panel of `pixels` docked in the lower left of a window of `window` pixels,
+    /// shrunk (never enlarged) to fit inside the margins.
+    pub fn docked(window: (u32, u32), pixels: (u32, u32)) -> WindowPanel {
+        let room = |w: u32| (w as f32 - 2.0 * WINDOW_PANEL_MARGIN).max(1.0);
+        let (pw, ph) = (pixels.0.max(1) as f32, pixels.1.max(1) as f32);
+        let scale = (room(window.0) / pw).min(room(window.1) / ph).min(1.0);
+        WindowPanel {
+            origin: (
+                WINDOW_PANEL_MARGIN,
+                (window.1 as f32 - WINDOW_PANEL_MARGIN - ph * scale).max(0.0),
+            ),
+            scale,
+            pixels,
+        }
+    }
+
+    /// `[min x, min y, max x, max y]` in window pixels.
+    pub fn rect(&self) -> [f32; 4] {
+        let (x, y) = self.origin;
+        [
+            x,
+            y,
+            x + self.pixels.0 as f32 * self.scale,
+            y + self.pixels.1 as f32 * self.scale,
+        ]
+    }
+
+    /// The window pixel of image pixel `p`.
+    pub fn to_window(&self, p: (f32, f32)) -> (f32, f32) {
+        (
+            self.origin.0 + p.0 * self.scale,
+            self.origin.1 + p.1 * self.scale,
+        )
+    }
+
+    /// The image pixel under window pixel `w`, or `None` outside the panel.
+    pub fn to_panel(&self, w: (f32, f32)) -> Option<(f32, f32)> {
+        let [x0, y0, x1, y1] = self.rect();
+        ((x0..x1).contains(&w.0) && (y0..y1).contains(&w.1))
+            .then(|| ((w.0 - x0) / self.scale, (w.1 - y0) / self.scale))
+    }
 }
 
 /// What the mouse buttons are used for.
@@ -76,6 +137,12 @@ pub struct DesktopEmulation {
     edges: Vec<(Button, bool)>,
     commands: Vec<Command>,
     focus: Option<Vec3>,
+    /// The panel image's size when it is drawn over the window.
+    window_panel: Option<(u32, u32)>,
+    /// The mouse's events on the window panel since the last frame.
+    panel_events: Vec<PanelEvent>,
+    /// The cursor was over the window panel at the last move.
+    over_panel: bool,
 }
 
 impl Default for DesktopEmulation {
@@ -95,6 +162,9 @@ impl Default for DesktopEmulation {
             edges: Vec::new(),
             commands: Vec::new(),
             focus: None,
+            window_panel: None,
+            panel_events: Vec::new(),
+            over_panel: false,
         }
     }
 }
@@ -140,6 +210,28 @@ impl DesktopEmulation {
         )
     }
 
+    /// Draws the panel (an image of `pixels`) flat over the window from now on
+    /// ([`WindowPanel::docked`]): the frames carry no tracked panel, and the left
+    /// button over it clicks it ([`DesktopEmulation::take_panel_events`]).
+    pub fn dock_panel(&mut self, pixels: (u32, u32)) {
+        self.window_panel = Some(pixels);
+    }
+
+    /// Where the panel is drawn over the window, if it is.
+    pub fn window_panel(&self) -> Option<WindowPanel> {
+        self.window_panel.map(|p| WindowPanel::docked(self.size, p))
+    }
+
+    /// The image pixel of the window panel under the cursor.
+    fn panel_pixel(&self) -> Option<(f32, f32)> {
+        self.window_panel()?.to_panel(self.cursor)
+    }
+
+    /// The mouse's pointer events on the window panel since the last call.
+    pub fn take_panel_events(&mut self) -> Vec<PanelEvent> {
+        std::mem::take(&mut self.panel_events)
+    }
+
     /// The cursor moved.
     pub fn mouse_moved(&mut self, x: f32, y: f32) {
         if let Some((x0, y0)) = self.orbit_from {
@@ -148,6 +240,12 @@ impl DesktopEmulation {
             self.orbit_from = Some((x, y));
         }
         self.cursor = (x, y);
+        match self.panel_pixel() {
+            Some((px, py)) => self.panel_events.push(PanelEvent::Move(px, py)),
+            None if self.over_panel => self.panel_events.push(PanelEvent::Leave),
+            None => {}
+        }
+        self.over_panel = self.panel_pixel().is_some();
     }
 
     /// A mouse button changed.
@@ -156,6 +254,14 @@ impl DesktopEmulation {
             MouseButton::Middle => self.orbit_from = pressed.then_some(self.cursor),
             MouseButton::Left if self.shift || (!pressed && self.orbit_from.is_some()) => {
                 self.orbit_from = pressed.then_some(self.cursor)
+            }
+            MouseButton::Left if !self.buttons.tip && self.panel_pixel().is_some() => {
+                let (x, y) = self.panel_pixel().expect("checked by the guard");
+                self.panel_events.push(if pressed {
+                    PanelEvent::Press(x, y)
+                } else {
+                    PanelEvent::Release(x, y)
+                });
             }
             MouseButton::Left => {
                 if self.buttons.tip != pressed {
@@ -206,7 +312,7 @@ impl DesktopEmulation {
             t,
             head: Some(head),
             pen: Some(pen),
-            panel: Some(docked_panel(&head)),
+            panel: self.window_panel.is_none().then(|| docked_panel(&head)),
             buttons: self.buttons,
             edges,
             commands: std::mem::take(&mut self.commands),
@@ -263,6 +369,20 @@ mod tests {
         );
         assert!(f.buttons.tip && f.edges[0].pressed);
         assert!(e.frame(1.1).edges.is_empty());
+    }
+
+    #[test]
+    fn a_window_too_small_for_the_panel_shrinks_it_and_maps_the_mouse_back() {
+        let p = WindowPanel::docked((424, 400), (500, 360));
+        let [x0, y0, x1, y1] = p.rect();
+        assert!((p.scale - 0.8).abs() < 1e-6, "{}", p.scale);
+        assert_eq!([x0, x1], [WINDOW_PANEL_MARGIN, 424.0 - WINDOW_PANEL_MARGIN]);
+        assert!((y1 - (400.0 - WINDOW_PANEL_MARGIN)).abs() < 1e-4 && y0 >= 0.0);
+        let w = p.to_window((250.0, 100.0));
+        let back = p.to_panel(w).unwrap();
+        assert!((back.0 - 250.0).abs() < 1e-3 && (back.1 - 100.0).abs() < 1e-3);
+        assert_eq!(p.to_panel((x1 + 1.0, y0 + 1.0)), None);
+        assert_eq!(p.to_panel((x0 + 1.0, y0 - 1.0)), None);
     }
 
     #[test]

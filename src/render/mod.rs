@@ -806,11 +806,7 @@ impl Renderer {
         let panel = match &scene.panel {
             Some(quad) => {
                 self.prepare_panel(quad)?;
-                let c = quad.corners;
-                let push = PanelPush {
-                    clip_from_world,
-                    corners: c.map(|p| [p[0], p[1], p[2], 1.0]),
-                };
+                let push = PanelPush::of(quad, clip_from_world, (width, height));
                 Some((push, quad.ui.clone()))
             }
             None => None,

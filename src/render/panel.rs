@@ -23,7 +23,7 @@ use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use super::device::Gpu;
 use super::pipeline::{self, PipelineDesc, COLOR_FORMAT, WRITE_ALL};
 use super::target::Image;
-use super::{image_barrier, PanelUi, RenderError, VkResultExt, PANEL_BACKGROUND};
+use super::{image_barrier, PanelQuad, PanelUi, RenderError, VkResultExt, PANEL_BACKGROUND};
 
 /// Format of the panel image: UNORM, because egui-ash-renderer's sRGB path makes text
 /// nearly invisible (NOTES.md) and the colour target is UNORM too.
@@ -37,6 +37,35 @@ static PANEL_SPV: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/panel.spv"))
 pub(crate) struct PanelPush {
     pub clip_from_world: [[f32; 4]; 4],
     pub corners: [[f32; 4]; 4],
+}
+
+impl PanelPush {
+    /// The push constants drawing `quad` into a target of `target` pixels: its world
+    /// corners through `clip_from_world`, or, for a quad on the window, its rectangle
+    /// straight in clip space at depth 0 (nearest, so it covers the scene).
+    pub fn of(quad: &PanelQuad, clip_from_world: [[f32; 4]; 4], target: (u32, u32)) -> PanelPush {
+        match quad.window_rect {
+            None => PanelPush {
+                clip_from_world,
+                corners: quad.corners.map(|p| [p[0], p[1], p[2], 1.0]),
+            },
+            Some([x0, y0, x1, y1]) => {
+                // Vulkan's clip space: x and y from −1 at the target's left and top.
+                let ndc_x = |x: f32| 2.0 * x / target.0.max(1) as f32 - 1.0;
+                let ndc_y = |y: f32| 2.0 * y / target.1.max(1) as f32 - 1.0;
+                let (l, r, t, b) = (ndc_x(x0), ndc_x(x1), ndc_y(y0), ndc_y(y1));
+                PanelPush {
+                    clip_from_world: glam::Mat4::IDENTITY.to_cols_array_2d(),
+                    corners: [
+                        [l, b, 0.0, 1.0],
+                        [r, b, 0.0, 1.0],
+                        [r, t, 0.0, 1.0],
+                        [l, t, 0.0, 1.0],
+                    ],
+                }
+            }
+        }
+    }
 }
 
 fn egui_error(what: &str, e: egui_ash_renderer::RendererError) -> RenderError {

@@ -164,6 +164,10 @@ pub struct PanelQuad {
     pub corners: [[f32; 3]; 4],
     /// Size of the panel image in pixels (each side ≥ 1).
     pub pixels: (u32, u32),
+    /// When set, the panel is drawn flat over the target instead, at this rectangle
+    /// (`[min x, min y, max x, max y]` in target pixels, origin top-left), in front of
+    /// every opaque and ghosted surface; `corners` are then unused.
+    pub window_rect: Option<[f32; 4]>,
     /// The egui frame to draw; shared so cloning a scene is cheap.
     pub ui: std::sync::Arc<PanelUi>,
 }
@@ -174,6 +178,7 @@ impl PartialEq for PanelQuad {
     fn eq(&self, other: &PanelQuad) -> bool {
         self.corners == other.corners
             && self.pixels == other.pixels
+            && self.window_rect == other.window_rect
             && std::sync::Arc::ptr_eq(&self.ui, &other.ui)
     }
 }
