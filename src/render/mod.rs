@@ -893,7 +893,8 @@ impl Renderer {
         let panel = match &scene.panel {
             Some(quad) => {
                 self.prepare_panel(quad)?;
-                Some((panel_draw(quad, view, stereo), quad.ui.clone()))
+                let draw = panel_draw(quad, view, stereo, (width, height));
+                Some((draw, quad.ui.clone()))
             }
             None => None,
         };
@@ -1246,15 +1247,22 @@ fn ms_since(start: std::time::Instant) -> f64 {
     start.elapsed().as_secs_f64() * 1e3
 }
 
-/// The panel quad's push constants: world corners and the camera for one view; for
-/// both eyes in one pass, each eye's clip-space corners.
-fn panel_draw(quad: &PanelQuad, view: &EyeView, stereo: Option<[&EyeView; 2]>) -> PanelDraw {
+/// The panel quad's push constants: world corners and the camera for one view (or the
+/// window rectangle of a docked panel, in a `target`-pixel image); for both eyes in one
+/// pass, each eye's clip-space corners.
+fn panel_draw(
+    quad: &PanelQuad,
+    view: &EyeView,
+    stereo: Option<[&EyeView; 2]>,
+    target: (u32, u32),
+) -> PanelDraw {
     let world = quad.corners.map(|p| glam::Vec4::new(p[0], p[1], p[2], 1.0));
     match stereo {
-        None => PanelDraw::Mono(PanelPush {
-            clip_from_world: view.clip_from_world.to_cols_array_2d(),
-            corners: world.map(Into::into),
-        }),
+        None => PanelDraw::Mono(PanelPush::of(
+            quad,
+            view.clip_from_world.to_cols_array_2d(),
+            target,
+        )),
         Some([left, right]) => {
             let clip = |eye: &EyeView| world.map(|p| (eye.clip_from_world * p).into());
             PanelDraw::Stereo(PanelStereoPush {
