@@ -170,6 +170,7 @@ fn panel_scene(ctx: &resect::render::egui::Context) -> Scene {
         panel: Some(resect::render::PanelQuad {
             corners,
             pixels: (w as u32, h as u32),
+            window_rect: None,
             ui: std::sync::Arc::new(resect::render::PanelUi::from_output(ctx, output)),
         }),
         ..Scene::default()

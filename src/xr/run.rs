@@ -198,7 +198,7 @@ fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
         .map(|n| String::from_utf8_lossy(n.strip_suffix(&[0]).unwrap_or(n)).into_owned())
         .collect();
     let instance = entry
-        .create_instance(&app, &wanted, &[], &())
+        .create_instance(&APP, &wanted, &[], &())
         .map_err(|e| match e {
             xr::sys::Result::ERROR_RUNTIME_UNAVAILABLE | xr::sys::Result::ERROR_RUNTIME_FAILURE => {
                 XrError::NoRuntime(format!("xrCreateInstance failed: {e}"))
