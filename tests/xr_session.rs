@@ -140,6 +140,9 @@ fn check_session(name: &str, layers: bool) {
         "{stdout}\n{stderr}"
     );
     let through_xr = json(&dir.join("xr/report.json"));
+    if layers {
+        assert_eq!(through_xr["session"]["validation"]["errors"], 0, "{stderr}");
+    }
     for ((k, a), (_, b)) in planned(&replayed).iter().zip(planned(&through_xr).iter()) {
         assert_eq!(a, b, "{name}: '{k}' differs between replay and xr");
     }

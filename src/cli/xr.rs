@@ -125,6 +125,7 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         "rendered_frames": outcome.rendered_frames,
         "frame_times_ms": outcome.frame_times_ms,
         "ended": outcome.ended,
+        "validation": { "errors": outcome.validation.0, "warnings": outcome.validation.1 },
         "log": client.log,
     });
     let rep = session_report(&client, input, ("xr", wall), session);
@@ -137,6 +138,12 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
             .with_context(|| frames_path.display().to_string())?;
         say!("wrote {} frames into {}", outcome.dumped.len(), d.display());
     }
+    let (errors, _) = outcome.validation;
+    anyhow::ensure!(
+        errors == 0,
+        "the Vulkan validation layer reported {errors} errors: {}",
+        outcome.validation_messages.join("; ")
+    );
     let v = client.volumes();
     say!(
         "{} operations; resected {:.1} mL, remnant {:.1} mL ({:.1} %); wrote {}",

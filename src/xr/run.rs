@@ -86,6 +86,10 @@ pub struct XrOutcome {
     pub ended: String,
     /// Frames read back (`--dump`).
     pub dumped: Vec<XrDumpedFrame>,
+    /// Vulkan validation messages (errors, warnings) when the layer is on.
+    pub validation: (u32, u32),
+    /// The first validation messages.
+    pub validation_messages: Vec<String>,
 }
 
 type SetClientBusy =
@@ -132,6 +136,10 @@ pub fn run(client: &mut Client, opts: &XrOptions) -> Result<XrOutcome, XrError> 
     let mut xr = Xr::start(opts)?;
     let result = xr.frame_loop(client, opts);
     let mut outcome = xr.outcome.clone();
+    let _ = xr.renderer.wait_idle();
+    let v = xr.renderer.validation_report();
+    outcome.validation = (v.errors, v.warnings);
+    outcome.validation_messages = v.messages;
     drop(xr);
     let leave = result?;
     outcome.ended = leave.message().into();
@@ -292,6 +300,8 @@ impl Xr {
             frame_times_ms: FrameTimes::default(),
             ended: String::new(),
             dumped: Vec::new(),
+            validation: (0, 0),
+            validation_messages: Vec::new(),
         };
         Ok(Xr {
             swapchain: None,
