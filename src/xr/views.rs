@@ -138,7 +138,8 @@ mod tests {
     #[test]
     fn fovs_and_recentring() {
         assert!(fov_usable(&FOV));
-        assert!(!fov_usable(&Fov { left: 0.5, ..FOV }));
+        // Left edge right of the right edge.
+        assert!(!fov_usable(&Fov { left: 0.7, ..FOV }));
         assert!(!fov_usable(&Fov {
             up: f32::NAN,
             ..FOV
