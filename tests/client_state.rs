@@ -560,3 +560,40 @@ fn a_pose_beyond_f32_in_millimetres_counts_as_untracked() {
         .collect();
     assert_eq!(warnings.len(), 1, "{warnings:?}");
 }
+
+#[test]
+fn recentre_moves_the_organ_before_the_head_and_keeps_the_plan_and_the_tool_on_it() {
+    let mut d = Driver::new(client_with(5000, Plan::default(), None));
+    d.command(Command::AddTool(ToolKind::Sphere));
+    let plan = d.client.plan().clone();
+    let Some(Tool::Sphere { center, .. }) = plan.pending.clone() else {
+        panic!("a sphere is placed")
+    };
+    let centre_mesh = Vec3::new(center[0] as f32, center[1] as f32, center[2] as f32);
+    // The user walked 1.5 m to the right and turned left by 90°.
+    let head = default_head();
+    let turned = Pose::new(
+        head.position + Vec3::new(1.5, 0.0, 0.0),
+        Quat::from_rotation_y(std::f32::consts::FRAC_PI_2) * head.orientation,
+    );
+    d.t += 1.0 / 30.0;
+    let input = InputFrame {
+        t: d.t,
+        head: Some(turned),
+        commands: vec![Command::Recentre],
+        ..InputFrame::default()
+    };
+    let out = d.client.frame(&input, false);
+    assert_scene_matches_view(&d.client, &out);
+    assert_eq!(d.client.plan(), &plan, "recentring changes no plan");
+    // The tool (at the organ's centre) is now ahead (−X after the turn) and below.
+    let offset = d.client.world_from_mesh().point(centre_mesh) - turned.position;
+    assert!(offset.x < -0.29 && offset.z.abs() < 0.01, "{offset}");
+    assert!((offset.y + 0.22).abs() < 1e-4, "{offset}");
+    // The camera sees the organ straight ahead from there.
+    let cam = d.client.camera(Some(&turned));
+    let (eye, target) = (Vec3::from(cam.eye), Vec3::from(cam.target));
+    let ahead = (target - eye).normalize();
+    let to_tool = (centre_mesh - eye).normalize();
+    assert!(ahead.dot(to_tool) > 0.99, "{ahead} {to_tool}");
+}

@@ -90,6 +90,8 @@ pub struct Client {
     jobs: Jobs,
     snapshot: Arc<Snapshot>,
     world_from_mesh: WorldFromMesh,
+    /// The head at the last frame that had one (Recentre puts the organ before it).
+    head: Option<Pose>,
     bounds: crate::geom::Aabb,
     interaction: Interaction,
     panel: PanelDriver,
@@ -155,6 +157,7 @@ impl Client {
             jobs,
             snapshot,
             world_from_mesh,
+            head: None,
             bounds,
             interaction: Interaction::default(),
             panel: PanelDriver::default(),
@@ -313,6 +316,13 @@ impl Client {
                 self.history.redo();
                 Ok(())
             }
+            Command::Recentre => {
+                let head = self.head.unwrap_or_else(default_head);
+                let c = crate::geom::lerp(self.bounds.min, self.bounds.max, 0.5);
+                let c = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32);
+                self.world_from_mesh = self.world_from_mesh.in_front_of(&head, c);
+                Ok(())
+            }
         }
     }
 
@@ -466,6 +476,9 @@ impl Client {
         let snapshot_before = self.snapshot.id;
         self.poll_jobs();
         let input = self.usable_input(input);
+        if input.head.is_some() {
+            self.head = input.head;
+        }
         let wfm = self.world_from_mesh;
         let geometry = input.panel.map(|p| PanelGeometry {
             world_from_panel: p,

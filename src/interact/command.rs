@@ -45,4 +45,7 @@ pub enum Command {
     Undo,
     /// Redo.
     Redo,
+    /// Move the organ (with its tools) in front of where the user now stands and
+    /// looks; the plan does not change.
+    Recentre,
 }

@@ -378,6 +378,15 @@ fn contents(
     if m.regions.len() > MAX_ROWS {
         ui.label(format!("… and {} more regions", m.regions.len() - MAX_ROWS));
     }
+    // Last, so that nothing above moves (recorded sessions click by position).
+    button(
+        ui,
+        "recentre",
+        egui::Button::new("Recentre the organ"),
+        Command::Recentre,
+        commands,
+        layout,
+    );
 }
 
 #[cfg(test)]
@@ -411,6 +420,42 @@ mod tests {
         let c1 = run(d, t, &[PanelEvent::Move(x, y), PanelEvent::Press(x, y)], m);
         let c2 = run(d, t + 0.1, &[PanelEvent::Release(x, y)], m);
         [c1, c2].concat()
+    }
+
+    #[test]
+    fn recentre_is_a_button_inside_the_panel_even_when_it_is_full() {
+        let mut plan = Plan::default();
+        for _ in 0..2 {
+            plan.new_strategy();
+        }
+        let job = JobStatus {
+            error: Some("a message on the status line".into()),
+            ..JobStatus::default()
+        };
+        // More regions than the panel lists, so the "and more" line shows too.
+        let regions: Vec<ViewRegion> = (0..MAX_ROWS as u64 + 3)
+            .map(|key| ViewRegion {
+                key,
+                name: format!("{key:03b}"),
+                tets: 1,
+                volume: 1000.0,
+                tumour_volume: 10.0,
+                visibility: Visibility::Shown,
+            })
+            .collect();
+        let m = model(&plan, &regions, &job);
+        let mut d = PanelDriver::default();
+        for k in 0..2 {
+            run(&mut d, k as f64 * 0.02, &[], &m);
+        }
+        assert_eq!(click(&mut d, 1.0, "recentre", &m), vec![Command::Recentre]);
+        let (w, h) = (PANEL_PIXELS.0 as f32, PANEL_PIXELS.1 as f32);
+        for (name, r) in d.widget_rects() {
+            assert!(
+                r[0] >= 0.0 && r[1] >= 0.0 && r[2] <= w && r[3] <= h,
+                "{name} at {r:?} is outside the {w}×{h} panel"
+            );
+        }
     }
 
     #[test]

@@ -170,6 +170,32 @@ impl WorldFromMesh {
         }
     }
 
+    /// Where the organ's centre sits relative to a standing user's eyes: this far
+    /// ahead (horizontally) and this far below, metres (as the default head sees it).
+    pub const CENTRE_AHEAD: f32 = 0.3;
+    /// See [`WorldFromMesh::CENTRE_AHEAD`].
+    pub const CENTRE_BELOW: f32 = 0.22;
+
+    /// The same map with the organ moved (not turned) in front of `head`: its centre
+    /// [`Self::CENTRE_AHEAD`] ahead along the head's horizontal gaze and
+    /// [`Self::CENTRE_BELOW`] below the eyes. A head looking straight up or down keeps
+    /// the organ's direction from the head.
+    pub fn in_front_of(&self, head: &Pose, mesh_centre: Vec3) -> WorldFromMesh {
+        let gaze = head.transform_vector(Vec3::NEG_Z);
+        let level = Vec3::new(gaze.x, 0.0, gaze.z);
+        let to_organ = self.point(mesh_centre) - head.position;
+        let ahead = [level, Vec3::new(to_organ.x, 0.0, to_organ.z), Vec3::NEG_Z]
+            .into_iter()
+            .find(|v| v.length() > 1e-3)
+            .unwrap_or(Vec3::NEG_Z)
+            .normalize();
+        let centre = head.position + ahead * Self::CENTRE_AHEAD - Vec3::Y * Self::CENTRE_BELOW;
+        WorldFromMesh {
+            scale: self.scale,
+            translation: centre - mesh_centre * self.scale,
+        }
+    }
+
     /// A mesh point in the world.
     pub fn point(&self, p: Vec3) -> Vec3 {
         p * self.scale + self.translation
@@ -209,6 +235,37 @@ mod tests {
         assert!((back - p).length() < 1e-6);
         let m = world_from_b.matrix().transform_point3(p);
         assert!((m - direct).length() < 1e-6);
+    }
+
+    #[test]
+    fn recentring_puts_the_organ_ahead_of_and_below_the_head_whichever_way_it_looks() {
+        let wfm = WorldFromMesh::for_bounds([0.0; 3], [100.0, 200.0, 50.0]);
+        let c = Vec3::new(50.0, 100.0, 25.0);
+        let head = Pose::new(
+            Vec3::new(2.0, 1.7, 3.0),
+            Quat::from_rotation_y(1.0) * Quat::from_rotation_x(-0.4),
+        );
+        let moved = wfm.in_front_of(&head, c);
+        assert_eq!(moved.scale, wfm.scale);
+        let offset = moved.point(c) - head.position;
+        assert!(
+            (offset.y + WorldFromMesh::CENTRE_BELOW).abs() < 1e-5,
+            "{offset}"
+        );
+        let level = Vec3::new(offset.x, 0.0, offset.z);
+        assert!((level.length() - WorldFromMesh::CENTRE_AHEAD).abs() < 1e-5);
+        // Along the head's gaze (turned 1 rad left of −Z), whatever its pitch.
+        let gaze = Quat::from_rotation_y(1.0) * Vec3::NEG_Z;
+        assert!(level.normalize().dot(gaze) > 0.9999);
+        // Straight down: the organ keeps its direction from the head.
+        let down = Pose::new(
+            head.position,
+            Quat::from_rotation_x(-std::f32::consts::FRAC_PI_2),
+        );
+        let d = wfm.in_front_of(&down, c).point(c) - head.position;
+        let before = wfm.point(c) - head.position;
+        let (d, before) = (Vec3::new(d.x, 0.0, d.z), Vec3::new(before.x, 0.0, before.z));
+        assert!(d.normalize().dot(before.normalize()) > 0.9999);
     }
 
     #[test]
