@@ -261,7 +261,7 @@ fn renderer_on_a_runtimes_instance_and_device_draws_what_its_own_draws() {
     };
     let mut creator = RuntimeLike::new(&name, None);
     // SAFETY: RuntimeLike upholds the VulkanCreator contract (see its impl).
-    let mut renderer = unsafe { Renderer::with_creator(options(), &mut creator) }.unwrap();
+    let mut renderer = unsafe { Renderer::with_creator(options(), &mut creator, None) }.unwrap();
     let steps: Vec<Step> = creator.steps.iter().map(|s| s.0).collect();
     assert_eq!(steps, [Step::Instance, Step::PhysicalDevice, Step::Device]);
     assert_eq!(renderer.device_info().name, name);
@@ -306,7 +306,7 @@ fn a_creator_failing_at_each_step_gives_a_named_error_and_leaves_nothing() {
     for (fail_at, words) in cases {
         let mut creator = RuntimeLike::new(&name, Some(fail_at));
         // SAFETY: RuntimeLike upholds the VulkanCreator contract (see its impl).
-        let error = unsafe { Renderer::with_creator(options(), &mut creator) }
+        let error = unsafe { Renderer::with_creator(options(), &mut creator, None) }
             .err()
             .expect("the creator failed");
         let message = error.to_string();

@@ -6,6 +6,8 @@
 //! user would expect.
 
 mod support;
+#[path = "support/xvfb.rs"]
+mod xvfb;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -338,4 +340,78 @@ fn resect_alone_picks_xr_when_a_runtime_is_active_and_the_mirror_otherwise() {
         "{stdout}"
     );
     assert!(dir.join("out/xr/report.json").is_file());
+}
+
+/// Pixels of a screenshot's `w`×`h` top-left window that differ from the window's
+/// corner (its clear colour), or 0 while no window is drawn there (the root is black).
+fn drawn_pixels(shot: &Path, w: u32, h: u32) -> usize {
+    let Ok((sw, sh, px)) = resect::render::load_png_rgba(shot) else {
+        return 0;
+    };
+    let at = |x: u32, y: u32| &px[((y * sw + x) * 4) as usize..((y * sw + x) * 4 + 3) as usize];
+    let corner = at(1, 1).to_vec();
+    if corner == [0, 0, 0] {
+        return 0;
+    }
+    let (w, h) = (w.min(sw), h.min(sh));
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            at(x, y)
+                .iter()
+                .zip(&corner)
+                .any(|(a, b)| a.abs_diff(*b) > 8)
+        })
+        .count()
+}
+
+#[test]
+fn the_mirror_window_shows_the_left_eye_while_the_headset_draws() {
+    if !xr_ready() {
+        return;
+    }
+    let Some(x) = xvfb::start_xvfb() else {
+        return;
+    };
+    let dir = scratch("mirror");
+    let log = |name: &str| std::fs::File::create(dir.join(name)).unwrap();
+    let mut child = Command::new(EXE)
+        .args(["xr", "phantom:50000", "--mirror", "--out"])
+        .arg(dir.join("xr"))
+        .env("XR_RUNTIME_JSON", manifest())
+        .env("XRSIM_VIEW_SIZE", "256")
+        .env("XRSIM_POSES", session("figure1.poses"))
+        .env("RESECT_VALIDATION", "1")
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("XR_ENABLE_API_LAYERS")
+        .stdout(log("stdout"))
+        .stderr(log("stderr"))
+        .spawn()
+        .unwrap();
+    // Screenshots of the X display while the session runs, until one shows the scene
+    // in the window (at the top left: Xvfb has no window manager).
+    let shot = dir.join("shot.png");
+    let mut drawn = 0;
+    while drawn == 0 && child.try_wait().unwrap().is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(400));
+        let target = PathBuf::from(format!("PNG32:{}", shot.display()));
+        if resect::render::screenshot_x11(&x.display, &target).is_ok() {
+            drawn = drawn_pixels(&shot, 800, 600);
+        }
+    }
+    let status = child.wait().unwrap();
+    let stdout = std::fs::read_to_string(dir.join("stdout")).unwrap();
+    let stderr = std::fs::read_to_string(dir.join("stderr")).unwrap();
+    assert_eq!(status.code(), Some(0), "{stdout}\n{stderr}");
+    // The organ and the devices cover a part of the window, not a stray pixel or two.
+    assert!(
+        drawn > 800 * 600 / 200,
+        "{drawn} pixels drawn in the mirror"
+    );
+    let rep = json(&dir.join("xr/report.json"));
+    let s = &rep["session"];
+    assert_eq!(s["mirror"]["platform"], "xlib", "{s}");
+    assert_eq!(s["mirror"]["frames"], s["rendered_frames"], "{s}");
+    assert_eq!(s["validation"]["errors"], 0, "{stderr}");
 }

@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 pub mod client;
+pub mod frames;
 pub mod gizmo;
 #[cfg(feature = "gpu")]
 pub mod replay;

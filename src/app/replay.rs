@@ -15,8 +15,9 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::client::{Client, FrameOut};
+use super::frames::{run_frames, FrameTarget, FrameTimes, Percentiles, Tick};
 use crate::interact::pose_file::PoseFileSource;
-use crate::interact::PoseSource;
+use crate::interact::InputFrame;
 use crate::render::{decode_region_id, RenderError, Renderer, ID_XRAY};
 
 /// Why a replay stopped.
@@ -104,46 +105,6 @@ pub struct DrawnFrame {
     pub tool_pixels: usize,
 }
 
-/// Percentiles of frame times.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct Percentiles {
-    /// Frames measured.
-    pub frames: usize,
-    /// Median (ms).
-    pub p50: f64,
-    /// 99th percentile (ms).
-    pub p99: f64,
-    /// Largest (ms).
-    pub max: f64,
-}
-
-impl Percentiles {
-    /// Of a set of samples (ms).
-    pub fn of(mut v: Vec<f64>) -> Percentiles {
-        if v.is_empty() {
-            return Percentiles::default();
-        }
-        v.sort_by(f64::total_cmp);
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-        Percentiles {
-            frames: v.len(),
-            p50: at(0.5),
-            p99: at(0.99),
-            max: v[v.len() - 1],
-        }
-    }
-}
-
-/// CPU time of the client's frame (input, panel, scene), split by whether a
-/// partition job was running.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
-pub struct FrameTimes {
-    /// No job running.
-    pub idle: Percentiles,
-    /// A partition job running on the worker.
-    pub busy: Percentiles,
-}
-
 /// What a replay did.
 #[derive(Clone, Debug, Serialize)]
 pub struct ReplayOutcome {
@@ -159,41 +120,135 @@ pub struct ReplayOutcome {
     pub preview_ms: Percentiles,
 }
 
-/// Frame times collected during a replay.
-#[derive(Default)]
-struct Clock {
-    idle: Vec<f64>,
-    busy: Vec<f64>,
-    hold_frames: u64,
+/// The headless replay as a frame target: a fixed session clock over the pose file,
+/// holding before `sync` samples and at the end until the client is settled, and an
+/// offscreen renderer for the frames it draws.
+struct ReplayTarget<'a> {
+    source: &'a mut PoseFileSource,
+    renderer: Option<&'a mut Renderer>,
+    opts: &'a ReplayOptions,
+    /// Session frames, and the first and last sample times.
+    frames: u64,
+    t0: f64,
+    end: f64,
+    /// The session frame to make next, and the previous one's time.
+    step: u64,
+    t_prev: f64,
+    /// Where the session is.
+    phase: Phase,
+    /// Whether the frame just made is drawn.
+    drawing: bool,
+    /// When the current hold began.
+    held_since: Option<Instant>,
+    drawn: Vec<DrawnFrame>,
 }
 
-impl Clock {
-    fn record(&mut self, out: &FrameOut) {
-        if out.during_job {
-            self.busy.push(out.cpu_ms);
+/// Where a replay is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Making session frame `step`.
+    Session,
+    /// After the last session frame: holding, then the final frame at the last sample.
+    Final,
+    /// The final frame is made.
+    Done,
+}
+
+/// The longest a replay holds for a job.
+const MAX_HOLD: Duration = Duration::from_secs(600);
+
+impl ReplayTarget<'_> {
+    /// The session time of frame `step` (the last frame reaches the last sample
+    /// whatever the rounding of step · dt).
+    fn time_of(&self, step: u64) -> f64 {
+        if step + 1 == self.frames {
+            self.end
         } else {
-            self.idle.push(out.cpu_ms);
+            self.t0 + step as f64 / self.opts.fps
         }
     }
 
-    /// Holds the session clock at `t` (frames with no new input) until the client is
-    /// settled: its snapshot is the plan's and no job runs.
-    fn hold(
-        &mut self,
-        client: &mut Client,
-        source: &mut PoseFileSource,
-        t: f64,
-    ) -> Result<(), ReplayError> {
-        let max_hold = Duration::from_secs(600);
-        let start = Instant::now();
-        while !(client.jobs_pending() == 0 && client.up_to_date()) {
-            let out = client.frame(&source.frame(t), false);
-            self.record(&out);
-            self.hold_frames += 1;
-            if start.elapsed() > max_hold {
-                return Err(ReplayError::JobTimeout(max_hold.as_secs()));
+    /// Holds the clock at `t` until the client is settled (its snapshot is the plan's
+    /// and no job runs): `Some(hold tick)` while it is not.
+    fn hold(&mut self, client: &Client, t: f64) -> Result<Option<Tick>, ReplayError> {
+        if client.jobs_pending() == 0 && client.up_to_date() {
+            self.held_since = None;
+            return Ok(None);
+        }
+        let since = *self.held_since.get_or_insert_with(Instant::now);
+        if since.elapsed() > MAX_HOLD {
+            return Err(ReplayError::JobTimeout(MAX_HOLD.as_secs()));
+        }
+        std::thread::sleep(Duration::from_millis(4));
+        Ok(Some(Tick::Hold { t }))
+    }
+}
+
+impl FrameTarget for ReplayTarget<'_> {
+    type Source = PoseFileSource;
+    type Error = ReplayError;
+
+    fn next(&mut self, client: &mut Client) -> Result<Tick, ReplayError> {
+        match self.phase {
+            Phase::Done => Ok(Tick::End),
+            Phase::Final => {
+                let t = self.end;
+                if let Some(hold) = self.hold(client, t)? {
+                    return Ok(hold);
+                }
+                self.drawing = self.renderer.is_some();
+                Ok(Tick::Frame {
+                    t,
+                    draw: self.drawing,
+                })
             }
-            std::thread::sleep(Duration::from_millis(4));
+            Phase::Session => {
+                let t = self.time_of(self.step);
+                let last = self.step + 1 == self.frames;
+                let sync = self.source.next_sync_after(self.t_prev);
+                if last || sync.is_some_and(|e| e <= t) {
+                    if let Some(hold) = self.hold(client, self.t_prev)? {
+                        return Ok(hold);
+                    }
+                }
+                let every = self.opts.every;
+                // The last frame is drawn once the client has settled (Final).
+                self.drawing =
+                    every > 0 && self.step % every == 0 && !last && self.renderer.is_some();
+                Ok(Tick::Frame {
+                    t,
+                    draw: self.drawing,
+                })
+            }
+        }
+    }
+
+    fn source(&mut self) -> &mut PoseFileSource {
+        self.source
+    }
+
+    fn show(
+        &mut self,
+        client: &Client,
+        input: &InputFrame,
+        out: &FrameOut,
+    ) -> Result<(), ReplayError> {
+        let t = input.t;
+        let step = self.step.min(self.frames - 1);
+        if self.drawing {
+            if let Some(r) = self.renderer.as_deref_mut() {
+                self.drawn
+                    .push(draw_frame(r, client, out, step, t, self.opts)?);
+            }
+        }
+        match self.phase {
+            Phase::Session if self.step + 1 == self.frames => self.phase = Phase::Final,
+            Phase::Session => {
+                self.step += 1;
+                self.t_prev = t;
+            }
+            Phase::Final => self.phase = Phase::Done,
+            Phase::Done => {}
         }
         Ok(())
     }
@@ -220,53 +275,33 @@ pub fn replay(
 pub fn replay_with(
     client: &mut Client,
     source: &mut PoseFileSource,
-    mut renderer: Option<&mut Renderer>,
+    renderer: Option<&mut Renderer>,
     opts: &ReplayOptions,
     observe: &mut dyn FnMut(&Client, &FrameOut),
 ) -> Result<ReplayOutcome, ReplayError> {
-    let t0 = source.file().samples[0].t;
     let frames = frame_count(source.file().duration(), opts.fps).map_err(ReplayError::Timing)?;
-    let dt = 1.0 / opts.fps;
-    let mut clock = Clock::default();
-    let mut drawn = Vec::new();
-    let mut t_prev = t0;
-    let end = source.file().samples[source.file().samples.len() - 1].t;
-    for step in 0..frames {
-        let last = step + 1 == frames;
-        // The last frame reaches the last sample whatever the rounding of step · dt.
-        let t = if last { end } else { t0 + step as f64 * dt };
-        if last || source.next_sync_after(t_prev).is_some_and(|e| e <= t) {
-            clock.hold(client, source, t_prev)?;
-        }
-        let draw = opts.every > 0 && step % opts.every == 0;
-        // The last frame is drawn once the client has settled (below).
-        let out = client.frame(&source.frame(t), draw && !last && renderer.is_some());
-        clock.record(&out);
-        observe(client, &out);
-        if draw && !last {
-            if let Some(r) = renderer.as_deref_mut() {
-                drawn.push(draw_frame(r, client, &out, step, t, opts)?);
-            }
-        }
-        if last {
-            clock.hold(client, source, t)?;
-            let out = client.frame(&source.frame(t), renderer.is_some());
-            clock.record(&out);
-            observe(client, &out);
-            if let Some(r) = renderer.as_deref_mut() {
-                drawn.push(draw_frame(r, client, &out, step, t, opts)?);
-            }
-        }
-        t_prev = t;
-    }
+    let samples = &source.file().samples;
+    let (t0, end) = (samples[0].t, samples[samples.len() - 1].t);
+    let mut target = ReplayTarget {
+        source,
+        renderer,
+        opts,
+        frames,
+        t0,
+        end,
+        step: 0,
+        t_prev: t0,
+        phase: Phase::Session,
+        drawing: false,
+        held_since: None,
+        drawn: Vec::new(),
+    };
+    let stats = run_frames(client, &mut target, observe)?;
     Ok(ReplayOutcome {
         frames,
-        hold_frames: clock.hold_frames,
-        drawn,
-        frame_times_ms: FrameTimes {
-            idle: Percentiles::of(clock.idle),
-            busy: Percentiles::of(clock.busy),
-        },
+        hold_frames: stats.hold_frames,
+        drawn: target.drawn,
+        frame_times_ms: stats.times(),
         preview_ms: Percentiles::of(client.preview_ms.clone()),
     })
 }

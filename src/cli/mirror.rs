@@ -8,14 +8,15 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use resect::app::client::{Client, ClientOptions, PanelSource};
+use resect::app::client::{Client, ClientOptions, FrameOut};
+use resect::app::frames::{run_frames, FrameTarget, Tick, WindowPanelInput};
 use resect::interact::desktop::{DesktopEmulation, MouseButton};
 use resect::interact::panel::Command;
 use resect::interact::pose_file::{Header, PoseWriter, Sample};
-use resect::interact::ToolKind;
+use resect::interact::{InputFrame, ToolKind};
 use resect::partition::region::RegionSet;
 use resect::plan::{Plan, Visibility};
-use resect::render::{self, Scene};
+use resect::render::{self, DesktopWindow, Renderer};
 
 use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
 
@@ -77,10 +78,13 @@ impl InitialView {
     }
 }
 
+/// The desktop mirror as the shared loop's frame target: the window paces frames
+/// and shows them, the mouse and keys (the desktop emulation) are the pose source,
+/// the panel is drawn flat over the window.
 struct Mirror {
-    client: Client,
+    window: DesktopWindow,
+    renderer: Renderer,
     emu: DesktopEmulation,
-    scene: Scene,
     start: Instant,
     frames: Option<u64>,
     quit: bool,
@@ -92,65 +96,87 @@ struct Mirror {
     settled: bool,
     /// The snapshot drawn at the previous frame.
     snapshot_seen: u64,
+    /// The frame being made is a sync point of the recording.
+    sync: bool,
     error: Option<std::io::Error>,
 }
 
-impl render::SceneProvider for Mirror {
-    fn next_frame(&mut self, info: &render::FrameInfo<'_>) -> Option<&Scene> {
-        if self.quit || self.frames.is_some_and(|n| info.index >= n) || self.error.is_some() {
-            return None;
+impl FrameTarget for Mirror {
+    type Source = DesktopEmulation;
+    type Error = render::RenderError;
+
+    fn next(&mut self, client: &mut Client) -> Result<Tick, render::RenderError> {
+        for e in self.window.pump(&mut self.renderer)? {
+            self.window_event(&e);
         }
-        self.emu.size = (info.width, info.height);
-        self.emu.set_focus(self.client.pending_focus());
+        let presented = self.window.stats().frames;
+        let done = self.frames.is_some_and(|n| presented >= n);
+        if self.window.closed() || self.quit || done || self.error.is_some() {
+            return Ok(Tick::End);
+        }
+        let Some(size) = self.window.begin_frame(&mut self.renderer)? else {
+            return Ok(Tick::Wait);
+        };
+        self.emu.size = size;
+        self.emu.set_focus(client.pending_focus());
         let t = self.start.elapsed().as_secs_f64().max(self.last_t + 1e-6);
         self.last_t = t;
         // Settled now (a job's result taken up) after a job ran: the recorded sample
         // is a sync point, so a replay meets the same plan and snapshot here.
-        let settled = self.client.poll_settled();
-        let snapshot = self.client.snapshot().id;
+        let settled = client.poll_settled();
+        let snapshot = client.snapshot().id;
         // A job may start and end between two samples: a new snapshot counts too.
-        let sync = settled && (!self.settled || snapshot != self.snapshot_seen);
+        self.sync = settled && (!self.settled || snapshot != self.snapshot_seen);
         self.settled = settled;
         self.snapshot_seen = snapshot;
         if settled {
             if let Some(initial) = self.initial.take() {
-                initial.apply(&self.client, &mut self.emu);
+                initial.apply(client, &mut self.emu);
             }
         }
-        let input = self.emu.frame(t);
-        let events = self.emu.take_panel_events();
+        Ok(Tick::Frame { t, draw: true })
+    }
+
+    fn source(&mut self) -> &mut DesktopEmulation {
+        &mut self.emu
+    }
+
+    fn window_panel(&mut self) -> Option<WindowPanelInput> {
         let rect = self.emu.window_panel().expect("docked in run").rect();
-        let out = self.client.frame_with(
-            &input,
-            PanelSource::Window {
-                rect,
-                events: &events,
-            },
-            true,
-        );
+        Some((rect, self.emu.take_panel_events()))
+    }
+
+    fn show(
+        &mut self,
+        _client: &Client,
+        input: &InputFrame,
+        out: &FrameOut,
+    ) -> Result<(), render::RenderError> {
         if let Some(w) = &mut self.writer {
             // The panel's clicks first, as the client applied them: a replay, with no
             // panel to click, applies the same commands in the same order.
             let mut commands = out.window_commands.clone();
             commands.extend(input.commands.iter().cloned());
             let s = Sample {
-                t,
+                t: input.t,
                 head: input.head,
                 pen: input.pen,
                 panel: input.panel,
                 buttons: input.buttons,
-                sync,
+                sync: self.sync,
                 commands,
             };
             if let Err(e) = w.push(&s) {
                 self.error = Some(e);
             }
         }
-        self.scene = out.scene;
-        Some(&self.scene)
+        self.window.present(&mut self.renderer, &out.scene, None)
     }
+}
 
-    fn window_event(&mut self, _w: &winit::window::Window, e: &winit::event::WindowEvent) {
+impl Mirror {
+    /// The mouse and keys.
+    fn window_event(&mut self, e: &winit::event::WindowEvent) {
         use winit::event::{ElementState, MouseScrollDelta, WindowEvent};
         use winit::keyboard::{Key, NamedKey};
         match e {
@@ -234,12 +260,19 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         }
         None => None,
     };
+    let opts = render::WindowOptions {
+        title: TITLE.into(),
+        renderer: renderer_options(&a.scene.gpu),
+        ..render::WindowOptions::default()
+    };
+    let window = DesktopWindow::connect(opts)?;
+    let renderer = window.renderer()?;
     let mut emu = DesktopEmulation::default();
     emu.dock_panel(client.panel().pixels());
     let mut m = Mirror {
-        client,
+        window,
+        renderer,
         emu,
-        scene: Scene::default(),
         start: Instant::now(),
         frames: a.frames,
         quit: false,
@@ -248,14 +281,12 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         initial: Some(initial),
         settled: false,
         snapshot_seen: 0,
+        sync: false,
         error: None,
     };
-    let opts = render::WindowOptions {
-        title: TITLE.into(),
-        renderer: renderer_options(&a.scene.gpu),
-        ..render::WindowOptions::default()
-    };
-    let stats = render::run_window(opts, &mut m)?;
+    let ran = run_frames(&mut client, &mut m, &mut |_, _| {});
+    let stats = m.window.close(&mut m.renderer);
+    ran?;
     if let Some(e) = m.error.take() {
         return Err(e).context("writing the pose file");
     }
@@ -264,12 +295,12 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         say!("recorded {} frames to {}", stats.frames, p.display());
     }
     if let Some(path) = &a.report {
-        write_report(&mut m.client, path)?;
+        write_report(&mut client, path)?;
     }
     say!(
         "mirror: {} frames presented, {} operations in the plan",
         stats.frames,
-        m.client.plan().ops.len()
+        client.plan().ops.len()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -31,6 +31,10 @@ pub struct XrArgs {
     /// Hold the pen in the left hand (the panel in the right).
     #[arg(long)]
     pub left_handed: bool,
+    /// Show the left eye in a desktop window too (needs a display: X11 or Wayland);
+    /// closing the window ends the session.
+    #[arg(long)]
+    pub mirror: bool,
     /// Ask the runtime to end the session after this many frames.
     #[arg(long)]
     pub frames: Option<u64>,
@@ -93,6 +97,7 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         frames: a.frames,
         dump: a.dump.clone().map(|d| (d, a.every)),
         renderer: renderer_options(&None),
+        mirror: a.mirror,
     };
     let start = std::time::Instant::now();
     let outcome = resect::xr::run(&mut client, &opts)?;
@@ -126,6 +131,7 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         "frame_times_ms": outcome.frame_times_ms,
         "ended": outcome.ended,
         "validation": { "errors": outcome.validation.0, "warnings": outcome.validation.1 },
+        "mirror": outcome.mirror,
         "log": client.log,
     });
     let rep = session_report(&client, input, ("xr", wall), session);

@@ -320,6 +320,13 @@ impl DesktopEmulation {
     }
 }
 
+/// The mouse and keys as the shared frame loop's pose source.
+impl super::PoseSource for DesktopEmulation {
+    fn frame(&mut self, t: f64) -> InputFrame {
+        DesktopEmulation::frame(self, t)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

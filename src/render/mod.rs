@@ -51,7 +51,7 @@ pub use device::{
 pub use egui;
 pub use external::{stereo_path, ExternalTarget, ExternalTestImages, StereoPath};
 pub use window::{
-    run_window, screenshot_x11, FrameInfo, SceneProvider, WindowOptions, WindowStats,
+    run_window, screenshot_x11, DesktopWindow, FrameInfo, SceneProvider, WindowOptions, WindowStats,
 };
 /// The winit version the window mode uses (for [`SceneProvider::window_event`]).
 pub use winit;
@@ -435,14 +435,18 @@ impl Renderer {
     /// creator's physical device must offer what the renderer needs (Vulkan 1.3 with
     /// dynamic rendering and synchronization2, independent blending, a graphics queue):
     /// the error names what is missing. [`RendererOptions::gpu_name`] is not used.
+    /// With `window`, the instance and device can also present to that window (its
+    /// surface extensions and `VK_KHR_swapchain` are asked for).
     ///
     /// # Safety
     /// `creator` upholds the [`VulkanCreator`] contract.
     pub unsafe fn with_creator(
         options: RendererOptions,
         creator: &mut dyn VulkanCreator,
+        window: Option<&DesktopWindow>,
     ) -> Result<Renderer, RenderError> {
-        let gpu = Gpu::new(&options, &[], false, creator)?;
+        let extensions = window.map_or(&[][..], |w| w.instance_extensions());
+        let gpu = Gpu::new(&options, extensions, window.is_some(), creator)?;
         Renderer::with_gpu(gpu, &options)
     }
 

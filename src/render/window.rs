@@ -18,19 +18,21 @@
 //! every [`MINIMIZED_POLL`] and recreates the swapchain once it has an area again.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ash::vk;
 use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use winit::application::ApplicationHandler;
-use winit::event::StartCause;
 use winit::event::WindowEvent;
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::event_loop::{ActiveEventLoop, EventLoop};
+use winit::platform::pump_events::{EventLoopExtPumpEvents, PumpStatus};
 use winit::window::{Window, WindowId};
 
-use super::{Output, RenderError, Renderer, RendererOptions, Scene, ValidationReport, VkResultExt};
+use super::{
+    EyeView, Output, RenderError, Renderer, RendererOptions, Scene, ValidationReport, VkResultExt,
+};
 
-/// Options of [`run_window`].
+/// Options of a desktop window.
 #[derive(Clone, Debug)]
 pub struct WindowOptions {
     /// Window title.
@@ -66,12 +68,12 @@ pub struct FrameInfo<'a> {
     pub window: &'a Window,
 }
 
-/// Supplies the scene of each frame and sees the window's input events.
+/// Supplies the scene of each frame of [`run_window`] and sees the window's events.
 pub trait SceneProvider {
     /// The scene to draw, or `None` to close the window and return from [`run_window`].
     fn next_frame(&mut self, info: &FrameInfo<'_>) -> Option<&Scene>;
 
-    /// Called for every window event before the renderer handles it (mouse, keys).
+    /// Called for every window event before the window handles it (mouse, keys).
     fn window_event(&mut self, _window: &Window, _event: &WindowEvent) {}
 
     /// Called instead of [`SceneProvider::next_frame`] while the window cannot be
@@ -79,12 +81,12 @@ pub trait SceneProvider {
     fn skipped_frame(&mut self, _window: &Window) {}
 }
 
-/// Counters returned by [`run_window`].
+/// Counters of a window's life.
 #[derive(Clone, Debug, Default)]
 pub struct WindowStats {
     /// Frames presented.
     pub frames: u64,
-    /// Redraws skipped because the window was minimised or had zero area.
+    /// Frames skipped because the window was minimised or had zero area.
     pub skipped: u64,
     /// Times the swapchain was (re)created, including the first.
     pub swapchains_created: u32,
@@ -96,75 +98,214 @@ pub struct WindowStats {
     pub validation: ValidationReport,
 }
 
-/// Opens a window and draws `provider`'s scenes until it returns `None` or the window is
-/// closed. Needs a display (`DISPLAY` for X11). winit allows one event loop per
-/// process, so call this once; it may run on any thread.
-pub fn run_window(
-    options: WindowOptions,
-    provider: &mut dyn SceneProvider,
-) -> Result<WindowStats, RenderError> {
-    // X11's and Wayland's `with_any_thread` set the same flag; one call covers both.
-    use winit::platform::x11::EventLoopBuilderExtX11;
-    let event_loop = EventLoop::builder()
-        .with_any_thread(true)
-        .build()
-        .map_err(|e| RenderError::Window {
-            detail: format!("cannot open the display: {e}"),
-        })?;
-    let display = event_loop
-        .display_handle()
-        .map_err(|e| RenderError::Window {
-            detail: format!("no display handle: {e}"),
-        })?
-        .as_raw();
-    let extensions = surface_extensions(display)?;
-    let platform = match display {
-        raw_window_handle::RawDisplayHandle::Wayland(_) => "wayland",
-        raw_window_handle::RawDisplayHandle::Xlib(_) => "xlib",
-        raw_window_handle::RawDisplayHandle::Xcb(_) => "xcb",
-        _ => "other",
-    };
-    let renderer = Renderer::with_extensions(&options.renderer, extensions, true)?;
-    let mut app = App {
-        options,
-        provider,
-        renderer,
-        display,
-        window: None,
-        surface: None,
-        error: None,
-        stats: WindowStats {
-            platform,
-            ..WindowStats::default()
-        },
-        resized: false,
-        skipping: false,
-    };
-    let run = event_loop.run_app(&mut app);
-    app.destroy_surface();
-    app.stats.validation = app.renderer.validation_report();
-    if let Some(e) = app.error.take() {
-        return Err(e);
-    }
-    run.map_err(|e| RenderError::Window {
-        detail: format!("event loop failed: {e}"),
-    })?;
-    Ok(app.stats.clone())
+/// A desktop window driven frame by frame by its caller (the shared frame loop, or
+/// [`run_window`]): [`DesktopWindow::pump`] takes the window's events,
+/// [`DesktopWindow::begin_frame`] readies the swapchain and says whether the window
+/// can be drawn, [`DesktopWindow::present`] draws a scene into it. The renderer is the
+/// caller's, made with [`DesktopWindow::instance_extensions`] and `VK_KHR_swapchain`
+/// (its own, or an OpenXR runtime's when the window mirrors an eye); the window must
+/// be [closed](DesktopWindow::close) with the same renderer before that is dropped.
+pub struct DesktopWindow {
+    event_loop: EventLoop<()>,
+    state: WindowState,
 }
 
-struct App<'p> {
+/// The window's side of the event loop.
+struct WindowState {
     options: WindowOptions,
-    provider: &'p mut dyn SceneProvider,
-    renderer: Renderer,
     display: raw_window_handle::RawDisplayHandle,
+    extensions: &'static [*const std::ffi::c_char],
     window: Option<Window>,
     surface: Option<SurfaceState>,
     error: Option<RenderError>,
     stats: WindowStats,
     /// The swapchain is stale: a resize, `SUBOPTIMAL`, `OUT_OF_DATE` or a skipped frame.
     resized: bool,
-    /// The last redraw was skipped (minimised): poll slowly instead of spinning.
+    /// The last frame was skipped (minimised): the next pump waits a little.
     skipping: bool,
+    /// Events since the last pump.
+    events: Vec<WindowEvent>,
+    /// The user closed the window (or the event loop ended).
+    closed: bool,
+}
+
+/// The event loop's callbacks during one pump, with the renderer the surface is made on.
+struct Pump<'a> {
+    state: &'a mut WindowState,
+    renderer: &'a mut Renderer,
+}
+
+impl DesktopWindow {
+    /// Connects to the display (`WAYLAND_DISPLAY`, else `DISPLAY`). The window itself
+    /// opens at the first [`DesktopWindow::pump`]. winit allows one event loop per
+    /// process: open one window per process.
+    pub fn connect(options: WindowOptions) -> Result<DesktopWindow, RenderError> {
+        // X11's and Wayland's `with_any_thread` set the same flag; one call covers both.
+        use winit::platform::x11::EventLoopBuilderExtX11;
+        let event_loop = EventLoop::builder()
+            .with_any_thread(true)
+            .build()
+            .map_err(|e| RenderError::Window {
+                detail: format!("cannot open the display: {e}"),
+            })?;
+        let display = event_loop
+            .display_handle()
+            .map_err(|e| RenderError::Window {
+                detail: format!("no display handle: {e}"),
+            })?
+            .as_raw();
+        let extensions = surface_extensions(display)?;
+        let platform = match display {
+            raw_window_handle::RawDisplayHandle::Wayland(_) => "wayland",
+            raw_window_handle::RawDisplayHandle::Xlib(_) => "xlib",
+            raw_window_handle::RawDisplayHandle::Xcb(_) => "xcb",
+            _ => "other",
+        };
+        Ok(DesktopWindow {
+            event_loop,
+            state: WindowState {
+                options,
+                display,
+                extensions,
+                window: None,
+                surface: None,
+                error: None,
+                stats: WindowStats {
+                    platform,
+                    ..WindowStats::default()
+                },
+                resized: false,
+                skipping: false,
+                events: Vec::new(),
+                closed: false,
+            },
+        })
+    }
+
+    /// The instance extensions the renderer needs for this window's surface.
+    pub fn instance_extensions(&self) -> &'static [*const std::ffi::c_char] {
+        self.state.extensions
+    }
+
+    /// A renderer of its own for this window.
+    pub fn renderer(&self) -> Result<Renderer, RenderError> {
+        Renderer::with_extensions(&self.state.options.renderer, self.state.extensions, true)
+    }
+
+    /// Handles the window's pending events (opening the window at the first call)
+    /// and returns them. While the window is minimised this waits up to
+    /// [`MINIMIZED_POLL`] for one, so a skipping caller does not spin.
+    pub fn pump(&mut self, renderer: &mut Renderer) -> Result<Vec<WindowEvent>, RenderError> {
+        let timeout = if self.state.skipping {
+            MINIMIZED_POLL
+        } else {
+            Duration::ZERO
+        };
+        let mut pump = Pump {
+            state: &mut self.state,
+            renderer,
+        };
+        if let PumpStatus::Exit(_) = self.event_loop.pump_app_events(Some(timeout), &mut pump) {
+            self.state.closed = true;
+        }
+        if let Some(e) = self.state.error.take() {
+            return Err(e);
+        }
+        Ok(std::mem::take(&mut self.state.events))
+    }
+
+    /// Whether the user closed the window.
+    pub fn closed(&self) -> bool {
+        self.state.closed
+    }
+
+    /// The window, once open.
+    pub fn window(&self) -> Option<&Window> {
+        self.state.window.as_ref()
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> &WindowStats {
+        &self.state.stats
+    }
+
+    /// Readies the swapchain for a frame: `Some(size)` to draw at, or `None` when the
+    /// window cannot be drawn now (minimised, no area, not open yet; counted skipped).
+    pub fn begin_frame(
+        &mut self,
+        renderer: &mut Renderer,
+    ) -> Result<Option<(u32, u32)>, RenderError> {
+        self.state.begin_frame(renderer)
+    }
+
+    /// Draws `scene` (with `views`, or its own camera at the window's aspect) into the
+    /// window and presents it, after [`DesktopWindow::begin_frame`] gave a size.
+    pub fn present(
+        &mut self,
+        renderer: &mut Renderer,
+        scene: &Scene,
+        views: Option<&[EyeView]>,
+    ) -> Result<(), RenderError> {
+        self.state.present(renderer, scene, views)
+    }
+
+    /// Destroys the surface (before the window and before `renderer`'s device) and
+    /// returns the counters, with `renderer`'s validation report.
+    pub fn close(mut self, renderer: &mut Renderer) -> WindowStats {
+        self.state.destroy_surface(renderer);
+        self.state.stats.validation = renderer.validation_report();
+        self.state.stats.clone()
+    }
+}
+
+/// Opens a window and draws `provider`'s scenes until it returns `None` or the window is
+/// closed, on a renderer of its own. Needs a display (`DISPLAY` for X11). Once per
+/// process (winit allows one event loop); it may run on any thread.
+pub fn run_window(
+    options: WindowOptions,
+    provider: &mut dyn SceneProvider,
+) -> Result<WindowStats, RenderError> {
+    let mut window = DesktopWindow::connect(options)?;
+    let mut renderer = window.renderer()?;
+    let result = drive(&mut window, &mut renderer, provider);
+    let stats = window.close(&mut renderer);
+    result.map(|()| stats)
+}
+
+/// [`run_window`]'s frames.
+fn drive(
+    window: &mut DesktopWindow,
+    renderer: &mut Renderer,
+    provider: &mut dyn SceneProvider,
+) -> Result<(), RenderError> {
+    loop {
+        let events = window.pump(renderer)?;
+        if let Some(w) = window.window() {
+            for e in &events {
+                provider.window_event(w, e);
+            }
+        }
+        if window.closed() {
+            return Ok(());
+        }
+        let Some((width, height)) = window.begin_frame(renderer)? else {
+            if let Some(w) = window.window() {
+                provider.skipped_frame(w);
+            }
+            continue;
+        };
+        let Some(w) = window.window() else { continue };
+        let info = FrameInfo {
+            index: window.stats().frames,
+            width,
+            height,
+            window: w,
+        };
+        let Some(scene) = provider.next_frame(&info) else {
+            return Ok(());
+        };
+        window.present(renderer, scene, None)?;
+    }
 }
 
 /// Instance extensions a surface on `display` needs: `VK_KHR_surface` and the
@@ -246,16 +387,35 @@ struct SurfaceState {
     rendered: Vec<vk::Semaphore>,
 }
 
-impl App<'_> {
-    fn fail(&mut self, event_loop: &ActiveEventLoop, error: RenderError) {
-        if self.error.is_none() {
-            self.error = Some(error);
-        }
-        event_loop.exit();
+impl WindowState {
+    /// Opens the window and its surface.
+    fn open(
+        &mut self,
+        event_loop: &ActiveEventLoop,
+        renderer: &Renderer,
+    ) -> Result<(), RenderError> {
+        let attributes = Window::default_attributes()
+            .with_title(self.options.title.clone())
+            .with_inner_size(winit::dpi::PhysicalSize::new(
+                self.options.width.max(1),
+                self.options.height.max(1),
+            ));
+        let window = event_loop
+            .create_window(attributes)
+            .map_err(|e| RenderError::Window {
+                detail: format!("cannot create the window: {e}"),
+            })?;
+        self.surface = Some(self.create_surface(renderer, &window)?);
+        self.window = Some(window);
+        Ok(())
     }
 
-    fn create_surface(&mut self, window: &Window) -> Result<SurfaceState, RenderError> {
-        let gpu = &self.renderer.gpu;
+    fn create_surface(
+        &self,
+        renderer: &Renderer,
+        window: &Window,
+    ) -> Result<SurfaceState, RenderError> {
+        let gpu = &renderer.gpu;
         let window_handle = window
             .window_handle()
             .map_err(|e| RenderError::Window {
@@ -290,7 +450,7 @@ impl App<'_> {
                 surface,
             )
         };
-        let semaphores = (0..self.renderer.slots.len())
+        let semaphores = (0..renderer.slots.len())
             .map(|_| {
                 // SAFETY: plain semaphore creation on a live device.
                 unsafe {
@@ -321,7 +481,7 @@ impl App<'_> {
             (_, Err(e)) => Err(e),
         };
         if let Err(e) = checked {
-            state.destroy(&self.renderer);
+            state.destroy(renderer);
             return Err(e);
         }
         Ok(state)
@@ -329,7 +489,7 @@ impl App<'_> {
 
     /// (Re)creates the swapchain at the window's current size. Returns false when the
     /// window has zero area (minimised): nothing to draw.
-    fn recreate_swapchain(&mut self) -> Result<bool, RenderError> {
+    fn recreate_swapchain(&mut self, renderer: &mut Renderer) -> Result<bool, RenderError> {
         let (Some(window), Some(state)) = (&self.window, &mut self.surface) else {
             return Ok(false);
         };
@@ -337,8 +497,8 @@ impl App<'_> {
         if size.width == 0 || size.height == 0 {
             return Ok(false);
         }
-        self.renderer.wait_idle()?;
-        let gpu = &self.renderer.gpu;
+        renderer.wait_idle()?;
+        let gpu = &renderer.gpu;
         // SAFETY: live physical device and surface.
         let caps = unsafe {
             state
@@ -447,21 +607,18 @@ impl App<'_> {
         Ok(true)
     }
 
-    /// Notes a redraw that drew nothing; the swapchain is recreated before the next
+    /// Notes a frame that drew nothing; the swapchain is recreated before the next
     /// frame that can draw (its extent may have changed meanwhile).
     fn skip(&mut self) {
         self.stats.skipped += 1;
         self.resized = true;
         self.skipping = true;
-        if let Some(window) = &self.window {
-            self.provider.skipped_frame(window);
-        }
     }
 
-    /// Draws and presents one frame. Returns false when the provider asked to stop.
-    fn redraw(&mut self) -> Result<bool, RenderError> {
+    /// See [`DesktopWindow::begin_frame`].
+    fn begin_frame(&mut self, renderer: &mut Renderer) -> Result<Option<(u32, u32)>, RenderError> {
         let (Some(window), Some(state)) = (&self.window, &self.surface) else {
-            return Ok(true);
+            return Ok(None);
         };
         let size = window.inner_size();
         let action = frame_action_inner(
@@ -473,36 +630,42 @@ impl App<'_> {
         match action {
             FrameAction::Skip => {
                 self.skip();
-                return Ok(true);
+                return Ok(None);
             }
             // The surface itself may still report a zero extent (minimised on some
             // platforms): then nothing is created and the frame is skipped too.
-            FrameAction::Recreate if !self.recreate_swapchain()? => {
+            FrameAction::Recreate if !self.recreate_swapchain(renderer)? => {
                 self.skip();
-                return Ok(true);
+                return Ok(None);
             }
             FrameAction::Recreate | FrameAction::Draw => self.skipping = false,
         }
-        let (Some(window), Some(state)) = (&self.window, &self.surface) else {
-            return Ok(true);
+        Ok(self
+            .surface
+            .as_ref()
+            .map(|s| (s.extent.width, s.extent.height)))
+    }
+
+    /// See [`DesktopWindow::present`].
+    fn present(
+        &mut self,
+        renderer: &mut Renderer,
+        scene: &Scene,
+        views: Option<&[EyeView]>,
+    ) -> Result<(), RenderError> {
+        let Some(state) = &self.surface else {
+            return Ok(());
         };
+        if state.swapchain == vk::SwapchainKHR::null() {
+            return Ok(());
+        }
         let extent = state.extent;
-        let info = FrameInfo {
-            index: self.stats.frames,
-            width: extent.width,
-            height: extent.height,
-            window,
-        };
-        let Some(scene) = self.provider.next_frame(&info) else {
-            return Ok(false);
-        };
         // Upload and validate first: once an image is acquired it must be presented.
-        let view = scene
+        let own = [scene
             .camera
-            .eye_view(extent.width as f32 / extent.height as f32);
-        let plan = self
-            .renderer
-            .prepare_frame_view(scene, extent.width, extent.height, &[view])?;
+            .eye_view(extent.width as f32 / extent.height as f32)];
+        let views = views.unwrap_or(&own);
+        let plan = renderer.prepare_frame_view(scene, extent.width, extent.height, views)?;
         let acquired = state.acquired[plan.slot_index];
         // SAFETY: the slot's fence was waited in prepare_frame, so the previous submit
         // that waited on `acquired` is complete and the semaphore is unsignalled.
@@ -521,11 +684,11 @@ impl App<'_> {
             }
             Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
                 self.resized = true;
-                self.renderer.abandon(plan);
-                return Ok(true);
+                renderer.abandon(plan);
+                return Ok(());
             }
             Err(e) => {
-                self.renderer.abandon(plan);
+                renderer.abandon(plan);
                 return Err(RenderError::Vulkan {
                     call: "vkAcquireNextImageKHR",
                     result: e,
@@ -534,9 +697,8 @@ impl App<'_> {
         };
         let image = state.images[image_index as usize];
         let rendered = state.rendered[image_index as usize];
-        self.renderer
-            .record(&plan, &Output::Present { image, extent })?;
-        self.renderer.submit(
+        renderer.record(&plan, &Output::Present { image, extent })?;
+        renderer.submit(
             &plan,
             Some((acquired, vk::PipelineStageFlags2::BLIT)),
             Some(rendered),
@@ -552,7 +714,7 @@ impl App<'_> {
         let presented = unsafe {
             state
                 .swapchain_loader
-                .queue_present(self.renderer.gpu.queue, &present)
+                .queue_present(renderer.gpu.queue, &present)
         };
         match presented {
             Ok(suboptimal) => self.resized |= suboptimal,
@@ -565,13 +727,13 @@ impl App<'_> {
             }
         }
         self.stats.frames += 1;
-        Ok(true)
+        Ok(())
     }
 
-    fn destroy_surface(&mut self) {
+    fn destroy_surface(&mut self, renderer: &mut Renderer) {
         if let Some(state) = self.surface.take() {
-            let _ = self.renderer.wait_idle();
-            state.destroy(&self.renderer);
+            let _ = renderer.wait_idle();
+            state.destroy(renderer);
         }
     }
 }
@@ -593,77 +755,32 @@ impl SurfaceState {
     }
 }
 
-impl ApplicationHandler for App<'_> {
+impl ApplicationHandler for Pump<'_> {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        if self.window.is_some() {
+        if self.state.window.is_some() || self.state.error.is_some() {
             return;
         }
-        let attributes = Window::default_attributes()
-            .with_title(self.options.title.clone())
-            .with_inner_size(winit::dpi::PhysicalSize::new(
-                self.options.width.max(1),
-                self.options.height.max(1),
-            ));
-        let window = match event_loop.create_window(attributes) {
-            Ok(w) => w,
-            Err(e) => {
-                return self.fail(
-                    event_loop,
-                    RenderError::Window {
-                        detail: format!("cannot create the window: {e}"),
-                    },
-                )
-            }
-        };
-        match self.create_surface(&window) {
-            Ok(state) => {
-                self.surface = Some(state);
-                self.window = Some(window);
-            }
-            Err(e) => self.fail(event_loop, e),
+        if let Err(e) = self.state.open(event_loop, self.renderer) {
+            self.state.error = Some(e);
+            event_loop.exit();
         }
     }
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        if let Some(window) = &self.window {
-            self.provider.window_event(window, &event);
-        }
         match event {
-            WindowEvent::CloseRequested => event_loop.exit(),
-            WindowEvent::Resized(_) => {
-                self.resized = true;
-                if let Some(window) = &self.window {
-                    window.request_redraw();
-                }
+            WindowEvent::CloseRequested => {
+                self.state.closed = true;
+                event_loop.exit();
             }
-            WindowEvent::RedrawRequested => match self.redraw() {
-                Ok(true) => {}
-                Ok(false) => event_loop.exit(),
-                Err(e) => self.fail(event_loop, e),
-            },
+            WindowEvent::Resized(_) => self.state.resized = true,
             _ => {}
         }
-    }
-
-    fn new_events(&mut self, _event_loop: &ActiveEventLoop, cause: StartCause) {
-        // A minimised window's poll timer: look at its size again.
-        if let (StartCause::ResumeTimeReached { .. }, Some(window)) = (cause, &self.window) {
-            window.request_redraw();
-        }
-    }
-
-    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        if self.skipping {
-            event_loop.set_control_flow(ControlFlow::WaitUntil(Instant::now() + MINIMIZED_POLL));
-        } else if let Some(window) = &self.window {
-            event_loop.set_control_flow(ControlFlow::Wait);
-            window.request_redraw();
-        }
+        self.state.events.push(event);
     }
 
     fn exiting(&mut self, _event_loop: &ActiveEventLoop) {
         // The surface must go before the window it was created from.
-        self.destroy_surface();
+        self.state.destroy_surface(self.renderer);
     }
 }
 

@@ -10,13 +10,16 @@ use serde::Serialize;
 use super::input::{pose_of, seconds, Pulse, XrInput};
 use super::lifecycle::{Leave, Lifecycle, State, Step};
 use super::profiles::Hands;
-use super::views::{eye_view, fov_usable, Fov};
+use super::views::{eye_view, fov_for_aspect, fov_usable, Fov};
 use super::vulkan::{Enable, XrVulkan};
 use super::{xr_call, XrError};
 use crate::app::client::{Client, FrameOut};
-use crate::app::replay::{region_counts, FrameTimes, Percentiles};
-use crate::interact::PoseSource;
-use crate::render::{ExternalTarget, EyeView, Frame, Renderer, RendererOptions};
+use crate::app::frames::{run_frames, FrameTarget, FrameTimes, Tick};
+use crate::app::replay::region_counts;
+use crate::interact::InputFrame;
+use crate::render::{
+    DesktopWindow, ExternalTarget, EyeView, Frame, Renderer, RendererOptions, WindowOptions,
+};
 
 const VIEW_TYPE: xr::ViewConfigurationType = xr::ViewConfigurationType::PRIMARY_STEREO;
 /// The vendor extension of the client-sync handshake (see tools/xr-sim).
@@ -33,6 +36,21 @@ pub struct XrOptions {
     pub dump: Option<(PathBuf, u64)>,
     /// The renderer's options (GPU choice is the runtime's; validation applies).
     pub renderer: RendererOptions,
+    /// Show the left eye in a desktop window (`--mirror`).
+    pub mirror: bool,
+}
+
+/// What the desktop mirror of the left eye showed.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MirrorOutcome {
+    /// The display kind (`xlib`, `xcb`, `wayland`).
+    pub platform: String,
+    /// Frames presented in the window.
+    pub frames: u64,
+    /// Frames the window could not show (minimised).
+    pub skipped: u64,
+    /// The window's last size.
+    pub size: (u32, u32),
 }
 
 /// One eye of a dumped frame.
@@ -90,6 +108,8 @@ pub struct XrOutcome {
     pub validation: (u32, u32),
     /// The first validation messages.
     pub validation_messages: Vec<String>,
+    /// The desktop mirror (`--mirror`).
+    pub mirror: Option<MirrorOutcome>,
 }
 
 type SetClientBusy =
@@ -109,6 +129,9 @@ struct Swapchain {
 /// Vulkan device, that before the OpenXR instance.
 struct Xr {
     swapchain: Option<Swapchain>,
+    /// The desktop window showing the left eye; closed (its surface destroyed) in
+    /// Drop, before the renderer's device.
+    mirror: Option<DesktopWindow>,
     input: XrInput,
     stream: xr::FrameStream<xr::Vulkan>,
     waiter: xr::FrameWaiter,
@@ -126,6 +149,9 @@ impl Drop for Xr {
     fn drop(&mut self) {
         // The swapchain's images must be idle before the runtime destroys them.
         let _ = self.renderer.wait_idle();
+        if let Some(w) = self.mirror.take() {
+            w.close(&mut self.renderer);
+        }
     }
 }
 
@@ -135,6 +161,15 @@ impl Drop for Xr {
 pub fn run(client: &mut Client, opts: &XrOptions) -> Result<XrOutcome, XrError> {
     let mut xr = Xr::start(opts)?;
     let result = xr.frame_loop(client, opts);
+    if let Some(w) = &xr.mirror {
+        let stats = w.stats();
+        xr.outcome.mirror = Some(MirrorOutcome {
+            platform: stats.platform.into(),
+            frames: stats.frames,
+            skipped: stats.skipped,
+            size: stats.last_size,
+        });
+    }
     let mut outcome = xr.outcome.clone();
     let _ = xr.renderer.wait_idle();
     let v = xr.renderer.validation_report();
@@ -258,13 +293,24 @@ impl Xr {
         );
         let blend = pick_blend(&instance, system)?;
         check_vulkan_version(&instance, system)?;
+        let mirror = match opts.mirror {
+            true => Some(DesktopWindow::connect(WindowOptions {
+                title: "resect — left eye of the headset".into(),
+                width: 960,
+                height: 600,
+                renderer: opts.renderer.clone(),
+            })?),
+            false => None,
+        };
         let mut creator = XrVulkan {
             instance: &instance,
             system,
             enable,
         };
         // SAFETY: XrVulkan upholds VulkanCreator's contract (see its impl).
-        let renderer = unsafe { Renderer::with_creator(opts.renderer.clone(), &mut creator) }?;
+        let renderer = unsafe {
+            Renderer::with_creator(opts.renderer.clone(), &mut creator, mirror.as_ref())
+        }?;
         let h = renderer.vulkan_handles();
         let info = xr::vulkan::SessionCreateInfo {
             instance: raw_ptr(h.instance),
@@ -302,9 +348,11 @@ impl Xr {
             dumped: Vec::new(),
             validation: (0, 0),
             validation_messages: Vec::new(),
+            mirror: None,
         };
         Ok(Xr {
             swapchain: None,
+            mirror,
             input,
             stream,
             waiter,
@@ -360,6 +408,17 @@ fn check_vulkan_version(instance: &xr::Instance, system: xr::SystemId) -> Result
     Ok(())
 }
 
+/// Asks the runtime to end the session (it may have stopped running already).
+fn request_exit(session: &xr::Session<xr::Vulkan>) -> Result<(), XrError> {
+    match session.request_exit() {
+        Ok(()) | Err(xr::sys::Result::ERROR_SESSION_NOT_RUNNING) => Ok(()),
+        Err(result) => Err(XrError::Call {
+            call: "xrRequestExitSession",
+            result,
+        }),
+    }
+}
+
 /// Maps a frame call's loss results to leaving the loop; other errors stay errors.
 fn frame_call<T>(call: &'static str, r: xr::Result<T>) -> Result<Result<T, Leave>, XrError> {
     match r {
@@ -380,49 +439,104 @@ macro_rules! frame_try {
     };
 }
 
-/// Frame-time samples of the loop.
-#[derive(Default)]
-struct Times {
-    idle: Vec<f64>,
-    busy: Vec<f64>,
+/// A running session as the shared loop's frame target: `xrWaitFrame` paces the
+/// frames, the OpenXR actions are the pose source, the swapchain shows the frames.
+struct XrTarget<'a> {
+    xr: &'a mut Xr,
+    opts: &'a XrOptions,
+    life: Lifecycle,
+    events: xr::EventDataBuffer,
+    exit_asked: bool,
+    /// The frame begun by `next`: its predicted display time and index.
+    begun: Option<(xr::FrameState, u64)>,
+    /// Why the session ended, once it has.
+    leave: Option<Leave>,
+}
+
+impl FrameTarget for XrTarget<'_> {
+    type Source = XrInput;
+    type Error = XrError;
+
+    fn next(&mut self, client: &mut Client) -> Result<Tick, XrError> {
+        if self.leave.is_none() {
+            self.leave = self.begin_frame(client)?.err();
+        }
+        Ok(match (&self.leave, &self.begun) {
+            (Some(_), _) => Tick::End,
+            (None, Some((state, _))) => Tick::Frame {
+                t: seconds(state.predicted_display_time),
+                draw: state.should_render,
+            },
+            (None, None) => Tick::Wait,
+        })
+    }
+
+    fn source(&mut self) -> &mut XrInput {
+        &mut self.xr.input
+    }
+
+    fn show(
+        &mut self,
+        client: &Client,
+        _input: &InputFrame,
+        out: &FrameOut,
+    ) -> Result<(), XrError> {
+        let (state, index) = self.begun.take().expect("show follows a begun frame");
+        self.leave = self.xr.end_frame(client, out, self.opts, state, index)?;
+        Ok(())
+    }
+}
+
+impl XrTarget<'_> {
+    /// Polls events, follows the lifecycle and, while frames are due, waits for and
+    /// begins the next one (`self.begun`). `Err(leave)` when the session ends.
+    fn begin_frame(&mut self, client: &Client) -> Result<Result<(), Leave>, XrError> {
+        let xr = &mut *self.xr;
+        if let Some(leave) = xr.poll_events(&mut self.life, &mut self.events)? {
+            return Ok(Err(leave));
+        }
+        xr.input.focused = self.life.input();
+        if !self.life.frames() {
+            std::thread::sleep(Duration::from_millis(5));
+            return Ok(Ok(()));
+        }
+        if !self.exit_asked && self.opts.frames.is_some_and(|n| xr.outcome.frames >= n) {
+            self.exit_asked = true;
+            request_exit(&xr.session)?;
+        }
+        xr.report_busy(client);
+        let state = match frame_call("xrWaitFrame", xr.waiter.wait())? {
+            Ok(s) => s,
+            Err(leave) => return Ok(Err(leave)),
+        };
+        if let Err(leave) = frame_call("xrBeginFrame", xr.stream.begin())? {
+            return Ok(Err(leave));
+        }
+        let index = xr.outcome.frames;
+        xr.outcome.frames += 1;
+        self.begun = Some((state, index));
+        Ok(Ok(()))
+    }
 }
 
 impl Xr {
-    /// Polls events and makes frames until the session ends.
+    /// Runs the shared frame loop on this session until it ends.
     fn frame_loop(&mut self, client: &mut Client, opts: &XrOptions) -> Result<Leave, XrError> {
-        let mut life = Lifecycle::default();
-        let mut events = xr::EventDataBuffer::new();
-        let mut times = Times::default();
-        let mut exit_asked = false;
-        let leave = loop {
-            if let Some(leave) = self.poll_events(&mut life, &mut events)? {
-                break leave;
-            }
-            self.input.focused = life.input();
-            if !life.frames() {
-                std::thread::sleep(Duration::from_millis(5));
-                continue;
-            }
-            if !exit_asked && opts.frames.is_some_and(|n| self.outcome.frames >= n) {
-                exit_asked = true;
-                match self.session.request_exit() {
-                    Ok(()) | Err(xr::sys::Result::ERROR_SESSION_NOT_RUNNING) => {}
-                    Err(result) => {
-                        return Err(XrError::Call {
-                            call: "xrRequestExitSession",
-                            result,
-                        })
-                    }
-                }
-            }
-            if let Some(leave) = self.frame(client, opts, &mut times)? {
-                break leave;
-            }
+        let mut target = XrTarget {
+            xr: self,
+            opts,
+            life: Lifecycle::default(),
+            events: xr::EventDataBuffer::new(),
+            exit_asked: false,
+            begun: None,
+            leave: None,
         };
-        self.outcome.frame_times_ms = FrameTimes {
-            idle: Percentiles::of(std::mem::take(&mut times.idle)),
-            busy: Percentiles::of(std::mem::take(&mut times.busy)),
-        };
+        let stats = run_frames(client, &mut target, &mut |_, _| {})?;
+        let leave = target
+            .leave
+            .take()
+            .expect("the loop ends when the session does");
+        self.outcome.frame_times_ms = stats.times();
         Ok(leave)
     }
 
@@ -482,33 +596,24 @@ impl Xr {
         }
     }
 
-    /// One frame: wait, input, client, draw, submit.
-    fn frame(
+    /// Ends a begun frame: counts it, sends the pulses the client asked for, draws
+    /// both eyes when the runtime wants them, and submits.
+    fn end_frame(
         &mut self,
-        client: &mut Client,
+        client: &Client,
+        out: &FrameOut,
         opts: &XrOptions,
-        times: &mut Times,
+        state: xr::FrameState,
+        index: u64,
     ) -> Result<Option<Leave>, XrError> {
-        self.report_busy(client);
-        let state = frame_try!("xrWaitFrame", self.waiter.wait());
-        frame_try!("xrBeginFrame", self.stream.begin());
-        let index = self.outcome.frames;
-        self.outcome.frames += 1;
         let time = state.predicted_display_time;
-        let input = self.input.frame(seconds(time));
         if self.input.focused {
             self.outcome.focused_frames += 1;
             if self.outcome.profile.is_none() {
                 self.outcome.profile = self.input.profile(&self.instance, opts.hands);
             }
         }
-        let out = client.frame(&input, state.should_render);
-        if out.during_job {
-            times.busy.push(out.cpu_ms);
-        } else {
-            times.idle.push(out.cpu_ms);
-        }
-        for p in pulses(&out) {
+        for p in pulses(out) {
             self.input.pulse(p);
         }
         let views = if state.should_render {
@@ -526,7 +631,7 @@ impl Xr {
             .filter(|(_, every)| *every > 0 && index % every == 0);
         if let Some(leave) = self.draw(
             client,
-            &out,
+            out,
             &eyes,
             dump.map(|d| (&d.0, index, seconds(time))),
         )? {
@@ -558,7 +663,44 @@ impl Xr {
             .views(&projection_views);
         frame_try!("xrEndFrame", self.stream.end(time, self.blend, &[&layer]));
         self.outcome.rendered_frames += 1;
+        self.show_mirror(client, out, &xr_views[0])?;
         Ok(None)
+    }
+
+    /// Shows the left eye's view in the desktop mirror (after the frame went to the
+    /// runtime, so the headset never waits for it), at the window's shape. Closing
+    /// the window asks the runtime to end the session.
+    fn show_mirror(
+        &mut self,
+        client: &Client,
+        out: &FrameOut,
+        left: &xr::View,
+    ) -> Result<(), XrError> {
+        let Some(window) = &mut self.mirror else {
+            return Ok(());
+        };
+        let was_open = !window.closed();
+        window.pump(&mut self.renderer)?;
+        if window.closed() {
+            if was_open {
+                tracing::info!("the mirror window was closed: ending the session");
+                request_exit(&self.session)?;
+            }
+            return Ok(());
+        }
+        let Some((width, height)) = window.begin_frame(&mut self.renderer)? else {
+            return Ok(());
+        };
+        let eye = Fov {
+            left: left.fov.angle_left,
+            right: left.fov.angle_right,
+            up: left.fov.angle_up,
+            down: left.fov.angle_down,
+        };
+        let fov = fov_for_aspect(eye, width as f32 / height as f32);
+        let view = eye_view(&pose_of(&left.pose), fov, &client.world_from_mesh());
+        window.present(&mut self.renderer, &out.scene, Some(&[view]))?;
+        Ok(())
     }
 
     /// Both eyes' views at `time`, or none when the runtime gives no usable views

@@ -10,7 +10,7 @@
 //! Each eye is drawn with `clip_from_mesh = clip_from_eye · eye_from_stage ·
 //! stage_from_mesh` (the renderer calls it `clip_from_world`: its world is mesh space).
 
-use glam::{Mat4, Vec3, Vec4};
+use glam::{Mat4, Vec4};
 
 use crate::interact::{Pose, WorldFromMesh};
 use crate::render::EyeView;
@@ -73,20 +73,26 @@ pub fn fov_usable(f: &Fov) -> bool {
         && f.down < f.up
 }
 
-/// The organ centre's stage position after "Recentre": `ahead` metres in front of
-/// the head (horizontally), `below` metres under eye height.
-pub fn recentred_organ(stage_from_head: &Pose, ahead: f32, below: f32) -> Vec3 {
-    let fwd = stage_from_head.orientation * Vec3::NEG_Z;
-    let flat = Vec3::new(fwd.x, 0.0, fwd.z)
-        .try_normalize()
-        .unwrap_or(Vec3::NEG_Z);
-    stage_from_head.position + flat * ahead - Vec3::Y * below
+/// The field of view of a window of `aspect` (width / height) showing an eye whose
+/// field is `fov`: the same vertical extent and centre, widened or narrowed to the
+/// window's shape, so the mirror shows the eye's view undistorted.
+pub fn fov_for_aspect(fov: Fov, aspect: f32) -> Fov {
+    let (up, down) = (fov.up.tan(), fov.down.tan());
+    let (left, right) = (fov.left.tan(), fov.right.tan());
+    let half_width = 0.5 * (up - down) * aspect;
+    let centre = 0.5 * (left + right);
+    Fov {
+        left: (centre - half_width).atan(),
+        right: (centre + half_width).atan(),
+        up: fov.up,
+        down: fov.down,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Quat;
+    use glam::{Quat, Vec3};
 
     const FOV: Fov = Fov {
         left: -0.8,
@@ -136,7 +142,7 @@ mod tests {
     }
 
     #[test]
-    fn fovs_and_recentring() {
+    fn only_usable_fields_of_view_are_taken() {
         assert!(fov_usable(&FOV));
         // Left edge right of the right edge.
         assert!(!fov_usable(&Fov { left: 0.7, ..FOV }));
@@ -144,10 +150,17 @@ mod tests {
             up: f32::NAN,
             ..FOV
         }));
-        let head = Pose::new(Vec3::new(1.0, 1.7, 2.0), Quat::from_rotation_y(1.0));
-        let c = recentred_organ(&head, 0.45, 0.5);
-        assert!((c.y - 1.2).abs() < 1e-6);
-        let flat = Vec3::new(c.x - 1.0, 0.0, c.z - 2.0);
-        assert!((flat.length() - 0.45).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_mirror_window_keeps_the_eyes_vertical_field_and_takes_its_own_shape() {
+        let f = fov_for_aspect(FOV, 16.0 / 9.0);
+        assert_eq!((f.up, f.down), (FOV.up, FOV.down));
+        let w = f.right.tan() - f.left.tan();
+        let h = f.up.tan() - f.down.tan();
+        assert!((w / h - 16.0 / 9.0).abs() < 1e-5);
+        let centre = |l: f32, r: f32| 0.5 * (l.tan() + r.tan());
+        assert!((centre(f.left, f.right) - centre(FOV.left, FOV.right)).abs() < 1e-6);
+        assert!(fov_usable(&f));
     }
 }
