@@ -228,8 +228,8 @@ fn per_region_interfaces_are_each_closed() {
         Tolerances::default(),
         true,
     );
-    let all = resect::partition::interface::extract_regions(&p, &RegionSet::all());
-    let mut codes: Vec<u64> = all.region.clone();
+    let all = resect::partition::interface::extract(&p, |c| Some(c as u32));
+    let mut codes: Vec<u32> = all.region.clone();
     codes.sort_unstable();
     codes.dedup();
     assert_eq!(codes.len(), 4);
@@ -247,7 +247,9 @@ fn per_region_interfaces_are_each_closed() {
         );
     }
     // Hidden regions contribute nothing.
-    let some = resect::partition::interface::extract_regions(&p, &RegionSet::side(0, true));
+    let inside = RegionSet::side(0, true);
+    let some =
+        resect::partition::interface::extract(&p, |c| inside.contains(c).then_some(c as u32));
     assert!(some.region.iter().all(|c| c & 1 == 1));
     assert!(some.triangles.len() < all.triangles.len());
 }

@@ -13,7 +13,8 @@ use glam::Vec3;
 
 use super::gizmo;
 use super::scene::{
-    compact, draw_mode, region_color, tool_gizmo, InnerSurface, GIZMO_COLOR, TUMOUR_COLOR,
+    compact, draw_mode, organ_part, region_color, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
+    TUMOUR_COLOR,
 };
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{
@@ -652,38 +653,16 @@ impl Client {
             .collect();
         let key = (self.snapshot.id, mask, vis);
         if self.organ.as_ref().is_none_or(|c| c.key != key) {
-            let p = &self.snapshot.partition;
-            // Region index of each visible key (hidden: None), sorted by key.
-            let table: Vec<(u64, Option<u32>)> = regions
+            let view: Vec<(u64, DrawMode)> = regions
                 .iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    (
-                        r.key,
-                        (r.visibility != Visibility::Hidden).then_some(i as u32),
-                    )
-                })
+                .map(|r| (r.key, draw_mode(r.visibility, GHOST_ALPHA)))
                 .collect();
-            let region_of = |k: u64| match table.binary_search_by_key(&k, |e| e.0) {
-                Ok(i) => table[i].1,
-                Err(_) => None,
-            };
-            let (tris, ids) = grouped_interface(p, mask, region_of);
-            let organ = compact(&p.mesh.positions, &tris, |i| ids[i]);
-            let styles = regions
-                .iter()
-                .enumerate()
-                .map(|(i, r)| RegionStyle {
-                    id: i as u32,
-                    color: region_color(i),
-                    mode: match r.visibility {
-                        Visibility::Shown => DrawMode::Opaque,
-                        Visibility::Ghosted => DrawMode::Ghost { alpha: GHOST_ALPHA },
-                        Visibility::Hidden => DrawMode::Hidden,
-                    },
-                })
-                .collect();
-            self.organ = Some(OrganCache { key, organ, styles });
+            let OrganPart { mesh, styles } = organ_part(&self.snapshot.partition, mask, &view);
+            self.organ = Some(OrganCache {
+                key,
+                organ: mesh,
+                styles,
+            });
         }
         if self.inner.0 != self.snapshot.id {
             let p = &self.snapshot.partition;
@@ -788,41 +767,6 @@ fn opaque_ids(styles: &[RegionStyle]) -> Vec<bool> {
         opaque[s.id as usize] = s.mode == DrawMode::Opaque;
     }
     opaque
-}
-
-/// The faces bounding each visible region of a grouped view: candidate faces whose
-/// tet's key (`code & mask`) is visible (`region_of` gives its region index, `None`
-/// when hidden) and whose neighbour has another key or is the organ boundary.
-/// Returns the triangles and each one's region index.
-pub fn grouped_interface(
-    p: &Partition,
-    mask: u64,
-    region_of: impl Fn(u64) -> Option<u32> + Sync,
-) -> (Vec<[u32; 3]>, Vec<u32>) {
-    use rayon::prelude::*;
-    // Decided once per region pair (built on the worker with the snapshot).
-    let index = p.candidate_index();
-    let take: Vec<Option<u32>> = index
-        .pairs
-        .iter()
-        .map(|&(code, nb)| {
-            let k = code & mask;
-            let id = region_of(k)?;
-            match nb {
-                Some(n) if n & mask == k => None,
-                _ => Some(id),
-            }
-        })
-        .collect();
-    let chosen: Vec<([u32; 3], u32)> = p
-        .candidates
-        .par_iter()
-        .zip(index.pair_of.par_iter())
-        .filter_map(|(&c, &k)| {
-            take[k as usize].map(|id| (p.mesh.face((c / 4) as usize, (c % 4) as usize), id))
-        })
-        .collect();
-    chosen.into_iter().unzip()
 }
 
 /// Where the client's default devices sit (metres, world): the head above and in

@@ -8,7 +8,7 @@
 //! region and stay whatever is hidden: they show where the cuts are.
 
 use crate::geom::TriSurface;
-use crate::partition::interface::{extract_regions_where, material_surface, MaterialSurface};
+use crate::partition::interface::{self, material_surface, MaterialSurface};
 use crate::partition::region::{point_codes, RegionSet};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -285,6 +285,46 @@ pub(crate) fn compact(
     m
 }
 
+/// The organ as a view draws it: the surface of each of the view's regions, one
+/// compacted mesh with a region id per triangle, and the regions' styles.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OrganPart {
+    /// The regions' surfaces ([`interface::extract`]), region ids in `tri_region`.
+    pub mesh: SurfaceMesh,
+    /// One style per region, in the order of the view's regions.
+    pub styles: Vec<RegionStyle>,
+}
+
+/// Builds the [`OrganPart`] of a view of `p`. `regions` lists the view's regions by
+/// key (a leaf code masked by `mask`, the view's active operations; keys distinct)
+/// with the way each is drawn. A region's id (in the mesh and the id buffer) is its
+/// place in the list, its colour [`region_color`] of that id; a hidden region has no
+/// triangles, and a leaf whose key is not listed counts as hidden.
+pub fn organ_part(p: &Partition, mask: u64, regions: &[(u64, DrawMode)]) -> OrganPart {
+    let mut table: Vec<(u64, Option<u32>)> = regions
+        .iter()
+        .enumerate()
+        .map(|(i, &(key, mode))| (key, (mode != DrawMode::Hidden).then_some(i as u32)))
+        .collect();
+    table.sort_unstable_by_key(|e| e.0);
+    let region_of = |code: u64| {
+        let i = table.binary_search_by_key(&(code & mask), |e| e.0).ok()?;
+        table[i].1
+    };
+    let iface = interface::extract(p, region_of);
+    let mesh = compact(&p.mesh.positions, &iface.triangles, |k| iface.region[k]);
+    let styles = regions
+        .iter()
+        .enumerate()
+        .map(|(i, &(_, mode))| RegionStyle {
+            id: i as u32,
+            color: region_color(i),
+            mode,
+        })
+        .collect();
+    OrganPart { mesh, styles }
+}
+
 /// Builds the scene of a partition. `extras` (vessels) lie inside the organ: each
 /// piece is drawn with its colour as the region it lies in ([`InnerSurface::placed`]);
 /// `camera` defaults to one that fits the organ.
@@ -306,19 +346,15 @@ pub fn build_scene_with(
     extras: &[(TriSurface, [f32; 4])],
     camera: Option<Camera>,
 ) -> Scene {
-    let ids = region_ids(p);
-    let iface = extract_regions_where(p, |c| !view.hidden.contains(c));
-    let organ = compact(&p.mesh.positions, &iface.triangles, |k| {
-        ids[&iface.region[k]]
-    });
-    let styles = ids
-        .iter()
-        .map(|(&code, &id)| RegionStyle {
-            id,
-            color: region_color(id as usize),
-            mode: view.mode_of(code),
-        })
+    // Every leaf its own region (all bits active), with the ids of `region_ids`.
+    let regions: Vec<(u64, DrawMode)> = region_ids(p)
+        .into_keys()
+        .map(|code| (code, view.mode_of(code)))
         .collect();
+    let OrganPart {
+        mesh: organ,
+        styles,
+    } = organ_part(p, u64::MAX, &regions);
     let mut extra = Vec::new();
     if view.tumours {
         for t in &parts.tumours {
@@ -446,6 +482,71 @@ mod tests {
             .unwrap();
         }
         p
+    }
+
+    /// Triangles of region `id` in an organ mesh, as triples of vertex indices.
+    fn region_tris(m: &SurfaceMesh, id: u32) -> Vec<[u32; 3]> {
+        let tris = m.indices.chunks_exact(3).zip(&m.tri_region);
+        tris.filter(|(_, &r)| r == id)
+            .map(|(t, _)| [t[0], t[1], t[2]])
+            .collect()
+    }
+
+    #[test]
+    fn the_organ_of_a_grouped_view_has_one_closed_surface_per_shown_region() {
+        use crate::partition::interface::is_closed;
+        let p = box_with_tumour();
+        let ghost = DrawMode::Ghost { alpha: 0.3 };
+        // Operation 1 inactive: its two sides share a key, so the x = 0.5 cut is
+        // not drawn and each key's region is one closed surface.
+        let grouped = organ_part(&p, 0b01, &[(0b00, DrawMode::Opaque), (0b01, ghost)]);
+        let leaves = organ_part(
+            &p,
+            0b11,
+            &[
+                (0b00, DrawMode::Opaque),
+                (0b01, ghost),
+                (0b10, DrawMode::Opaque),
+                (0b11, ghost),
+            ],
+        );
+        for id in 0..2 {
+            assert!(is_closed(&region_tris(&grouped.mesh, id)), "region {id}");
+        }
+        assert_eq!(grouped.mesh.tri_region.len(), grouped.mesh.triangle_count());
+        assert!(grouped.mesh.triangle_count() < leaves.mesh.triangle_count());
+        let styles: Vec<(u32, DrawMode, [f32; 4])> = grouped
+            .styles
+            .iter()
+            .map(|s| (s.id, s.mode, s.color))
+            .collect();
+        assert_eq!(
+            styles,
+            vec![
+                (0, DrawMode::Opaque, region_color(0)),
+                (1, ghost, region_color(1))
+            ]
+        );
+        // A hidden region, and a key left out of the list, have no triangles; their
+        // neighbours stay closed.
+        let hidden = organ_part(
+            &p,
+            0b11,
+            &[
+                (0b00, DrawMode::Opaque),
+                (0b01, DrawMode::Hidden),
+                (0b11, ghost),
+            ],
+        );
+        assert!(region_tris(&hidden.mesh, 1).is_empty());
+        for id in [0, 2] {
+            let tris = region_tris(&hidden.mesh, id);
+            assert!(!tris.is_empty() && is_closed(&tris), "region {id}");
+        }
+        assert_eq!(
+            hidden.mesh.triangle_count(),
+            region_tris(&leaves.mesh, 0).len() + region_tris(&leaves.mesh, 3).len()
+        );
     }
 
     /// Triangles of the extras drawn in `color` with opacity `alpha`.

@@ -7,7 +7,7 @@ use anyhow::{bail, Result};
 use clap::Args;
 use resect::geom::Tolerances;
 use resect::mesh::{grid, TetMesh};
-use resect::partition::interface::extract;
+use resect::partition::interface::extract_set;
 use resect::partition::region::RegionSet;
 use resect::partition::{Partition, Tool};
 use serde_json::json;
@@ -405,7 +405,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         let mut set_tris = vec![0; sets.len()];
         for _ in 0..reps {
             for (k, s) in sets.iter().enumerate() {
-                let ms = time_ms(|| ntri = extract(&p3, s).triangles.len());
+                let ms = time_ms(|| ntri = extract_set(&p3, s).triangles.len());
                 ex_t.push(ms);
                 per_set[k].push(ms);
                 set_tris[k] = ntri;

@@ -518,7 +518,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     }
     drop(bar);
     let t_ex = Instant::now();
-    let iface = partition::interface::extract(&part, &RegionSet::all());
+    let iface = partition::interface::extract_set(&part, &RegionSet::all());
     let extract_ms = t_ex.elapsed().as_secs_f64() * 1e3;
     let mut timings = vec![
         ("load".to_string(), load_ms),

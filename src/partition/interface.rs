@@ -1,12 +1,14 @@
-//! Interface extraction: the triangles bounding a region set.
+//! Interface extraction: the triangles bounding the visible regions of a view.
 //!
-//! Output triangles are faces of existing tets (no new geometry), oriented outward
-//! from the set, indexed into the mesh's vertex array, each tagged with the code
-//! of the region it bounds. They are taken from the partition's candidate list
-//! (boundary faces and faces between different codes), so the cost grows with the
-//! interface, not with the mesh. A per-snapshot [`CandidateIndex`] names the
-//! pair of regions each candidate separates, so a region set is tested once per
-//! pair instead of once per face.
+//! Output triangles are faces of existing tets (no new geometry), oriented out of
+//! the region they bound, indexed into the mesh's vertex array, each tagged with
+//! that region's index. One function, [`extract`], serves every view: leaves,
+//! grouped views (an inactive strategy's operations as don't-care bits), hidden
+//! regions and region sets; it keeps each visible region's surface closed. Faces
+//! are taken from the partition's candidate list (boundary faces and faces between
+//! different codes), so the cost grows with the interface, not with the mesh. A
+//! per-snapshot [`CandidateIndex`] names the pair of regions each candidate
+//! separates, so a view is tested once per pair instead of once per face.
 
 use super::region::RegionSet;
 use super::Partition;
@@ -87,42 +89,61 @@ impl CandidateIndex {
             .collect();
         CandidateIndex { pairs, pair_of }
     }
-
-    /// The candidates whose pair `take` accepts, in list order, with whether
-    /// each lies on the organ boundary.
-    fn select(&self, p: &Partition, take: impl Fn(RegionPair) -> bool) -> Interface {
-        let keep: Vec<bool> = self.pairs.iter().map(|&k| take(k)).collect();
-        let mut out = Interface::default();
-        for (&c, &k) in p.candidates.iter().zip(&self.pair_of) {
-            if keep[k as usize] {
-                let (code, nb) = self.pairs[k as usize];
-                out.triangles
-                    .push(p.mesh.face((c / 4) as usize, (c % 4) as usize));
-                out.region.push(code);
-                out.on_boundary.push(nb.is_none());
-            }
-        }
-        out
-    }
 }
 
-/// The extracted surface of a region set.
+/// The extracted surface of a view's regions.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Interface {
-    /// Triangles (vertex ids of the partition's mesh), outward from the set.
+    /// Triangles (vertex ids of the partition's mesh), each oriented out of the
+    /// region it bounds.
     pub triangles: Vec<[u32; 3]>,
-    /// Code of the region (inside the set) each triangle bounds.
-    pub region: Vec<u64>,
-    /// Whether each triangle lies on the organ's boundary (else on a cut).
-    pub on_boundary: Vec<bool>,
+    /// Index of the region each triangle bounds, as `region_of` named it.
+    pub region: Vec<u32>,
 }
 
-/// Extracts the interface of `set`: candidates whose tet is in the set and whose
-/// neighbour is not (or is the organ boundary).
-pub fn extract(p: &Partition, set: &RegionSet) -> Interface {
-    p.candidate_index().select(p, |(c, nb)| {
-        set.contains(c) && nb.is_none_or(|n| !set.contains(n))
-    })
+/// The faces bounding each visible region of a view. `region_of` gives the region
+/// index of a leaf code, `None` when that region is hidden; a view that groups
+/// leaves gives every code of a group the same index (a grouped view passes
+/// `|code| index_of(code & mask)`, so an inactive strategy's operation is a
+/// don't-care bit; a region set is one group, see [`extract_set`]).
+///
+/// A candidate face is taken when its tet's region is visible and the tet across it
+/// lies in another region, hidden or not, or is the organ boundary: each visible
+/// region's surface is closed whatever its neighbours show. A face between two
+/// visible regions appears once for each, with opposite orientations, so a ghosted
+/// region shows its neighbour's cut behind it. The decision is made once per region
+/// pair of the [`CandidateIndex`]; faces come in candidate order on any number of
+/// threads.
+pub fn extract(p: &Partition, region_of: impl Fn(u64) -> Option<u32>) -> Interface {
+    let index = p.candidate_index();
+    let take: Vec<Option<u32>> = index
+        .pairs
+        .iter()
+        .map(|&(code, nb)| {
+            let id = region_of(code)?;
+            match nb {
+                Some(n) if region_of(n) == Some(id) => None,
+                _ => Some(id),
+            }
+        })
+        .collect();
+    let chosen: Vec<([u32; 3], u32)> = p
+        .candidates
+        .par_iter()
+        .zip(index.pair_of.par_iter())
+        .filter_map(|(&c, &k)| {
+            take[k as usize].map(|id| (p.mesh.face((c / 4) as usize, (c % 4) as usize), id))
+        })
+        .collect();
+    let (triangles, region) = chosen.into_iter().unzip();
+    Interface { triangles, region }
+}
+
+/// The outer surface of the region set `set`: [`extract`] with the whole set as
+/// region 0 and everything else hidden, so faces between two regions of the set
+/// are left out.
+pub fn extract_set(p: &Partition, set: &RegionSet) -> Interface {
+    extract(p, |code| set.contains(code).then_some(0))
 }
 
 /// Area of the given triangles.
@@ -133,18 +154,6 @@ pub fn area(p: &Partition, tris: &[[u32; 3]]) -> f64 {
         s.add(0.5 * norm(cross(sub(q[1], q[0]), sub(q[2], q[0]))));
     }
     s.value()
-}
-
-/// Cut (transection) area of the set's interface: triangles not on the organ boundary.
-pub fn transection_area(p: &Partition, i: &Interface) -> f64 {
-    let cut: Vec<[u32; 3]> = i
-        .triangles
-        .iter()
-        .zip(&i.on_boundary)
-        .filter(|(_, &b)| !b)
-        .map(|(t, _)| *t)
-        .collect();
-    area(p, &cut)
 }
 
 /// Area of the faces separating the two sides of the operation with bit `bit`,
@@ -216,20 +225,6 @@ pub fn is_closed(tris: &[[u32; 3]]) -> bool {
     true
 }
 
-/// The boundary of every region in `visible`, each region separately: faces whose
-/// tet is in the set and whose neighbour has a different code (or is the organ
-/// boundary). A face between two visible regions appears once for each, with
-/// opposite orientations, so a ghosted region shows its neighbour's cut behind it.
-/// One pass over the candidates.
-pub fn extract_regions(p: &Partition, visible: &RegionSet) -> Interface {
-    extract_regions_where(p, |c| visible.contains(c))
-}
-
-/// [`extract_regions`] for any predicate over codes (e.g. "not hidden").
-pub fn extract_regions_where(p: &Partition, visible: impl Fn(u64) -> bool + Sync) -> Interface {
-    p.candidate_index().select(p, |(c, _)| visible(c))
-}
-
 /// The surface of one material (e.g. a tumour): its triangles and, per triangle,
 /// the tet it bounds (whose code says which region that piece lies in).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -267,5 +262,147 @@ pub fn material_surface(p: &Partition, material: u32) -> MaterialSurface {
         material,
         triangles,
         tets,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::Tolerances;
+    use crate::partition::Tool;
+
+    /// An 8³ unit box cut by two tilted planes (bits 0 and 1) and a sphere (bit 2):
+    /// eight leaves, each touching several others.
+    fn cut_box() -> Partition {
+        let mesh = crate::mesh::grid::box_mesh([8, 8, 8], [0.0; 3], [1.0; 3]);
+        let mut p = Partition::new(mesh, Tolerances::default()).unwrap();
+        for tool in [
+            Tool::Plane {
+                point: [0.52, 0.5, 0.5],
+                normal: [1.0, 0.2, 0.0],
+            },
+            Tool::Plane {
+                point: [0.5, 0.47, 0.5],
+                normal: [0.1, 1.0, 0.3],
+            },
+            Tool::Sphere {
+                center: [0.45, 0.55, 0.5],
+                radius: 0.3,
+            },
+        ] {
+            p.apply(&tool).unwrap();
+        }
+        p
+    }
+
+    /// The interface by its definition, over every face of every tet (no
+    /// candidate list, no pair index), in packed face order.
+    fn by_definition(p: &Partition, region_of: impl Fn(u64) -> Option<u32>) -> Interface {
+        let mut out = Interface::default();
+        for t in 0..p.mesh.tets.len() {
+            let Some(id) = region_of(p.codes[t]) else {
+                continue;
+            };
+            for f in 0..4 {
+                let x = p.adjacency.neighbours[t][f];
+                if x == NONE || region_of(p.codes[(x / 4) as usize]) != Some(id) {
+                    out.triangles.push(p.mesh.face(t, f));
+                    out.region.push(id);
+                }
+            }
+        }
+        out
+    }
+
+    fn of_region(i: &Interface, r: u32) -> Vec<[u32; 3]> {
+        let tris = i.triangles.iter().zip(&i.region);
+        tris.filter(|(_, &x)| x == r).map(|(t, _)| *t).collect()
+    }
+
+    /// Asserts every region's surface is closed; returns the regions present.
+    fn assert_each_closed(i: &Interface) -> Vec<u32> {
+        let mut ids = i.region.clone();
+        ids.sort_unstable();
+        ids.dedup();
+        for &r in &ids {
+            assert!(is_closed(&of_region(i, r)), "region {r} is not closed");
+        }
+        ids
+    }
+
+    #[test]
+    fn every_leaf_is_a_closed_surface_as_defined() {
+        let p = cut_box();
+        let leaves = |c: u64| Some(c as u32);
+        let i = extract(&p, leaves);
+        assert_eq!(i, by_definition(&p, leaves));
+        assert_eq!(assert_each_closed(&i), (0..8).collect::<Vec<u32>>());
+        // The closedness check can fail: one triangle less opens a region.
+        let mut open = of_region(&i, 5);
+        open.pop();
+        assert!(!is_closed(&open));
+    }
+
+    #[test]
+    fn a_grouped_view_leaves_out_faces_between_leaves_of_one_key() {
+        let p = cut_box();
+        let mask = 0b101; // operation 1 inactive: leaves 0b.0. and 0b.1. share a key
+        let keys = |c: u64| Some((c & mask) as u32);
+        let grouped = extract(&p, keys);
+        assert_eq!(grouped, by_definition(&p, keys));
+        assert_eq!(
+            assert_each_closed(&grouped),
+            vec![0b000, 0b001, 0b100, 0b101]
+        );
+        // Neighbours that share a key exist, and none of their faces is drawn.
+        let index = p.candidate_index();
+        let shared = |&(c, nb): &RegionPair| nb.is_some_and(|n| n != c && n & mask == c & mask);
+        assert!(index.pairs.iter().any(shared));
+        let leaves = extract(&p, |c| Some(c as u32));
+        let inner = (p.candidates.iter().zip(&index.pair_of))
+            .filter(|(_, &k)| shared(&index.pairs[k as usize]))
+            .map(|(&c, _)| p.mesh.face((c / 4) as usize, (c % 4) as usize));
+        let inner: Vec<[u32; 3]> = inner.collect();
+        assert!(!inner.is_empty());
+        assert!(inner.iter().all(|t| !grouped.triangles.contains(t)));
+        assert_eq!(
+            grouped.triangles.len() + inner.len(),
+            leaves.triangles.len()
+        );
+    }
+
+    #[test]
+    fn hidden_regions_give_nothing_and_leave_their_neighbours_closed() {
+        let p = cut_box();
+        let mask = 0b101;
+        let hidden = [0b001, 0b100];
+        let visible = |c: u64| (!hidden.contains(&(c & mask))).then_some((c & mask) as u32);
+        let i = extract(&p, visible);
+        assert_eq!(i, by_definition(&p, visible));
+        // A visible region keeps the whole surface it has when nothing is hidden,
+        // its faces against hidden neighbours included.
+        let all = extract(&p, |c| Some((c & mask) as u32));
+        assert_eq!(assert_each_closed(&i), vec![0b000, 0b101]);
+        for r in [0b000, 0b101] {
+            assert_eq!(of_region(&i, r), of_region(&all, r));
+        }
+        let nothing = extract(&p, |_| None);
+        assert!(nothing.triangles.is_empty() && nothing.region.is_empty());
+    }
+
+    #[test]
+    fn a_region_set_is_one_closed_surface_without_its_inner_faces() {
+        let p = cut_box();
+        let set = RegionSet::side(0, true).union(&RegionSet::leaf(0b010, 3));
+        let i = extract_set(&p, &set);
+        let group = |c: u64| set.contains(c).then_some(0);
+        assert_eq!(i, by_definition(&p, group));
+        assert_eq!(assert_each_closed(&i), vec![0]);
+        let all = extract_set(&p, &RegionSet::all());
+        let boundary = p.adjacency.neighbours.iter().flatten();
+        assert_eq!(
+            all.triangles.len(),
+            boundary.filter(|&&x| x == NONE).count()
+        );
     }
 }

@@ -3,7 +3,7 @@
 
 use resect::geom::KahanSum;
 use resect::mesh::{validate, TetMesh};
-use resect::partition::interface::{extract, is_closed};
+use resect::partition::interface::{extract_set, is_closed};
 use resect::partition::region::{region_stats, RegionSet};
 use resect::partition::Partition;
 
@@ -78,7 +78,7 @@ pub fn check_invariants(p: &Partition, input: &TetMesh) {
         sets.push(RegionSet::leaf(r.code, p.ops.len()));
     }
     for s in &sets {
-        let i = extract(p, s);
+        let i = extract_set(p, s);
         assert!(is_closed(&i.triangles), "interface of {s:?} is not closed");
     }
 }
