@@ -227,21 +227,32 @@ fn tumours_in_hidden_regions_are_not_drawn() {
     assert!(left > 0 && right > 0 && none == 0, "{left} {right} {none}");
 }
 
-/// Pixels of region `id` whose colour differs (by more than `tol` in a channel)
-/// between two renders.
-fn tinted(a: &Frame, b: &Frame, id: u32, tol: u8) -> (usize, usize) {
-    let value = resect::render::encode_region_id(id);
+/// Among the pixels where `mask` is set, those whose colour differs (by more than
+/// `tol` in a channel) between two renders, and how many there are.
+fn tinted(a: &Frame, b: &Frame, mask: &[bool], tol: u8) -> (usize, usize) {
     let mut region = 0;
     let mut changed = 0;
-    for (i, &v) in a.ids.iter().enumerate() {
-        if v != value || b.ids[i] != value {
-            continue;
-        }
+    for i in (0..a.ids.len()).filter(|&i| mask[i]) {
         region += 1;
         let (p, q) = (&a.rgba[4 * i..4 * i + 3], &b.rgba[4 * i..4 * i + 3]);
         changed += usize::from(p.iter().zip(q).any(|(x, y)| x.abs_diff(*y) > tol));
     }
     (changed, region)
+}
+
+/// The scene with only the organ's triangles in the plane x = 0: the cut face.
+fn cut_face_only(mut scene: resect::render::Scene) -> resect::render::Scene {
+    let organ = &mut scene.organ;
+    let on_plane = |v: u32| organ.positions[v as usize][0].abs() < 1e-4;
+    let (mut indices, mut regions) = (Vec::new(), Vec::new());
+    for (t, tri) in organ.indices.chunks_exact(3).enumerate() {
+        if tri.iter().all(|&v| on_plane(v)) {
+            indices.extend_from_slice(tri);
+            regions.push(organ.tri_region[t]);
+        }
+    }
+    (organ.indices, organ.tri_region) = (indices, regions);
+    scene
 }
 
 #[test]
@@ -251,31 +262,50 @@ fn a_plane_gizmo_lies_evenly_on_its_own_cut_face() {
     };
     let p = phantom(&[plane_x()]);
     let ids = region_ids(&p);
+    let outside = resect::render::encode_region_id(ids[&0]);
     let (lo, hi) = bounds(&p);
     // The inside (x < 0) hidden; look at the outside part's cut face from −x,
-    // head-on and at a slant. The gizmo quad covers the whole face.
+    // head-on and at a slant. Only the cut face counts: seen at a slant, the rest of
+    // the outside part's surface lies beyond the organ's box as seen from the eye,
+    // where the clipped gizmo rightly does not reach.
     for dir in [[-1.0, 0.05, 0.05], [-1.0, 0.5, 0.6]] {
         let cam = Camera::fit_from(lo, hi, dir, [0.0, 0.0, 1.0]);
-        let mut frame = |gizmos: bool| {
+        let scene = |gizmos: bool| {
             let view = View {
                 hidden: RegionSet::side(0, true),
                 tumours: false,
                 gizmos,
                 ..View::default()
             };
-            r.render_offscreen(&build_scene(&p, &view, &[], Some(cam)), 320, 240)
-                .unwrap()
+            build_scene(&p, &view, &[], Some(cam))
         };
-        let (with, without) = (frame(true), frame(false));
-        let (changed, region) = tinted(&with, &without, ids[&0], 4);
+        let mut frame = |scene| r.render_offscreen(&scene, 320, 240).unwrap();
+        let (with, without) = (frame(scene(true)), frame(scene(false)));
+        // Nothing lies in front of the cut face (the inside is hidden, tumours are
+        // off, gizmos write no ids), so its pixels here are the same in `without`.
+        let face = frame(cut_face_only(scene(false)));
+        let mask: Vec<bool> = face.ids.iter().map(|&v| v == outside).collect();
+        let (changed, region) = tinted(&with, &without, &mask, 4);
         assert!(
-            region > 5000,
+            region > 2500,
             "{dir:?}: the cut face is in view ({region} pixels)"
         );
         assert!(
             changed * 1000 >= region * 995,
             "{dir:?}: the gizmo tints only {changed} of {region} pixels of its cut face (z-fighting)"
         );
+        // The gizmo is clipped to the organ's box: the background beyond it, such as
+        // the image's corners, is not tinted.
+        let background: Vec<bool> = without.ids.iter().map(|&v| v == ID_BACKGROUND).collect();
+        let (tinted_bg, bg) = tinted(&with, &without, &background, 4);
+        assert!(
+            tinted_bg * 4 < bg,
+            "{dir:?}: the gizmo tints {tinted_bg} of {bg} background pixels"
+        );
+        let (w, h) = (with.width as usize, with.height as usize);
+        let corners = [0, w - 1, (h - 1) * w, h * w - 1];
+        let corner_mask: Vec<bool> = (0..w * h).map(|i| corners.contains(&i)).collect();
+        assert_eq!(tinted(&with, &without, &corner_mask, 4).0, 0, "{dir:?}");
     }
     support::assert_validation_clean(&r);
 }

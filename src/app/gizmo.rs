@@ -129,6 +129,99 @@ pub fn plane_gizmo(point: Vec3, normal: Vec3, bounds_min: Vec3, bounds_max: Vec3
     m
 }
 
+/// A convex polygon (corners counter-clockwise around its normal) as a two-sided
+/// sheet: the front fans out from corner 0, the back from corner 1, so that no
+/// diagonal is shared and every directed edge occurs once.
+fn two_sided_polygon(corners: &[Vec3]) -> SurfaceMesh {
+    let k = corners.len() as u32;
+    let front = (1..k - 1).flat_map(|i| [0, i, i + 1]);
+    let back = (2..k).flat_map(|j| [1, (j + 1) % k, j]);
+    SurfaceMesh {
+        positions: corners.iter().map(|&p| p.into()).collect(),
+        normals: vec![],
+        indices: front.chain(back).collect(),
+        tri_region: vec![],
+    }
+}
+
+/// Where the plane through `point` with unit normal `n` cuts the box's twelve edges:
+/// the corners of the cross-section, counter-clockwise around `n`, without repeats
+/// (a plane through a box corner meets several edges there). Fewer than three when
+/// the plane misses the box or only touches it.
+fn box_cross_section(point: Vec3, n: Vec3, bounds_min: Vec3, bounds_max: Vec3) -> Vec<Vec3> {
+    let corner = |i: usize| {
+        Vec3::select(
+            glam::BVec3::new(i & 1 != 0, i & 2 != 0, i & 4 != 0),
+            bounds_max,
+            bounds_min,
+        )
+    };
+    let same = 1e-6 * (bounds_max - bounds_min).length().max(1e-6);
+    let mut hits: Vec<Vec3> = Vec::new();
+    // The twelve edges join corners that differ in one bit.
+    for i in 0..8 {
+        for bit in [1, 2, 4] {
+            let j = i | bit;
+            if j == i {
+                continue;
+            }
+            let (a, b) = (corner(i), corner(j));
+            let (da, db) = (n.dot(a - point), n.dot(b - point));
+            if (da <= 0.0) != (db <= 0.0) {
+                let hit = a + (b - a) * (da / (da - db));
+                if hits.iter().all(|h| h.distance(hit) > same) {
+                    hits.push(hit);
+                }
+            }
+        }
+    }
+    if hits.len() >= 3 {
+        let centre = hits.iter().copied().sum::<Vec3>() / hits.len() as f32;
+        let u = n.any_orthonormal_vector();
+        let v = n.cross(u);
+        let angle = |w: &Vec3| (*w - centre).dot(v).atan2((*w - centre).dot(u));
+        hits.sort_by(|p, q| angle(p).total_cmp(&angle(q)));
+    }
+    hits
+}
+
+/// Width of the outline band of [`clipped_plane_gizmo`], as a share of the box diagonal.
+const OUTLINE_WIDTH: f32 = 0.012;
+
+/// A plane's gizmo clipped to the box `bounds_min`..`bounds_max` (the organ's): the
+/// translucent polygon where the plane cuts the box (3 to 6 corners, two-sided), an
+/// outline band along its edges inside it (drawn over the polygon, so the translucent
+/// layers make the rim stand out), and the normal's arrow from its centre, a fifth of
+/// the box diagonal long. A plane that misses the box gets only the arrow, at the box
+/// centre's projection onto the plane.
+pub fn clipped_plane_gizmo(
+    point: Vec3,
+    normal: Vec3,
+    bounds_min: Vec3,
+    bounds_max: Vec3,
+) -> SurfaceMesh {
+    let n = normal.try_normalize().unwrap_or(Vec3::Z);
+    let diagonal = (bounds_max - bounds_min).length().max(1e-6);
+    let corners = box_cross_section(point, n, bounds_min, bounds_max);
+    let mut m = SurfaceMesh::default();
+    let centre = if corners.len() >= 3 {
+        m.append(&two_sided_polygon(&corners));
+        let width = OUTLINE_WIDTH * diagonal;
+        for (k, &a) in corners.iter().enumerate() {
+            let b = corners[(k + 1) % corners.len()];
+            // Counter-clockwise around n, the inside is on the edge's left.
+            let inward = n.cross(b - a).normalize_or_zero() * width;
+            m.append(&two_sided_polygon(&[a, b, b + inward, a + inward]));
+        }
+        corners.iter().copied().sum::<Vec3>() / corners.len() as f32
+    } else {
+        let box_centre = (bounds_min + bounds_max) * 0.5;
+        box_centre - n * n.dot(box_centre - point)
+    };
+    m.append(&arrow(centre, n, diagonal * 0.2));
+    m
+}
+
 /// A sphere gizmo (UV sphere, 12 rings × 24 segments) of `radius` around `centre`.
 pub fn sphere_gizmo(centre: Vec3, radius: f32) -> SurfaceMesh {
     let rings = 12;
@@ -361,6 +454,103 @@ mod tests {
             .map(|p| n.dot(Vec3::from(*p) - point))
             .fold(f32::MIN, f32::max);
         assert!(far > 0.1 * (hi - lo).length(), "arrow reaches {far}");
+    }
+
+    /// Front-facing area along `n` of the triangles `tris` of `m` (negative: back).
+    fn area_along(m: &SurfaceMesh, tris: &[u32], n: Vec3) -> f32 {
+        tris.chunks(3)
+            .map(|t| {
+                let [a, b, c] = [0, 1, 2].map(|i| Vec3::from(m.positions[t[i] as usize]));
+                (b - a).cross(c - a).dot(n) * 0.5
+            })
+            .sum()
+    }
+
+    #[test]
+    fn a_clipped_plane_is_the_polygon_where_it_cuts_the_box() {
+        let (lo, hi) = (Vec3::new(-1.0, -2.0, -1.0), Vec3::new(2.0, 1.0, 1.0));
+        let inside = |p: Vec3| p.cmpge(lo - 1e-5).all() && p.cmple(hi + 1e-5).all();
+        // An axis plane: the box's 3 × 2 cross-section, four corners.
+        let point = Vec3::new(0.0, 0.5, 0.0);
+        let m = clipped_plane_gizmo(point, Vec3::Y, lo, hi);
+        assert_closed(&m);
+        for p in &m.positions[..4] {
+            assert!((p[1] - 0.5).abs() < 1e-6 && inside(Vec3::from(*p)), "{p:?}");
+        }
+        // The two front triangles face along the normal and cover 3 × 2; the back
+        // two face away.
+        let front = area_along(&m, &m.indices[..6], Vec3::Y);
+        assert!((front - 6.0).abs() < 1e-4, "{front}");
+        assert!((area_along(&m, &m.indices[6..12], Vec3::Y) + 6.0).abs() < 1e-4);
+        // Everything in the plane (polygon and outline) stays in the box; the
+        // outline is a band of OUTLINE_WIDTH × diagonal along the rim; the arrow
+        // leaves the plane.
+        let diagonal = (hi - lo).length();
+        // (The polygon's 4 corners, then 4 per band; the arrow's base follows.)
+        let sheet: Vec<Vec3> = m.positions[..4 + 4 * 4]
+            .iter()
+            .map(|&p| Vec3::from(p))
+            .collect();
+        for p in &sheet {
+            assert!(
+                (p.y - 0.5).abs() < 1e-5 && inside(*p),
+                "{p} off the cross-section"
+            );
+            let to_rim = (p.x - lo.x).min(hi.x - p.x).min(p.z - lo.z).min(hi.z - p.z);
+            assert!(
+                to_rim < OUTLINE_WIDTH * diagonal + 1e-5,
+                "{p} is not on the rim"
+            );
+        }
+        // Each band: two front triangles facing along the normal, then two back ones.
+        let outline: f32 = (0..4)
+            .map(|b| area_along(&m, &m.indices[12 + 12 * b..18 + 12 * b], Vec3::Y))
+            .sum();
+        let rim = 2.0 * (3.0 + 2.0) * OUTLINE_WIDTH * diagonal;
+        assert!(
+            (outline - rim).abs() < 0.05 * rim,
+            "outline {outline} vs {rim}"
+        );
+        let far = m
+            .positions
+            .iter()
+            .map(|p| p[1] - 0.5)
+            .fold(f32::MIN, f32::max);
+        assert!(far > 0.15 * diagonal, "arrow reaches {far}");
+        // A slanted plane near a corner: a triangle (three corners, then the band).
+        let corner = clipped_plane_gizmo(Vec3::new(1.8, 0.8, 0.8), Vec3::ONE, lo, hi);
+        assert_closed(&corner);
+        // The vertices before the arrow's: the polygon's and its bands', all in the
+        // plane.
+        let arrow_only = arrow(Vec3::ZERO, Vec3::X, 1.0).positions.len();
+        let on = |m: &SurfaceMesh, point: Vec3, n: Vec3| {
+            let sheet = &m.positions[..m.positions.len() - arrow_only];
+            for p in sheet {
+                assert!(
+                    n.normalize().dot(Vec3::from(*p) - point).abs() < 1e-5,
+                    "{p:?}"
+                );
+            }
+            sheet.len()
+        };
+        assert_eq!(on(&corner, Vec3::new(1.8, 0.8, 0.8), Vec3::ONE), 3 + 3 * 4);
+        // Through the corner `lo`, where two of the box edges it cuts meet: that
+        // corner is counted once, so no triangle is degenerate.
+        let n = Vec3::new(1.0, 1.0, -1.0);
+        let through_corner = clipped_plane_gizmo(lo, n, lo, hi);
+        assert_closed(&through_corner);
+        assert_eq!(on(&through_corner, lo, n), 3 + 3 * 4);
+        // Touching one corner or one edge, or missing the box: only the arrow.
+        let touching = [
+            (lo, Vec3::ONE),
+            (lo, Vec3::new(1.0, 1.0, 0.0)),
+            (Vec3::new(9.0, 0.0, 0.0), Vec3::X),
+        ];
+        for (p, n) in touching {
+            let g = clipped_plane_gizmo(p, n, lo, hi);
+            assert_closed(&g);
+            assert_eq!(g.positions.len(), arrow_only, "{p} {n}");
+        }
     }
 
     #[test]

@@ -94,10 +94,21 @@ pub const TUMOUR_COLOR: [f32; 4] = [0.95, 0.85, 0.20, 1.0];
 pub const GIZMO_COLOR: [f32; 4] = [0.55, 0.85, 1.0, 0.35];
 
 /// The gizmo meshes of the tools of `p`'s applied operations, in operation order: one
-/// per operation.
+/// per operation. A plane's is clipped to the organ's box (a translucent polygon with
+/// an outline, not a sheet as wide as the box diagonal that fills the picture); the
+/// plane being placed keeps its sheet ([`tool_gizmo`]), which the pen grabs.
 pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
     let bb = p.mesh.bounds();
-    p.ops.iter().map(|op| tool_gizmo(&op.tool, &bb)).collect()
+    let v = |x: crate::geom::P3| glam::Vec3::new(x[0] as f32, x[1] as f32, x[2] as f32);
+    let gizmo = |tool: &Tool| match tool {
+        Tool::Plane { point, normal } => {
+            super::gizmo::clipped_plane_gizmo(v(*point), v(*normal), v(bb.min), v(bb.max))
+        }
+        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
+            tool_gizmo(tool, &bb)
+        }
+    };
+    p.ops.iter().map(|op| gizmo(&op.tool)).collect()
 }
 
 /// The gizmo of one tool (the match is exhaustive, so a new tool kind needs its
@@ -366,8 +377,15 @@ mod tests {
         let p = cut_box();
         let gizmos = tool_gizmos(&p);
         assert_eq!(gizmos.len(), 1);
+        // The box's cross-section at z = 0.4, not a wider sheet.
         for q in &gizmos[0].positions[..4] {
-            assert!((q[2] - 0.4).abs() < 1e-6, "quad vertex {q:?} off z = 0.4");
+            assert!((q[2] - 0.4).abs() < 1e-6, "corner {q:?} off z = 0.4");
+            assert!(
+                q[..2]
+                    .iter()
+                    .all(|c| c.abs() < 1e-6 || (c - 1.0).abs() < 1e-6),
+                "corner {q:?}"
+            );
         }
         let with = build_scene(&p, &View::default(), &[], None);
         let ghosted: Vec<_> = with
