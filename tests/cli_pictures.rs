@@ -114,13 +114,19 @@ fn size_and_camera_errors_name_the_option() {
     }
 }
 
-/// Runs `resect render` with `args` on the 20,000-tet phantom and returns the
-/// `--ids` counts.
-fn render_ids(name: &str, args: &[&str]) -> serde_json::Map<String, serde_json::Value> {
-    let dir = scratch(name);
-    let (png, ids) = (dir.join("out.png"), dir.join("ids.json"));
+/// Runs `resect render` on the 20,000-tet phantom with `args`, writing `stem.png` and
+/// `stem.json` (the `--ids` counts) in `dir`; returns the PNG's path and the counts.
+fn render_to(
+    dir: &std::path::Path,
+    stem: &str,
+    args: &[&str],
+) -> (PathBuf, serde_json::Map<String, serde_json::Value>) {
+    let (png, ids) = (
+        dir.join(format!("{stem}.png")),
+        dir.join(format!("{stem}.json")),
+    );
     let out = Command::new(EXE)
-        .args(["render", "--phantom-tets", "20000", "--size", "200x150"])
+        .args(["render", "--phantom-tets", "20000"])
         .args(args)
         .arg("--out")
         .arg(&png)
@@ -135,8 +141,16 @@ fn render_ids(name: &str, args: &[&str]) -> serde_json::Map<String, serde_json::
     );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&ids).unwrap()).unwrap();
+    (png, v.as_object().unwrap().clone())
+}
+
+/// Runs `resect render` with `args` on the 20,000-tet phantom at 200×150 and returns
+/// the `--ids` counts.
+fn render_ids(name: &str, args: &[&str]) -> serde_json::Map<String, serde_json::Value> {
+    let dir = scratch(name);
+    let (_, counts) = render_to(&dir, "out", &[&["--size", "200x150"], args].concat());
     std::fs::remove_dir_all(&dir).unwrap();
-    v.as_object().unwrap().clone()
+    counts
 }
 
 fn n(counts: &serde_json::Map<String, serde_json::Value>, key: &str) -> u64 {
@@ -243,11 +257,9 @@ fn a_tall_picture_holds_the_whole_organ() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let decoder = png::Decoder::new(std::fs::File::open(&png).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut rgba = vec![0; reader.output_buffer_size()];
-    reader.next_frame(&mut rgba).unwrap();
-    let (w, h) = (120usize, 480usize);
+    let (w, h, rgba) = read_png(&png);
+    assert_eq!((w, h), (120, 480));
+    let (w, h) = (w as usize, h as usize);
     let px = |x: usize, y: usize| &rgba[4 * (y * w + x)..4 * (y * w + x) + 4];
     let background = px(0, 0).to_vec();
     // The border is background all round; the organ is in the middle.
@@ -257,6 +269,99 @@ fn a_tall_picture_holds_the_whole_organ() {
     }
     assert_ne!(px(w / 2, h / 2), &background[..]);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Width, height and RGBA bytes of a PNG file.
+fn read_png(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut rgba = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut rgba).unwrap();
+    (info.width, info.height, rgba)
+}
+
+#[test]
+fn pictures_have_the_size_asked_for_and_a_legend_where_it_fits() {
+    if !gpu() {
+        return;
+    }
+    let dir = scratch("legend");
+    let picture = |size: &str, legend: bool| {
+        let mut args = vec!["--op", "plane:0,0,0,1,0,0", "--ghost", "1", "--size", size];
+        if !legend {
+            args.push("--no-legend");
+        }
+        let (png, counts) = render_to(&dir, &format!("{size}-{legend}"), &args);
+        let total: u64 = counts.values().map(|v| v.as_u64().unwrap()).sum();
+        let (w, h, rgba) = read_png(&png);
+        assert_eq!(
+            total,
+            u64::from(w) * u64::from(h),
+            "{size}: every pixel counted once"
+        );
+        (w, h, rgba)
+    };
+    // An odd size, exactly; the legend (two regions) in its corner, nothing else
+    // changed.
+    let (w, h, with) = picture("723x411", true);
+    assert_eq!((w, h), (723, 411));
+    let (_, _, without) = picture("723x411", false);
+    let [x0, y0, x1, y1] = resect::app::legend::legend_rect(2, (w, h)).unwrap();
+    let mut in_legend = 0;
+    for (i, (a, b)) in with.chunks(4).zip(without.chunks(4)).enumerate() {
+        let (x, y) = ((i as u32 % w) as f32, (i as u32 / w) as f32);
+        let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+        if a != b {
+            assert!(inside, "pixel ({x}, {y}) outside the legend changed");
+            in_legend += 1;
+        }
+    }
+    assert!(
+        in_legend as f32 > 0.5 * (x1 - x0) * (y1 - y0),
+        "{in_legend} legend pixels"
+    );
+    // Too small for the text: no legend at all.
+    let (w, h, small) = picture("500x300", true);
+    assert_eq!((w, h), (500, 300));
+    assert_eq!(
+        small,
+        picture("500x300", false).2,
+        "a 500x300 picture has no legend"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_default_view_shows_both_sides_of_each_cut() {
+    if !gpu() {
+        return;
+    }
+    // THREE_OPS cut across x, y and z; every one of their sides is in the picture.
+    let c = render_ids("sides", &THREE_OPS);
+    for k in 0..3 {
+        let side = |bit: char| -> u64 {
+            c.iter()
+                .filter(|(code, _)| code.len() == 3 && code.chars().nth(k) == Some(bit))
+                .map(|(_, v)| v.as_u64().unwrap())
+                .sum()
+        };
+        assert!(side('0') > 0 && side('1') > 0, "op {k}: {c:?}");
+    }
+    // The direction is an option too; straight from the front the back of the z cut
+    // is hidden.
+    let front = render_ids(
+        "front",
+        &[&THREE_OPS[..], &["--look-from", "0,0,1"]].concat(),
+    );
+    let back: u64 = ["001", "011", "101", "111"]
+        .iter()
+        .map(|k| n(&front, k))
+        .sum();
+    assert_eq!(back, 0, "{front:?}");
+    let out = resect(&["render", "--look-from", "0,0,0"]);
+    assert_fails_saying(&out, &["--look-from 0,0,0", "zero"]);
+    let out = resect(&["render", "--look-from", "0,1,0,0,2,0"]);
+    assert_fails_saying(&out, &["--look-from 0,1,0,0,2,0", "up direction"]);
 }
 
 /// Runs `resect args` with its stdout a pipe whose reading end is closed at once (as
@@ -345,9 +450,15 @@ fn surfaces_are_drawn_inside_the_regions_they_lie_in() {
     let out = resect(&["render", "--surface", "no-such-vein.ply"]);
     assert_fails_saying(&out, &["--surface", "no-such-vein.ply"]);
     let (mesh, ivc) = (sample("liver_50k.msh"), sample("vessels/ivc.ply"));
-    // Seen from above (the default camera), the vena cava stands out of the liver's
-    // top, on the inside (x < 58) of the plane.
-    let plane = [mesh.as_str(), "--op", "plane:58,12,0,1,0,0"];
+    // Seen from straight above the centre (+Z in the sample's RAS coordinates, far
+    // enough that neither side hides the other), the vena cava stands out of the
+    // liver's top, on the inside (x < 58) of the plane.
+    let plane = [
+        mesh.as_str(),
+        "--op",
+        "plane:58,12,0,1,0,0",
+        "--camera=58.3,11.5,500,58.3,11.5,0",
+    ];
     let with_vein = |more: &[&str]| {
         let mut args = plane.to_vec();
         args.extend(["--surface", ivc.as_str()]);

@@ -158,6 +158,162 @@ fn the_default_camera_fits_tall_and_wide_images() {
     support::assert_validation_clean(&r);
 }
 
+/// The organ's vertices (what the default camera frames).
+fn vertices(p: &Partition) -> Vec<[f32; 3]> {
+    p.mesh
+        .positions
+        .iter()
+        .map(|q| q.map(|c| c as f32))
+        .collect()
+}
+
+/// Pixels of the regions on side `inside` of operation `k`.
+fn side_pixels(p: &Partition, frame: &Frame, k: usize, inside: bool) -> usize {
+    region_ids(p)
+        .iter()
+        .filter(|(&code, _)| (code >> k & 1 == 1) == inside)
+        .map(|(_, &id)| frame.region_pixels(id))
+        .sum()
+}
+
+#[test]
+fn the_three_quarter_view_frames_the_organ_and_both_sides_of_each_cut() {
+    let Some(mut r) = support::renderer() else {
+        return;
+    };
+    // Three planes through the organ's centre, across x, y and z.
+    let (lo, hi) = bounds(&phantom(&[]));
+    let c = [0, 1, 2].map(|k| ((lo[k] + hi[k]) / 2.0) as f64);
+    let ops: Vec<Tool> = (0..3)
+        .map(|k| {
+            let mut normal = [0.0; 3];
+            normal[k] = 1.0;
+            Tool::Plane { point: c, normal }
+        })
+        .collect();
+    let p = phantom(&ops);
+    let view = View {
+        gizmos: false,
+        ..View::default()
+    };
+    for (w, h) in [(320, 180), (150, 300)] {
+        let cam = Camera::three_quarter(&vertices(&p), w as f32 / h as f32);
+        let frame = r
+            .render_offscreen(&build_scene(&p, &view, &[], Some(cam)), w, h)
+            .unwrap();
+        assert!(!touches_border(&frame), "{w}x{h}: the organ is cut off");
+        let organ = organ_pixels(&frame);
+        assert!(
+            organ * 6 >= frame.ids.len(),
+            "{w}x{h}: the organ covers only {organ} of {} pixels",
+            frame.ids.len()
+        );
+        let (cols, rows) = organ_extent(&frame);
+        assert!(
+            cols * 10 >= w * 8 || rows * 10 >= h * 8,
+            "{w}x{h}: the organ spans only {cols}x{rows} pixels"
+        );
+        for k in 0..3 {
+            let (inside, outside) = (
+                side_pixels(&p, &frame, k, true),
+                side_pixels(&p, &frame, k, false),
+            );
+            assert!(
+                inside > 0 && outside > 0,
+                "{w}x{h}: op {k}: {inside} pixels inside, {outside} outside"
+            );
+            if k < 2 {
+                // Cuts across the view are seen well from both sides.
+                assert!(
+                    inside * 20 > organ && outside * 20 > organ,
+                    "{w}x{h}: op {k}: {inside} / {outside} of {organ}"
+                );
+            }
+        }
+    }
+    // Straight on from the front, the z cut's back side is hidden (this test would
+    // not see a view that is not oblique otherwise).
+    let front = Camera::fit_aspect(lo, hi, 320.0 / 180.0);
+    let frame = r
+        .render_offscreen(&build_scene(&p, &view, &[], Some(front)), 320, 180)
+        .unwrap();
+    assert_eq!(side_pixels(&p, &frame, 2, true), 0);
+    support::assert_validation_clean(&r);
+}
+
+#[test]
+fn the_legend_shows_each_drawn_region_s_colour_and_nothing_else_changes() {
+    use resect::app::legend::{legend_panel, legend_rect, legend_rows, swatch_rect};
+    let Some(mut r) = support::renderer() else {
+        return;
+    };
+    let p = phantom(&[plane_x()]);
+    let view = View {
+        ghosted: RegionSet::side(0, true),
+        ..View::default()
+    };
+    let rows = legend_rows(&p, &view);
+    assert_eq!(rows.len(), 2);
+    let (w, h) = (640u32, 360u32);
+    let cam = Camera::three_quarter(&vertices(&p), w as f32 / h as f32);
+    let plain = build_scene(&p, &view, &[], Some(cam));
+    let with_legend = resect::render::Scene {
+        panel: legend_panel(&rows, (w, h)),
+        ..plain.clone()
+    };
+    assert!(with_legend.panel.is_some(), "a legend fits on {w}x{h}");
+    let (a, b) = (
+        r.render_offscreen(&with_legend, w, h).unwrap(),
+        r.render_offscreen(&plain, w, h).unwrap(),
+    );
+    assert_eq!((a.width, a.height), (w, h));
+    assert_eq!(a.ids, b.ids, "the legend writes no region ids");
+    let [x0, y0, x1, y1] = legend_rect(rows.len(), (w, h)).unwrap().map(|v| v as u32);
+    let px = |f: &Frame, x: u32, y: u32| {
+        let i = 4 * (y * w + x) as usize;
+        [f.rgba[i], f.rgba[i + 1], f.rgba[i + 2]]
+    };
+    let mut changed_outside = 0;
+    let mut bright_text = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let inside = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+            if !inside {
+                changed_outside += usize::from(px(&a, x, y) != px(&b, x, y));
+            } else if px(&a, x, y).iter().all(|&c| c > 150) {
+                bright_text += 1;
+            }
+        }
+    }
+    assert_eq!(changed_outside, 0, "the legend stays in its rectangle");
+    assert!(
+        bright_text > 200,
+        "the legend's text: {bright_text} bright pixels"
+    );
+    for (k, row) in rows.iter().enumerate() {
+        let want = resect::interact::panel::srgb(row.color);
+        let [sx0, sy0, sx1, sy1] = swatch_rect(k).map(|v| v as u32);
+        let (mut hits, mut area) = (0, 0);
+        for y in y0 + sy0..y0 + sy1 {
+            for x in x0 + sx0..x0 + sx1 {
+                area += 1;
+                let got = px(&a, x, y);
+                let near = got
+                    .iter()
+                    .zip([want.r(), want.g(), want.b()])
+                    .all(|(g, w)| g.abs_diff(w) <= 2);
+                hits += usize::from(near);
+            }
+        }
+        assert!(
+            hits * 10 >= area * 9,
+            "row {} swatch: {hits} of {area} pixels in its colour {want:?}",
+            row.code
+        );
+    }
+    support::assert_validation_clean(&r);
+}
+
 #[test]
 fn tumours_in_hidden_regions_are_not_drawn() {
     let Some(mut r) = support::renderer() else {

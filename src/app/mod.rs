@@ -5,6 +5,7 @@
 
 pub mod client;
 pub mod gizmo;
+pub mod legend;
 #[cfg(feature = "gpu")]
 pub mod replay;
 pub mod scene;

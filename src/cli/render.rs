@@ -3,6 +3,7 @@
 use super::load_mesh;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use resect::app::legend::{legend_panel, legend_rows};
 use resect::app::scene::{build_scene, region_ids, View, VESSEL_COLOR};
 use resect::geom::{Tolerances, TriSurface};
 use resect::partition::region::{code_string, RegionSet};
@@ -41,7 +42,7 @@ pub struct SceneArgs {
     pub gpu: Option<String>,
     /// Camera as EX,EY,EZ,TX,TY,TZ[,UX,UY,UZ] (eye, target and up direction, mesh
     /// units; up defaults to +Y); near and far follow from the eye and what is drawn.
-    /// Default: fits the organ into the image.
+    /// Default (`render`): a three-quarter view that frames the organ (see --look-from).
     #[arg(long)]
     pub camera: Option<String>,
 }
@@ -60,6 +61,15 @@ pub struct RenderArgs {
     /// Image size WxH.
     #[arg(long, default_value = "1280x720")]
     pub size: String,
+    /// Look at the organ from direction DX,DY,DZ[,UX,UY,UZ] (from it towards the eye,
+    /// and the up direction, default +Y), framing the whole organ in the image.
+    /// Default: 35° right of and 25° above the front (+Z), +Y up.
+    #[arg(long, conflicts_with = "camera")]
+    pub look_from: Option<String>,
+    /// No legend of region colours and volumes (drawn where the image is large
+    /// enough for its text).
+    #[arg(long)]
+    pub no_legend: bool,
 }
 
 /// A region-code option (`--hide`, `--ghost`): its name and its patterns.
@@ -127,36 +137,64 @@ pub(super) fn visibility_patterns(a: &SceneArgs) -> [Patterns<'_>; 2] {
 /// Eye, target and (optionally) up direction of `--camera EX,EY,EZ,TX,TY,TZ[,UX,UY,UZ]`.
 type CameraSpec = ([f32; 3], [f32; 3], Option<[f32; 3]>);
 
-/// Parses `--camera`.
-fn parse_camera(s: &str) -> Result<CameraSpec> {
-    let bad = || {
-        anyhow::anyhow!(
-            "--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ (or nine, with UX,UY,UZ)"
-        )
-    };
-    let v: Vec<f32> = s
+/// The finite numbers of `value` (comma-separated), if there are `lengths[0]` or
+/// `lengths[1]` of them.
+fn parse_numbers(value: &str, lengths: [usize; 2]) -> Option<Vec<f32>> {
+    let v: Vec<f32> = value
         .split(',')
         .map(|x| x.trim().parse::<f32>())
         .collect::<Result<_, _>>()
-        .map_err(|_| bad())?;
-    if !(v.len() == 6 || v.len() == 9) || v.iter().any(|x| !x.is_finite()) {
-        return Err(bad());
-    }
+        .ok()?;
+    (lengths.contains(&v.len()) && v.iter().all(|x| x.is_finite())).then_some(v)
+}
+
+/// Whether `up` is zero or along the view direction `forward`.
+fn up_is_unusable(forward: glam::Vec3, up: [f32; 3]) -> bool {
+    forward
+        .normalize()
+        .cross(glam::Vec3::from(up).normalize_or_zero())
+        .length()
+        < 1e-3
+}
+
+/// Parses `--camera`.
+fn parse_camera(s: &str) -> Result<CameraSpec> {
+    let v = parse_numbers(s, [6, 9]).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--camera {s}: expected six numbers EX,EY,EZ,TX,TY,TZ (or nine, with UX,UY,UZ)"
+        )
+    })?;
     let (eye, target) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
     if eye == target {
         bail!("--camera {s}: the eye and the target are the same point, so there is no view direction");
     }
     let up = (v.len() == 9).then(|| [v[6], v[7], v[8]]);
     if let Some(u) = up {
-        let (f, u) = (
-            glam::Vec3::from(target) - glam::Vec3::from(eye),
-            glam::Vec3::from(u),
-        );
-        if f.normalize().cross(u.normalize_or_zero()).length() < 1e-3 {
+        if up_is_unusable(glam::Vec3::from(target) - glam::Vec3::from(eye), u) {
             bail!("--camera {s}: the up direction is zero or along the view direction");
         }
     }
     Ok((eye, target, up))
+}
+
+/// Parses `--look-from DX,DY,DZ[,UX,UY,UZ]`: the direction towards the eye and up.
+fn parse_look_from(s: &str) -> Result<([f32; 3], [f32; 3])> {
+    let v = parse_numbers(s, [3, 6]).ok_or_else(|| {
+        anyhow::anyhow!("--look-from {s}: expected three numbers DX,DY,DZ (or six, with UX,UY,UZ)")
+    })?;
+    let direction = [v[0], v[1], v[2]];
+    if glam::Vec3::from(direction).length() < 1e-6 {
+        bail!("--look-from {s}: the direction is zero");
+    }
+    let up = if v.len() == 6 {
+        [v[3], v[4], v[5]]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    if up_is_unusable(glam::Vec3::from(direction), up) {
+        bail!("--look-from {s}: the up direction is zero or along the view direction");
+    }
+    Ok((direction, up))
 }
 
 /// The unpartitioned mesh of `a` and its vessel surfaces: the phantom's, or none for
@@ -223,23 +261,35 @@ impl Request {
 }
 
 /// The camera of the picture: `--camera`'s eye and target with near and far planes
-/// around what is drawn, or one that fits the organ into a `w`×`h` image.
+/// around what is drawn, or one that frames the organ (all its vertices, whatever is
+/// hidden) and the `extras` (vessels, which may leave it) in a `w`×`h` image from
+/// `--look-from` or the three-quarter default.
 fn picture_camera(
-    a: &SceneArgs,
-    part: &Partition,
+    a: &RenderArgs,
+    (part, extras): (&Partition, &[Extra]),
     scene: &Scene,
     (w, h): (u32, u32),
 ) -> Result<Camera> {
-    let bb = part.mesh.bounds();
     let f = |x: [f64; 3]| [x[0] as f32, x[1] as f32, x[2] as f32];
-    let Some(spec) = &a.camera else {
-        return Ok(Camera::fit_aspect(
-            f(bb.min),
-            f(bb.max),
-            w as f32 / h as f32,
-        ));
+    let aspect = w as f32 / h as f32;
+    let organ = || -> Vec<[f32; 3]> {
+        let vessels = extras.iter().flat_map(|(s, _)| s.positions.iter());
+        part.mesh
+            .positions
+            .iter()
+            .chain(vessels)
+            .map(|&p| f(p))
+            .collect()
+    };
+    if let Some(spec) = &a.look_from {
+        let (direction, up) = parse_look_from(spec)?;
+        return Ok(Camera::frame(&organ(), direction, up, aspect));
+    }
+    let Some(spec) = &a.scene.camera else {
+        return Ok(Camera::three_quarter(&organ(), aspect));
     };
     let (eye, target, up) = parse_camera(spec)?;
+    let bb = part.mesh.bounds();
     let (lo, hi) = scene.bounds().unwrap_or((f(bb.min), f(bb.max)));
     let mut camera =
         Camera::looking_at(eye, target, lo, hi).with_context(|| format!("--camera {spec}"))?;
@@ -264,12 +314,18 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
     if let Some(c) = &a.scene.camera {
         parse_camera(c)?;
     }
+    if let Some(l) = &a.look_from {
+        parse_look_from(l)?;
+    }
     let mut r = render::Renderer::new(renderer_options(&a.scene.gpu))?;
     r.check_offscreen_size(w, h)
         .with_context(|| format!("--size {}", a.size))?;
     let (part, extras) = request.prepare(&a.scene)?;
     let mut scene = build_scene(&part, &request.view, &extras, None);
-    scene.camera = picture_camera(&a.scene, &part, &scene, (w, h))?;
+    scene.camera = picture_camera(&a, (&part, &extras), &scene, (w, h))?;
+    if !a.no_legend {
+        scene.panel = legend_panel(&legend_rows(&part, &request.view), (w, h));
+    }
     let frame = r.render_offscreen(&scene, w, h)?;
     frame.save_png(&a.out)?;
     let counts = pixel_counts(&part, &frame);

@@ -71,7 +71,8 @@ fn ml(mm3: f64) -> String {
     format!("{:.1} mL", mm3 / 1000.0)
 }
 
-fn srgb(c: [f32; 4]) -> Color32 {
+/// The sRGB bytes of a linear colour, as the panel image stores them.
+pub fn srgb(c: [f32; 4]) -> Color32 {
     let e = |x: f32| {
         let x = x.clamp(0.0, 1.0);
         let s = if x <= 0.003_130_8 {

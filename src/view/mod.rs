@@ -9,7 +9,7 @@
 //! can mean background (see [`encode_region_id`]).
 #![forbid(unsafe_code)]
 
-use glam::{Mat4, Vec3, Vec4};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 
 /// Id-buffer value of pixels that show no surface.
 pub const ID_BACKGROUND: u32 = 0;
@@ -298,6 +298,91 @@ impl Camera {
         fit_sphere(bounds_min, bounds_max, direction, up, 1.0)
     }
 
+    /// The default picture of `points` (the organ's vertices): seen from the front
+    /// (+Z) turned [`THREE_QUARTER_AZIMUTH_DEG`] to the right (towards +X) and raised
+    /// [`THREE_QUARTER_ELEVATION_DEG`] (towards +Y), +Y up, framed by [`Camera::frame`]:
+    /// a cut along any axis shows both of its sides.
+    pub fn three_quarter(points: &[[f32; 3]], aspect: f32) -> Camera {
+        let (az, el) = (
+            THREE_QUARTER_AZIMUTH_DEG.to_radians(),
+            THREE_QUARTER_ELEVATION_DEG.to_radians(),
+        );
+        let direction = [az.sin() * el.cos(), el.sin(), az.cos() * el.cos()];
+        Camera::frame(points, direction, [0.0, 1.0, 0.0], aspect)
+    }
+
+    /// A camera looking from `direction` (towards the eye; zero means +Z) with `up`,
+    /// just far enough that all of `points` lie inside the middle [`FRAME_FILL`] of
+    /// both sides of a width/height `aspect` image, and moved sideways so that they are
+    /// centred in it: the organ fills the picture without touching its border. Near
+    /// and far enclose the points. No points: the unit cube around the origin.
+    pub fn frame(points: &[[f32; 3]], direction: [f32; 3], up: [f32; 3], aspect: f32) -> Camera {
+        let cube = [[-1.0; 3], [1.0; 3]];
+        let points = if points.is_empty() { &cube[..] } else { points };
+        let (lo, hi) = points.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p.into()), hi.max(p.into())),
+        );
+        let size = (hi - lo).length().max(1e-6);
+        let back = Vec3::from(direction).try_normalize().unwrap_or(Vec3::Z);
+        let right = Vec3::from(up)
+            .cross(back)
+            .try_normalize()
+            .unwrap_or_else(|| back.any_orthonormal_vector());
+        let up_on_screen = back.cross(right);
+        let fov_y = FIT_FOV_Y_DEG.to_radians();
+        let aspect = if aspect.is_finite() && aspect > 0.0 {
+            aspect
+        } else {
+            1.0
+        };
+        let tan = Vec2::new(aspect, 1.0) * ((fov_y * 0.5).tan() * FRAME_FILL);
+        // Each point at sideways offsets (x, y) and height z towards the eye from
+        // the centre is inside the view from distance d when |x| ≤ tan.x·(d − z) and
+        // |y| ≤ tan.y·(d − z).
+        let local = |centre: Vec3, p: [f32; 3]| {
+            let c = Vec3::from(p) - centre;
+            (Vec2::new(c.dot(right), c.dot(up_on_screen)), c.dot(back))
+        };
+        let distance = |centre: Vec3| {
+            points
+                .iter()
+                .map(|&p| {
+                    let (xy, z) = local(centre, p);
+                    z + (xy.abs() / tan).max_element().max(0.01 * size)
+                })
+                .fold(0.0f32, f32::max)
+        };
+        // Centre the points' extent on the screen (as seen from the box centre's
+        // distance), then fit again from there.
+        let box_centre = (lo + hi) * 0.5;
+        let d = distance(box_centre);
+        let (s_lo, s_hi) = points.iter().fold(
+            (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
+            |(a, b), &p| {
+                let (xy, z) = local(box_centre, p);
+                let s = xy / (d - z);
+                (a.min(s), b.max(s))
+            },
+        );
+        let shift = (s_lo + s_hi) * 0.5 * d;
+        let centre = box_centre + right * shift.x + up_on_screen * shift.y;
+        let distance = distance(centre);
+        let (nearest, farthest) = points
+            .iter()
+            .map(|&p| distance - local(centre, p).1)
+            .fold((f32::INFINITY, 0.0f32), |(a, b), d| (a.min(d), b.max(d)));
+        let far = farthest + 0.01 * size;
+        Camera {
+            eye: (centre + back * distance).into(),
+            target: centre.into(),
+            up: up_on_screen.into(),
+            fov_y,
+            near: (nearest - 0.01 * size).max(far * 1e-3),
+            far,
+        }
+    }
+
     /// A camera at `eye` looking at `target` (45° vertical field of view), its near
     /// and far planes around the box `bounds_min`..`bounds_max` (what is drawn) as
     /// seen from that eye, so the whole box is inside the depth range.
@@ -415,6 +500,14 @@ impl Camera {
 
 /// Vertical field of view of the fitted cameras (degrees).
 const FIT_FOV_Y_DEG: f32 = 45.0;
+
+/// Azimuth of [`Camera::three_quarter`] from the front (+Z) towards +X, degrees.
+pub const THREE_QUARTER_AZIMUTH_DEG: f32 = 35.0;
+/// Elevation of [`Camera::three_quarter`] above the front, towards +Y, degrees.
+pub const THREE_QUARTER_ELEVATION_DEG: f32 = 25.0;
+/// Share of each image side that [`Camera::frame`] fills with the points (the rest
+/// is margin, half on each side).
+pub const FRAME_FILL: f32 = 0.92;
 
 /// A camera looking from `direction` at the box's centre, far enough that the box's
 /// bounding sphere fits both fields of view of an image of width/height `aspect`.
@@ -562,6 +655,68 @@ mod tests {
         }
         // Wide images keep the plain fit.
         assert_eq!(Camera::fit_aspect(lo, hi, 4.0), Camera::fit(lo, hi));
+    }
+
+    #[test]
+    fn a_framed_box_fills_the_image_without_leaving_it() {
+        let (lo, hi) = (Vec3::new(-1.0, -2.0, -0.5), Vec3::new(3.0, 1.0, 0.5));
+        let corners: Vec<[f32; 3]> = (0..8)
+            .map(|k| {
+                Vec3::select(glam::BVec3::new(k & 1 != 0, k & 2 != 0, k & 4 != 0), hi, lo).into()
+            })
+            .collect();
+        let oblique = Camera::three_quarter(&corners, 1.0);
+        let cases = [
+            (Camera::three_quarter(&corners, 16.0 / 9.0), 16.0 / 9.0),
+            (Camera::three_quarter(&corners, 0.25), 0.25),
+            (oblique, 1.0),
+            (
+                Camera::frame(&corners, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0], 2.0),
+                2.0,
+            ),
+            (
+                Camera::frame(&corners, [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], 1.0),
+                1.0,
+            ),
+        ];
+        for (cam, aspect) in cases {
+            let m = cam.clip_from_world(aspect);
+            let (mut s_lo, mut s_hi) = (Vec2::splat(9.0), Vec2::splat(-9.0));
+            for (k, p) in corners.iter().enumerate() {
+                let c = m * Vec3::from(*p).extend(1.0);
+                let ndc = c.truncate() / c.w;
+                assert!(
+                    ndc.x.abs() <= FRAME_FILL + 1e-4 && ndc.y.abs() <= FRAME_FILL + 1e-4,
+                    "{cam:?}: corner {k} at {ndc}"
+                );
+                assert!(
+                    (0.0..=1.0).contains(&ndc.z),
+                    "{cam:?}: corner {k} depth {ndc}"
+                );
+                (s_lo, s_hi) = (s_lo.min(ndc.truncate()), s_hi.max(ndc.truncate()));
+            }
+            // Tight: the corners reach the margin on one axis, and they are centred
+            // (within the perspective's error of the one-step centring).
+            let reach = s_hi.max(-s_lo).max_element();
+            assert!(
+                reach > FRAME_FILL - 0.02,
+                "{cam:?}: corners reach only {reach}"
+            );
+            let mid = (s_lo + s_hi) * 0.5;
+            assert!(
+                mid.abs().max_element() < 0.02,
+                "{cam:?}: off centre by {mid}"
+            );
+        }
+        // The three-quarter eye is right of, above and in front of the target, and
+        // nearer than the bounding-sphere fit.
+        let d = Vec3::from(oblique.eye) - Vec3::from(oblique.target);
+        assert!(d.x > 0.0 && d.y > 0.0 && d.z > d.x && d.z > d.y, "{d}");
+        let sphere = Camera::fit_from(lo.into(), hi.into(), d.into(), [0.0, 1.0, 0.0]);
+        assert!(d.length() < (Vec3::from(sphere.eye) - Vec3::from(sphere.target)).length());
+        assert!(Camera::frame(&[], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1.0)
+            .view_from_world()
+            .is_finite());
     }
 
     #[test]
