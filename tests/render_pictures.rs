@@ -158,6 +158,162 @@ fn the_default_camera_fits_tall_and_wide_images() {
     support::assert_validation_clean(&r);
 }
 
+/// The organ's vertices (what the default camera frames).
+fn vertices(p: &Partition) -> Vec<[f32; 3]> {
+    p.mesh
+        .positions
+        .iter()
+        .map(|q| q.map(|c| c as f32))
+        .collect()
+}
+
+/// Pixels of the regions on side `inside` of operation `k`.
+fn side_pixels(p: &Partition, frame: &Frame, k: usize, inside: bool) -> usize {
+    region_ids(p)
+        .iter()
+        .filter(|(&code, _)| (code >> k & 1 == 1) == inside)
+        .map(|(_, &id)| frame.region_pixels(id))
+        .sum()
+}
+
+#[test]
+fn the_three_quarter_view_frames_the_organ_and_both_sides_of_each_cut() {
+    let Some(mut r) = support::renderer() else {
+        return;
+    };
+    // Three planes through the organ's centre, across x, y and z.
+    let (lo, hi) = bounds(&phantom(&[]));
+    let c = [0, 1, 2].map(|k| ((lo[k] + hi[k]) / 2.0) as f64);
+    let ops: Vec<Tool> = (0..3)
+        .map(|k| {
+            let mut normal = [0.0; 3];
+            normal[k] = 1.0;
+            Tool::Plane { point: c, normal }
+        })
+        .collect();
+    let p = phantom(&ops);
+    let view = View {
+        gizmos: false,
+        ..View::default()
+    };
+    for (w, h) in [(320, 180), (150, 300)] {
+        let cam = Camera::three_quarter(&vertices(&p), w as f32 / h as f32);
+        let frame = r
+            .render_offscreen(&build_scene(&p, &view, &[], Some(cam)), w, h)
+            .unwrap();
+        assert!(!touches_border(&frame), "{w}x{h}: the organ is cut off");
+        let organ = organ_pixels(&frame);
+        assert!(
+            organ * 6 >= frame.ids.len(),
+            "{w}x{h}: the organ covers only {organ} of {} pixels",
+            frame.ids.len()
+        );
+        let (cols, rows) = organ_extent(&frame);
+        assert!(
+            cols * 10 >= w * 8 || rows * 10 >= h * 8,
+            "{w}x{h}: the organ spans only {cols}x{rows} pixels"
+        );
+        for k in 0..3 {
+            let (inside, outside) = (
+                side_pixels(&p, &frame, k, true),
+                side_pixels(&p, &frame, k, false),
+            );
+            assert!(
+                inside > 0 && outside > 0,
+                "{w}x{h}: op {k}: {inside} pixels inside, {outside} outside"
+            );
+            if k < 2 {
+                // Cuts across the view are seen well from both sides.
+                assert!(
+                    inside * 20 > organ && outside * 20 > organ,
+                    "{w}x{h}: op {k}: {inside} / {outside} of {organ}"
+                );
+            }
+        }
+    }
+    // Straight on from the front, the z cut's back side is hidden (this test would
+    // not see a view that is not oblique otherwise).
+    let front = Camera::fit_aspect(lo, hi, 320.0 / 180.0);
+    let frame = r
+        .render_offscreen(&build_scene(&p, &view, &[], Some(front)), 320, 180)
+        .unwrap();
+    assert_eq!(side_pixels(&p, &frame, 2, true), 0);
+    support::assert_validation_clean(&r);
+}
+
+#[test]
+fn the_legend_shows_each_drawn_region_s_colour_and_nothing_else_changes() {
+    use resect::app::legend::{legend_panel, legend_rect, legend_rows, swatch_rect};
+    let Some(mut r) = support::renderer() else {
+        return;
+    };
+    let p = phantom(&[plane_x()]);
+    let view = View {
+        ghosted: RegionSet::side(0, true),
+        ..View::default()
+    };
+    let rows = legend_rows(&p, &view);
+    assert_eq!(rows.len(), 2);
+    let (w, h) = (640u32, 360u32);
+    let cam = Camera::three_quarter(&vertices(&p), w as f32 / h as f32);
+    let plain = build_scene(&p, &view, &[], Some(cam));
+    let with_legend = resect::render::Scene {
+        panel: legend_panel(&rows, (w, h)),
+        ..plain.clone()
+    };
+    assert!(with_legend.panel.is_some(), "a legend fits on {w}x{h}");
+    let (a, b) = (
+        r.render_offscreen(&with_legend, w, h).unwrap(),
+        r.render_offscreen(&plain, w, h).unwrap(),
+    );
+    assert_eq!((a.width, a.height), (w, h));
+    assert_eq!(a.ids, b.ids, "the legend writes no region ids");
+    let [x0, y0, x1, y1] = legend_rect(rows.len(), (w, h)).unwrap().map(|v| v as u32);
+    let px = |f: &Frame, x: u32, y: u32| {
+        let i = 4 * (y * w + x) as usize;
+        [f.rgba[i], f.rgba[i + 1], f.rgba[i + 2]]
+    };
+    let mut changed_outside = 0;
+    let mut bright_text = 0;
+    for y in 0..h {
+        for x in 0..w {
+            let inside = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+            if !inside {
+                changed_outside += usize::from(px(&a, x, y) != px(&b, x, y));
+            } else if px(&a, x, y).iter().all(|&c| c > 150) {
+                bright_text += 1;
+            }
+        }
+    }
+    assert_eq!(changed_outside, 0, "the legend stays in its rectangle");
+    assert!(
+        bright_text > 200,
+        "the legend's text: {bright_text} bright pixels"
+    );
+    for (k, row) in rows.iter().enumerate() {
+        let want = resect::interact::panel::srgb(row.color);
+        let [sx0, sy0, sx1, sy1] = swatch_rect(k).map(|v| v as u32);
+        let (mut hits, mut area) = (0, 0);
+        for y in y0 + sy0..y0 + sy1 {
+            for x in x0 + sx0..x0 + sx1 {
+                area += 1;
+                let got = px(&a, x, y);
+                let near = got
+                    .iter()
+                    .zip([want.r(), want.g(), want.b()])
+                    .all(|(g, w)| g.abs_diff(w) <= 2);
+                hits += usize::from(near);
+            }
+        }
+        assert!(
+            hits * 10 >= area * 9,
+            "row {} swatch: {hits} of {area} pixels in its colour {want:?}",
+            row.code
+        );
+    }
+    support::assert_validation_clean(&r);
+}
+
 #[test]
 fn tumours_in_hidden_regions_are_not_drawn() {
     let Some(mut r) = support::renderer() else {
@@ -227,21 +383,32 @@ fn tumours_in_hidden_regions_are_not_drawn() {
     assert!(left > 0 && right > 0 && none == 0, "{left} {right} {none}");
 }
 
-/// Pixels of region `id` whose colour differs (by more than `tol` in a channel)
-/// between two renders.
-fn tinted(a: &Frame, b: &Frame, id: u32, tol: u8) -> (usize, usize) {
-    let value = resect::render::encode_region_id(id);
+/// Among the pixels where `mask` is set, those whose colour differs (by more than
+/// `tol` in a channel) between two renders, and how many there are.
+fn tinted(a: &Frame, b: &Frame, mask: &[bool], tol: u8) -> (usize, usize) {
     let mut region = 0;
     let mut changed = 0;
-    for (i, &v) in a.ids.iter().enumerate() {
-        if v != value || b.ids[i] != value {
-            continue;
-        }
+    for i in (0..a.ids.len()).filter(|&i| mask[i]) {
         region += 1;
         let (p, q) = (&a.rgba[4 * i..4 * i + 3], &b.rgba[4 * i..4 * i + 3]);
         changed += usize::from(p.iter().zip(q).any(|(x, y)| x.abs_diff(*y) > tol));
     }
     (changed, region)
+}
+
+/// The scene with only the organ's triangles in the plane x = 0: the cut face.
+fn cut_face_only(mut scene: resect::render::Scene) -> resect::render::Scene {
+    let organ = &mut scene.organ;
+    let on_plane = |v: u32| organ.positions[v as usize][0].abs() < 1e-4;
+    let (mut indices, mut regions) = (Vec::new(), Vec::new());
+    for (t, tri) in organ.indices.chunks_exact(3).enumerate() {
+        if tri.iter().all(|&v| on_plane(v)) {
+            indices.extend_from_slice(tri);
+            regions.push(organ.tri_region[t]);
+        }
+    }
+    (organ.indices, organ.tri_region) = (indices, regions);
+    scene
 }
 
 #[test]
@@ -251,31 +418,50 @@ fn a_plane_gizmo_lies_evenly_on_its_own_cut_face() {
     };
     let p = phantom(&[plane_x()]);
     let ids = region_ids(&p);
+    let outside = resect::render::encode_region_id(ids[&0]);
     let (lo, hi) = bounds(&p);
     // The inside (x < 0) hidden; look at the outside part's cut face from −x,
-    // head-on and at a slant. The gizmo quad covers the whole face.
+    // head-on and at a slant. Only the cut face counts: seen at a slant, the rest of
+    // the outside part's surface lies beyond the organ's box as seen from the eye,
+    // where the clipped gizmo rightly does not reach.
     for dir in [[-1.0, 0.05, 0.05], [-1.0, 0.5, 0.6]] {
         let cam = Camera::fit_from(lo, hi, dir, [0.0, 0.0, 1.0]);
-        let mut frame = |gizmos: bool| {
+        let scene = |gizmos: bool| {
             let view = View {
                 hidden: RegionSet::side(0, true),
                 tumours: false,
                 gizmos,
                 ..View::default()
             };
-            r.render_offscreen(&build_scene(&p, &view, &[], Some(cam)), 320, 240)
-                .unwrap()
+            build_scene(&p, &view, &[], Some(cam))
         };
-        let (with, without) = (frame(true), frame(false));
-        let (changed, region) = tinted(&with, &without, ids[&0], 4);
+        let mut frame = |scene| r.render_offscreen(&scene, 320, 240).unwrap();
+        let (with, without) = (frame(scene(true)), frame(scene(false)));
+        // Nothing lies in front of the cut face (the inside is hidden, tumours are
+        // off, gizmos write no ids), so its pixels here are the same in `without`.
+        let face = frame(cut_face_only(scene(false)));
+        let mask: Vec<bool> = face.ids.iter().map(|&v| v == outside).collect();
+        let (changed, region) = tinted(&with, &without, &mask, 4);
         assert!(
-            region > 5000,
+            region > 2500,
             "{dir:?}: the cut face is in view ({region} pixels)"
         );
         assert!(
             changed * 1000 >= region * 995,
             "{dir:?}: the gizmo tints only {changed} of {region} pixels of its cut face (z-fighting)"
         );
+        // The gizmo is clipped to the organ's box: the background beyond it, such as
+        // the image's corners, is not tinted.
+        let background: Vec<bool> = without.ids.iter().map(|&v| v == ID_BACKGROUND).collect();
+        let (tinted_bg, bg) = tinted(&with, &without, &background, 4);
+        assert!(
+            tinted_bg * 4 < bg,
+            "{dir:?}: the gizmo tints {tinted_bg} of {bg} background pixels"
+        );
+        let (w, h) = (with.width as usize, with.height as usize);
+        let corners = [0, w - 1, (h - 1) * w, h * w - 1];
+        let corner_mask: Vec<bool> = (0..w * h).map(|i| corners.contains(&i)).collect();
+        assert_eq!(tinted(&with, &without, &corner_mask, 4).0, 0, "{dir:?}");
     }
     support::assert_validation_clean(&r);
 }

@@ -6,6 +6,7 @@
 pub mod client;
 pub mod frames;
 pub mod gizmo;
+pub mod legend;
 #[cfg(feature = "gpu")]
 pub mod replay;
 pub mod scene;
