@@ -142,6 +142,13 @@ fn check_session(name: &str, layers: bool) {
         "{stdout}\n{stderr}"
     );
     let through_xr = json(&dir.join("xr/report.json"));
+    assert_eq!(through_xr["session"]["depth_layer"], true);
+    // The client-sync handshake is used, with and without the API layer between.
+    let extensions = through_xr["session"]["extensions"].as_array().unwrap();
+    assert!(
+        extensions.iter().any(|e| e == "XR_RESECT_client_sync"),
+        "{extensions:?}"
+    );
     if layers {
         assert_eq!(through_xr["session"]["validation"]["errors"], 0, "{stderr}");
     }
@@ -152,8 +159,40 @@ fn check_session(name: &str, layers: bool) {
     check_dumps(name, &client_dump, &runtime_dump);
 }
 
-/// Both eyes show the organ, hidden regions have no pixels, and what the runtime
-/// read back of the submitted layers is what the client read back.
+/// The depth the runtime received with an eye (xr-sim's dump: width, height, nearZ,
+/// farZ, then f32 depths): it covers at least the organ's pixels, the rest is the far
+/// plane, and what it covers lies where the organ and the devices are, 5 cm to 1.5 m
+/// from the eye once linearised with the submitted near and far planes.
+fn check_depth(what: &str, path: &Path, organ_pixels: usize) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{what}: {}: {e}", path.display()));
+    let word = |i: usize| <[u8; 4]>::try_from(&bytes[4 * i..4 * i + 4]).unwrap();
+    let (w, h) = (u32::from_le_bytes(word(0)), u32::from_le_bytes(word(1)));
+    let (near, far) = (f32::from_le_bytes(word(2)), f32::from_le_bytes(word(3)));
+    assert_eq!(bytes.len(), 16 + 4 * (w * h) as usize, "{what}");
+    assert!(near > 0.0 && far > near, "{what}: near {near}, far {far}");
+    let depths: Vec<f32> = (4..4 + (w * h) as usize)
+        .map(|i| f32::from_le_bytes(word(i)))
+        .collect();
+    let covered: Vec<f32> = depths.iter().copied().filter(|&d| d < 1.0).collect();
+    assert!(depths.iter().all(|d| (0.0..=1.0).contains(d)), "{what}");
+    assert!(
+        covered.len() >= organ_pixels,
+        "{what}: {} pixels have depth",
+        covered.len()
+    );
+    assert!(covered.len() < depths.len(), "{what}: no far plane left");
+    for d in covered {
+        let metres = near * far / (far - d * (far - near));
+        assert!(
+            (0.05..1.5).contains(&metres),
+            "{what}: a surface {metres} m away"
+        );
+    }
+}
+
+/// Both eyes show the organ, hidden regions have no pixels, what the runtime read
+/// back of the submitted layers is what the client read back, and each eye's depth
+/// came with it.
 fn check_dumps(name: &str, client: &Path, runtime: &Path) {
     let frames = json(&client.join("frames.json"));
     let frames = frames.as_array().unwrap();
@@ -178,6 +217,8 @@ fn check_dumps(name: &str, client: &Path, runtime: &Path) {
                     "{name} frame {n} eye {k}: hidden region {h} drawn"
                 );
             }
+            let depth = runtime.join(format!("frame_{n:06}_eye{k}.depth"));
+            check_depth(&format!("{name} frame {n} eye {k}"), &depth, organ as usize);
             let ours =
                 resect::render::load_png_rgba(client.join(eye["file"].as_str().unwrap())).unwrap();
             let theirs =

@@ -132,6 +132,7 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         "ended": outcome.ended,
         "validation": { "errors": outcome.validation.0, "warnings": outcome.validation.1 },
         "mirror": outcome.mirror,
+        "depth_layer": outcome.depth_layer,
         "log": client.log,
     });
     let rep = session_report(&client, input, ("xr", wall), session);

@@ -23,6 +23,32 @@ use super::buffers::GpuBuffer;
 use super::target::layer_copy;
 use super::{raw_image_barrier, RenderError, Renderer, VkResultExt};
 
+/// A target of `images` after checking they exist and have an area.
+fn checked_images<'a>(
+    images: &[u64],
+    width: u32,
+    height: u32,
+    layers: u32,
+    depth: bool,
+) -> Result<ExternalTarget<'a>, RenderError> {
+    if images.is_empty() || layers == 0 || width == 0 || height == 0 {
+        return Err(RenderError::External {
+            detail: format!(
+                "{} images of {width}×{height}, {layers} layers: need at least one non-empty image",
+                images.len()
+            ),
+        });
+    }
+    Ok(ExternalTarget {
+        images: images.iter().map(|&h| vk::Image::from_raw(h)).collect(),
+        width,
+        height,
+        layers,
+        depth,
+        owner: PhantomData,
+    })
+}
+
 /// How a stereo frame is drawn.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StereoPath {
@@ -67,6 +93,8 @@ pub struct ExternalTarget<'a> {
     pub(crate) width: u32,
     pub(crate) height: u32,
     pub(crate) layers: u32,
+    /// Depth images (`D32_SFLOAT`) that get the frame's depth, not colour.
+    pub(crate) depth: bool,
     owner: PhantomData<&'a ()>,
 }
 
@@ -93,21 +121,48 @@ impl<'a> ExternalTarget<'a> {
                 detail: format!("the device cannot blit into {format:?} images"),
             });
         }
-        if images.is_empty() || layers == 0 || width == 0 || height == 0 {
+        checked_images(images, width, height, layers, false)
+    }
+
+    /// Wraps raw depth images to receive a frame's depth
+    /// ([`Renderer::render_external_with_depth`]): as [`ExternalTarget::from_raw`], but
+    /// of `D32_SFLOAT` (the renderer's depth format; the raw `format` must be it),
+    /// created with `TRANSFER_DST` usage and in `DEPTH_STENCIL_ATTACHMENT_OPTIMAL` or
+    /// `UNDEFINED` layout when a frame is recorded (they are left in
+    /// `DEPTH_STENCIL_ATTACHMENT_OPTIMAL`).
+    ///
+    /// # Safety
+    /// As [`ExternalTarget::from_raw`], for depth images.
+    pub unsafe fn depth_from_raw(
+        images: &[u64],
+        format: i32,
+        width: u32,
+        height: u32,
+        layers: u32,
+    ) -> Result<ExternalTarget<'a>, RenderError> {
+        let format = vk::Format::from_raw(format);
+        if format != super::pipeline::DEPTH_FORMAT {
             return Err(RenderError::External {
                 detail: format!(
-                    "{} images of {width}×{height}, {layers} layers: need at least one non-empty image",
-                    images.len()
+                    "depth images of {format:?}: the renderer copies its depth as {:?}",
+                    super::pipeline::DEPTH_FORMAT
                 ),
             });
         }
-        Ok(ExternalTarget {
-            images: images.iter().map(|&h| vk::Image::from_raw(h)).collect(),
-            width,
-            height,
-            layers,
-            owner: PhantomData,
-        })
+        checked_images(images, width, height, layers, true)
+    }
+
+    /// Image `index`, or an error naming the count.
+    pub(crate) fn image(&self, index: usize) -> Result<vk::Image, RenderError> {
+        self.images
+            .get(index)
+            .copied()
+            .ok_or_else(|| RenderError::External {
+                detail: format!(
+                    "image {index} requested, the target has {}",
+                    self.images.len()
+                ),
+            })
     }
 
     /// Number of images (swapchain length).
@@ -137,12 +192,12 @@ impl<'a> ExternalTarget<'a> {
         index: usize,
         layer: u32,
     ) -> Result<Vec<u8>, RenderError> {
-        let image = *self
-            .images
-            .get(index)
-            .ok_or_else(|| RenderError::External {
-                detail: format!("image {index} read, the target has {}", self.images.len()),
-            })?;
+        let image = self.image(index)?;
+        if self.depth {
+            return Err(RenderError::External {
+                detail: "depth images are not read back as colour".into(),
+            });
+        }
         if layer >= self.layers {
             return Err(RenderError::External {
                 detail: format!("layer {layer} read, the target has {}", self.layers),

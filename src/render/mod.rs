@@ -398,6 +398,9 @@ pub(crate) enum Output {
         image: vk::Image,
         layer: u32,
         extent: vk::Extent2D,
+        /// An external depth image (same size, `D32_SFLOAT`) that gets the id pass's
+        /// depth in the same layers, left in `DEPTH_STENCIL_ATTACHMENT_OPTIMAL`.
+        depth: Option<vk::Image>,
     },
 }
 
@@ -753,15 +756,47 @@ impl Renderer {
         image_index: usize,
         views: &[EyeView],
     ) -> Result<(), RenderError> {
-        let image = *target
-            .images
-            .get(image_index)
-            .ok_or_else(|| RenderError::External {
-                detail: format!(
-                    "image {image_index} requested, the target has {}",
-                    target.images.len()
-                ),
-            })?;
+        self.render_external_with_depth(scene, target, image_index, views, None)
+    }
+
+    /// [`Renderer::render_external`], also copying each layer's depth (of the opaque
+    /// surfaces, `D32_SFLOAT`, 0 at the near plane and 1 at the far plane or where
+    /// nothing is drawn) into image `depth.1` of `depth.0` (made by
+    /// [`ExternalTarget::depth_from_raw`], the same size and layer count as `target`),
+    /// for a compositor that reprojects with depth (OpenXR's
+    /// `XR_KHR_composition_layer_depth`).
+    pub fn render_external_with_depth(
+        &mut self,
+        scene: &Scene,
+        target: &ExternalTarget<'_>,
+        image_index: usize,
+        views: &[EyeView],
+        depth: Option<(&ExternalTarget<'_>, usize)>,
+    ) -> Result<(), RenderError> {
+        let image = target.image(image_index)?;
+        let depth = match depth {
+            Some((d, index)) => {
+                if !d.depth || d.size() != target.size() || d.layers != target.layers {
+                    return Err(RenderError::External {
+                        detail: format!(
+                            "a depth target of {:?}×{} layers (depth: {}) for a colour target of {:?}×{}",
+                            d.size(),
+                            d.layers,
+                            d.depth,
+                            target.size(),
+                            target.layers
+                        ),
+                    });
+                }
+                Some(d.image(index)?)
+            }
+            None => None,
+        };
+        if target.depth {
+            return Err(RenderError::External {
+                detail: "a depth target given as the colour target".into(),
+            });
+        }
         if views.len() != target.layers as usize {
             return Err(RenderError::External {
                 detail: format!(
@@ -786,6 +821,7 @@ impl Renderer {
                 image,
                 layer,
                 extent,
+                depth,
             };
             self.record_submit(plan, &output)?;
         }

@@ -277,10 +277,11 @@ impl Renderer {
             vk::AttachmentLoadOp::CLEAR,
             vk::AttachmentStoreOp::STORE,
         )];
+        // Stored: an external depth target may copy it (record_depth_copy).
         let depth = depth_attachment(
             &target.id_depth,
             vk::AttachmentLoadOp::CLEAR,
-            vk::AttachmentStoreOp::DONT_CARE,
+            vk::AttachmentStoreOp::STORE,
         );
         let device = &self.gpu.device;
         // SAFETY: see the function's contract; the scope begun here is ended here.
@@ -503,13 +504,19 @@ impl Renderer {
                     image,
                     layer,
                     extent,
-                } => self.record_blit(
-                    cmd,
-                    target,
-                    (*image, *layer),
-                    *extent,
-                    vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-                ),
+                    depth,
+                } => {
+                    self.record_blit(
+                        cmd,
+                        target,
+                        (*image, *layer),
+                        *extent,
+                        vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+                    );
+                    if let Some(depth) = depth {
+                        self.record_depth_copy(cmd, target, (*depth, *layer));
+                    }
+                }
             }
         }
     }
@@ -699,6 +706,105 @@ impl Renderer {
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                 &[blit],
                 vk::Filter::NEAREST,
+            );
+            device.cmd_pipeline_barrier2(
+                cmd,
+                &vk::DependencyInfo::default().image_memory_barriers(&after),
+            );
+        }
+    }
+
+    /// Copies the id pass's depth (every layer of the target) into layers `dst.1..` of
+    /// the external depth image `dst.0` and leaves them in
+    /// `DEPTH_STENCIL_ATTACHMENT_OPTIMAL`; their previous contents are discarded.
+    ///
+    /// # Safety
+    /// `cmd` is recording after the id pass (its depth stored, in
+    /// `DEPTH_ATTACHMENT_OPTIMAL`); the image is `D32_SFLOAT` with the target's size,
+    /// has the layers, supports `TRANSFER_DST`, and is waited for before this frame.
+    unsafe fn record_depth_copy(
+        &self,
+        cmd: vk::CommandBuffer,
+        target: &Target,
+        dst: (vk::Image, u32),
+    ) {
+        let depth = vk::ImageAspectFlags::DEPTH;
+        let copy = vk::PipelineStageFlags2::COPY;
+        let (image, layer) = dst;
+        let range = vk::ImageSubresourceRange {
+            base_array_layer: layer,
+            layer_count: target.layers,
+            ..subresource(depth)
+        };
+        let tests = vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
+            | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS;
+        let before = [
+            image_barrier(
+                &target.id_depth,
+                depth,
+                (tests, vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE),
+                (copy, vk::AccessFlags2::TRANSFER_READ),
+                vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            ),
+            raw_image_barrier(
+                image,
+                range,
+                (
+                    vk::PipelineStageFlags2::ALL_COMMANDS,
+                    vk::AccessFlags2::NONE,
+                ),
+                (copy, vk::AccessFlags2::TRANSFER_WRITE),
+                vk::ImageLayout::UNDEFINED,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            ),
+        ];
+        let src_layers = vk::ImageSubresourceLayers {
+            aspect_mask: depth,
+            mip_level: 0,
+            base_array_layer: 0,
+            layer_count: target.layers,
+        };
+        let region = vk::ImageCopy {
+            src_subresource: src_layers,
+            src_offset: vk::Offset3D::default(),
+            dst_subresource: vk::ImageSubresourceLayers {
+                base_array_layer: layer,
+                ..src_layers
+            },
+            dst_offset: vk::Offset3D::default(),
+            extent: vk::Extent3D {
+                width: target.width,
+                height: target.height,
+                depth: 1,
+            },
+        };
+        // Handed back to its owner, whose next use we do not know.
+        let after = [raw_image_barrier(
+            image,
+            range,
+            (copy, vk::AccessFlags2::TRANSFER_WRITE),
+            (
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE,
+            ),
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        )];
+        let device = &self.gpu.device;
+        // SAFETY: see the function's contract; both images live until this frame's fence.
+        unsafe {
+            device.cmd_pipeline_barrier2(
+                cmd,
+                &vk::DependencyInfo::default().image_memory_barriers(&before),
+            );
+            device.cmd_copy_image(
+                cmd,
+                target.id_depth.image,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                image,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &[region],
             );
             device.cmd_pipeline_barrier2(
                 cmd,

@@ -265,7 +265,12 @@ impl Target {
                 .transpose()?;
             let depth = make("depth", DEPTH_FORMAT, U::DEPTH_STENCIL_ATTACHMENT, samples)?;
             let ids = make("ids", ID_FORMAT, U::COLOR_ATTACHMENT | U::TRANSFER_SRC, one)?;
-            let id_depth = make("id-depth", DEPTH_FORMAT, U::DEPTH_STENCIL_ATTACHMENT, one)?;
+            let id_depth = make(
+                "id-depth",
+                DEPTH_FORMAT,
+                U::DEPTH_STENCIL_ATTACHMENT | U::TRANSFER_SRC,
+                one,
+            )?;
             let accum = make(
                 "oit-accum",
                 ACCUM_FORMAT,

@@ -10,7 +10,7 @@ use serde::Serialize;
 use super::input::{pose_of, seconds, Pulse, XrInput};
 use super::lifecycle::{Leave, Lifecycle, State, Step};
 use super::profiles::Hands;
-use super::views::{eye_view, fov_for_aspect, fov_usable, Fov};
+use super::views::{eye_view, fov_for_aspect, fov_usable, Fov, FAR_M, NEAR_M};
 use super::vulkan::{Enable, XrVulkan};
 use super::{xr_call, XrError};
 use crate::app::client::{Client, FrameOut};
@@ -110,6 +110,8 @@ pub struct XrOutcome {
     pub validation_messages: Vec<String>,
     /// The desktop mirror (`--mirror`).
     pub mirror: Option<MirrorOutcome>,
+    /// Depth was submitted with each eye (`XR_KHR_composition_layer_depth`).
+    pub depth_layer: bool,
 }
 
 type SetClientBusy =
@@ -122,7 +124,18 @@ struct Swapchain {
     format: i64,
     width: u32,
     height: u32,
+    /// The depth swapchain (same size and layers) when the runtime takes depth.
+    depth: Option<DepthSwapchain>,
 }
+
+/// Depth images submitted with `XR_KHR_composition_layer_depth`.
+struct DepthSwapchain {
+    target: ExternalTarget<'static>,
+    handle: xr::Swapchain<xr::Vulkan>,
+}
+
+/// `VK_FORMAT_D32_SFLOAT`, the renderer's depth format.
+const DEPTH_FORMAT: u32 = 126;
 
 /// Everything of a running session, declared in the order it must be destroyed:
 /// swapchain and spaces before the session, the session before the renderer's
@@ -228,6 +241,7 @@ fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
         ));
     };
     wanted.logitech_mx_ink_stylus_interaction = offered.logitech_mx_ink_stylus_interaction;
+    wanted.khr_composition_layer_depth = offered.khr_composition_layer_depth;
     let sync = offered
         .other
         .iter()
@@ -349,6 +363,7 @@ impl Xr {
             validation: (0, 0),
             validation_messages: Vec::new(),
             mirror: None,
+            depth_layer: false,
         };
         Ok(Xr {
             swapchain: None,
@@ -645,9 +660,15 @@ impl Xr {
                 height: sc.height as i32,
             },
         };
+        // Each eye's depth (same rectangle, its layer), chained to its view; they
+        // outlive xrEndFrame below.
+        let depth_infos: Vec<xr::sys::CompositionLayerDepthInfoKHR> = match &sc.depth {
+            Some(d) => (0..2).map(|i| depth_info(d, i, rect)).collect(),
+            None => Vec::new(),
+        };
         let projection_views: Vec<_> = (0..2)
             .map(|i| {
-                xr::CompositionLayerProjectionView::new()
+                let view = xr::CompositionLayerProjectionView::new()
                     .pose(xr_views[i].pose)
                     .fov(xr_views[i].fov)
                     .sub_image(
@@ -655,7 +676,19 @@ impl Xr {
                             .swapchain(&sc.handle)
                             .image_array_index(i as u32)
                             .image_rect(rect),
-                    )
+                    );
+                match depth_infos.get(i) {
+                    None => view,
+                    Some(info) => {
+                        let mut raw = view.into_raw();
+                        raw.next = info as *const _ as *const std::ffi::c_void;
+                        // SAFETY: the raw view is the builder's own with `next` set to
+                        // a depth info of the enabled extension, which lives in
+                        // `depth_infos` until after xrEndFrame; the swapchains it names
+                        // outlive the call too.
+                        unsafe { xr::CompositionLayerProjectionView::from_raw(raw) }
+                    }
+                }
             })
             .collect();
         let layer = xr::CompositionLayerProjection::new()
@@ -744,6 +777,28 @@ impl Xr {
     }
 }
 
+/// Eye `eye`'s depth sub-image: the renderer's depth is 0 at [`NEAR_M`] and 1 at
+/// [`FAR_M`] (and where nothing is drawn).
+fn depth_info(
+    d: &DepthSwapchain,
+    eye: usize,
+    rect: xr::Rect2Di,
+) -> xr::sys::CompositionLayerDepthInfoKHR {
+    xr::sys::CompositionLayerDepthInfoKHR {
+        ty: xr::sys::CompositionLayerDepthInfoKHR::TYPE,
+        next: std::ptr::null(),
+        sub_image: xr::sys::SwapchainSubImage {
+            swapchain: d.handle.as_raw(),
+            image_rect: rect,
+            image_array_index: eye as u32,
+        },
+        min_depth: 0.0,
+        max_depth: 1.0,
+        near_z: NEAR_M,
+        far_z: FAR_M,
+    }
+}
+
 /// Both eyes as the renderer and as the runtime see them.
 type EyeViews = ([EyeView; 2], Vec<xr::View>);
 
@@ -814,22 +869,10 @@ impl Xr {
                 )))
             }
         };
-        let handle = xr_call(
-            "xrCreateSwapchain",
-            self.session.create_swapchain(&xr::SwapchainCreateInfo {
-                create_flags: xr::SwapchainCreateFlags::EMPTY,
-                usage_flags: xr::SwapchainUsageFlags::COLOR_ATTACHMENT
-                    | xr::SwapchainUsageFlags::TRANSFER_DST
-                    | xr::SwapchainUsageFlags::TRANSFER_SRC,
-                format,
-                sample_count: 1,
-                width,
-                height,
-                face_count: 1,
-                array_size: 2,
-                mip_count: 1,
-            }),
-        )?;
+        let usage = xr::SwapchainUsageFlags::COLOR_ATTACHMENT
+            | xr::SwapchainUsageFlags::TRANSFER_DST
+            | xr::SwapchainUsageFlags::TRANSFER_SRC;
+        let handle = self.create_swapchain(format, usage, (width, height))?;
         let images = xr_call("xrEnumerateSwapchainImages", handle.enumerate_images())?;
         // SAFETY: the images are the swapchain's, made by the runtime on the renderer's
         // device with the size, format, two layers and usages asked for above; they
@@ -843,13 +886,68 @@ impl Xr {
             images.len()
         );
         self.outcome.swapchain = (i64::from(format), width, height);
+        let depth = self.make_depth_swapchain(&formats, (width, height))?;
+        self.outcome.depth_layer = depth.is_some();
         Ok(Swapchain {
             target,
             handle,
             format: i64::from(format),
             width,
             height,
+            depth,
         })
+    }
+
+    /// A stereo swapchain of `format` and `size`.
+    fn create_swapchain(
+        &self,
+        format: u32,
+        usage_flags: xr::SwapchainUsageFlags,
+        (width, height): (u32, u32),
+    ) -> Result<xr::Swapchain<xr::Vulkan>, XrError> {
+        xr_call(
+            "xrCreateSwapchain",
+            self.session.create_swapchain(&xr::SwapchainCreateInfo {
+                create_flags: xr::SwapchainCreateFlags::EMPTY,
+                usage_flags,
+                format,
+                sample_count: 1,
+                width,
+                height,
+                face_count: 1,
+                array_size: 2,
+                mip_count: 1,
+            }),
+        )
+    }
+
+    /// The depth swapchain, when the runtime takes depth layers
+    /// (`XR_KHR_composition_layer_depth` enabled) in the renderer's depth format.
+    fn make_depth_swapchain(
+        &self,
+        formats: &[u32],
+        size: (u32, u32),
+    ) -> Result<Option<DepthSwapchain>, XrError> {
+        let enabled = self
+            .outcome
+            .extensions
+            .iter()
+            .any(|e| e == "XR_KHR_composition_layer_depth");
+        if !enabled || !formats.contains(&DEPTH_FORMAT) {
+            return Ok(None);
+        }
+        let usage = xr::SwapchainUsageFlags::DEPTH_STENCIL_ATTACHMENT
+            | xr::SwapchainUsageFlags::TRANSFER_DST;
+        let handle = self.create_swapchain(DEPTH_FORMAT, usage, size)?;
+        let images = xr_call("xrEnumerateSwapchainImages", handle.enumerate_images())?;
+        // SAFETY: as for the colour swapchain: the runtime's images on the renderer's
+        // device, D32_SFLOAT, of this size with two layers and TRANSFER_DST usage,
+        // kept alive beside `handle` until the renderer went idle.
+        let target = unsafe {
+            ExternalTarget::depth_from_raw(&images, DEPTH_FORMAT as i32, size.0, size.1, 2)
+        }?;
+        tracing::info!("depth swapchain: {} images, D32_SFLOAT", images.len());
+        Ok(Some(DepthSwapchain { target, handle }))
     }
 
     /// Acquires an image, draws both eyes into it (and reads it back when dumping),
@@ -868,9 +966,25 @@ impl Xr {
             "xrWaitSwapchainImage",
             sc.handle.wait_image(xr::Duration::INFINITE)
         );
+        let depth_index = match &mut sc.depth {
+            Some(d) => {
+                let i = frame_try!("xrAcquireSwapchainImage", d.handle.acquire_image());
+                frame_try!(
+                    "xrWaitSwapchainImage",
+                    d.handle.wait_image(xr::Duration::INFINITE)
+                );
+                Some(i as usize)
+            }
+            None => None,
+        };
+        let depth = sc
+            .depth
+            .as_ref()
+            .zip(depth_index)
+            .map(|(d, i)| (&d.target, i));
         let drawn = self
             .renderer
-            .render_external(&out.scene, &sc.target, index as usize, eyes)
+            .render_external_with_depth(&out.scene, &sc.target, index as usize, eyes, depth)
             .map_err(XrError::from);
         let dumped = match (&drawn, dump) {
             (Ok(()), Some((dir, frame, t))) => Some(dump_frame(
@@ -886,6 +1000,9 @@ impl Xr {
         };
         // Released even when drawing failed: the runtime's image order must hold.
         frame_try!("xrReleaseSwapchainImage", sc.handle.release_image());
+        if let Some(d) = &mut sc.depth {
+            frame_try!("xrReleaseSwapchainImage", d.handle.release_image());
+        }
         drawn?;
         if let Some(d) = dumped {
             self.outcome.dumped.push(d?);

@@ -15,12 +15,21 @@ use crate::space::Space;
 use crate::swapchain::{self, Swapchain};
 use crate::util::{self, INVALID};
 
-/// One projection view as submitted: its swapchain, image, layer and rectangle.
+/// One projection view as submitted: its swapchain, image, layer and rectangle, and
+/// the depth chained to it.
 pub(crate) struct SubmittedView {
     swapchain: Arc<Swapchain>,
     image: usize,
     layer: u32,
     rect: vk::Rect2D,
+    depth: Option<Box<SubmittedDepth>>,
+}
+
+/// A view's `XrCompositionLayerDepthInfoKHR`: its depth image and range.
+struct SubmittedDepth {
+    view: SubmittedView,
+    /// `nearZ`, `farZ` (metres).
+    near_far: (f32, f32),
 }
 
 fn check_space(s: &Session, space: xr::Space) -> Result<(), xr::Result> {
@@ -65,6 +74,7 @@ fn check_sub_image(s: &Session, sub: &xr::SwapchainSubImage) -> Result<Submitted
         image,
         layer: sub.image_array_index,
         rect,
+        depth: None,
     })
 }
 
@@ -131,6 +141,7 @@ unsafe fn check_projection(
     };
     let mut out = Vec::new();
     for v in views {
+        let mut depth_view = None;
         if v.ty != xr::StructureType::COMPOSITION_LAYER_PROJECTION_VIEW {
             return Err(INVALID);
         }
@@ -148,14 +159,26 @@ unsafe fn check_projection(
             if !range_ok || !d.swapchain.spec.depth || depth.near_z == depth.far_z {
                 return Err(INVALID);
             }
+            depth_view = Some(Box::new(SubmittedDepth {
+                view: d,
+                near_far: (depth.near_z, depth.far_z),
+            }));
         }
-        out.push(check_sub_image(s, &v.sub_image)?);
+        let mut view = check_sub_image(s, &v.sub_image)?;
+        if view.swapchain.spec.depth {
+            return Err(INVALID);
+        }
+        view.depth = depth_view;
+        out.push(view);
     }
     Ok(out)
 }
 
 /// Writes frame `frame`'s projection views as `DIR/frame_NNNNNN_eyeK.png` when
-/// XRSIM_DUMP is set and the frame is one of every XRSIM_DUMP_EVERY.
+/// XRSIM_DUMP is set and the frame is one of every XRSIM_DUMP_EVERY, and each view's
+/// depth, when one is chained, as `DIR/frame_NNNNNN_eyeK.depth` (little-endian: width
+/// and height as u32, nearZ and farZ as f32, then the depth values as f32, rows from
+/// the top).
 pub(crate) fn dump(s: &Session, frame: u64, views: &[SubmittedView]) {
     let config = &s.instance.config;
     let Some(dir) = &config.dump else { return };
@@ -166,6 +189,12 @@ pub(crate) fn dump(s: &Session, frame: u64, views: &[SubmittedView]) {
         let path = dir.join(format!("frame_{frame:06}_eye{eye}.png"));
         if let Err(e) = dump_view(s, v, &path) {
             eprintln!("xr-sim: XRSIM_DUMP: {}: {e}", path.display());
+        }
+        if let Some(d) = &v.depth {
+            let path = path.with_extension("depth");
+            if let Err(e) = dump_depth(s, d, &path) {
+                eprintln!("xr-sim: XRSIM_DUMP: {}: {e}", path.display());
+            }
         }
     }
 }
@@ -200,4 +229,25 @@ fn dump_view(s: &Session, v: &SubmittedView, path: &Path) -> Result<(), String> 
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
     writer.write_image_data(&bytes).map_err(|e| e.to_string())
+}
+
+fn dump_depth(s: &Session, d: &SubmittedDepth, path: &Path) -> Result<(), String> {
+    let v = &d.view;
+    let spec = &v.swapchain.spec;
+    if spec.format != vk::Format::D32_SFLOAT || spec.samples != vk::SampleCountFlags::TYPE_1 {
+        return Err(format!("depth format {:?} is not dumped", spec.format));
+    }
+    let image = v.swapchain.images[v.image].image;
+    // SAFETY: as for colour in dump_view: released, the runtime's queue, a checked
+    // rectangle.
+    let values = unsafe { s.gpu.read_back(image, spec, v.layer, v.rect) }
+        .map_err(|e| format!("read-back failed: {e}"))?;
+    let mut bytes = Vec::with_capacity(16 + values.len());
+    bytes.extend_from_slice(&v.rect.extent.width.to_le_bytes());
+    bytes.extend_from_slice(&v.rect.extent.height.to_le_bytes());
+    bytes.extend_from_slice(&d.near_far.0.to_le_bytes());
+    bytes.extend_from_slice(&d.near_far.1.to_le_bytes());
+    // D32_SFLOAT texels are native-endian f32: little-endian on every target here.
+    bytes.extend_from_slice(&values);
+    std::fs::write(path, bytes).map_err(|e| e.to_string())
 }

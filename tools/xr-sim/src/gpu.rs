@@ -293,7 +293,8 @@ impl Gpu {
         };
     }
 
-    /// Reads one layer's rectangle of a colour image (4 bytes per texel) back to the host.
+    /// Reads one layer's rectangle of an image of 4 bytes per texel (RGBA8 colour or
+    /// D32 depth) back to the host.
     ///
     /// # Safety
     /// As [`Gpu::run_once`]; the image has `spec`, is idle and in `spec.layout()`,
@@ -341,7 +342,7 @@ impl Gpu {
                     );
                     let region = vk::BufferImageCopy::default()
                         .image_subresource(vk::ImageSubresourceLayers {
-                            aspect_mask: vk::ImageAspectFlags::COLOR,
+                            aspect_mask: spec.aspect(),
                             mip_level: 0,
                             base_array_layer: layer,
                             layer_count: 1,

@@ -97,11 +97,11 @@ fn formats(s: &Session) -> Vec<vk::Format> {
         .into_iter()
         .filter(|&f| usable(f, color, false))
         .collect();
-    out.extend(
-        DEPTH_FORMATS
-            .into_iter()
-            .filter(|&f| usable(f, vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT, true)),
-    );
+    out.extend(DEPTH_FORMATS.into_iter().filter(|&f| {
+        let usage =
+            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC;
+        usable(f, usage, true)
+    }));
     out
 }
 
@@ -173,8 +173,8 @@ fn spec_of(s: &Session, info: &xr::SwapchainCreateInfo) -> Result<ImageSpec, xr:
         _ => return Err(xr::Result::ERROR_FEATURE_UNSUPPORTED),
     };
     let mut usage = usage_of(flags)?;
-    if !depth && samples == vk::SampleCountFlags::TYPE_1 {
-        // For XRSIM_DUMP's read-back.
+    if samples == vk::SampleCountFlags::TYPE_1 {
+        // For XRSIM_DUMP's read-back (of colour and of depth).
         usage |= vk::ImageUsageFlags::TRANSFER_SRC;
     }
     let spec = ImageSpec {
