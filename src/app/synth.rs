@@ -55,6 +55,11 @@ impl Robot {
         self.step as f64 / SYNTH_FPS
     }
 
+    /// Seconds recorded so far.
+    pub fn duration(&self) -> f64 {
+        self.t()
+    }
+
     /// Records one frame and runs the client on it.
     pub fn tick(&mut self) {
         let t = self.t();

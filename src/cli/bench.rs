@@ -40,6 +40,15 @@ pub struct BenchArgs {
     /// Vulkan device (draw, MSAA resolve, read-back) as frames per second.
     #[arg(long)]
     render: bool,
+    /// Instead of the partition benchmark: the head-mounted mode's client frame times
+    /// while partition jobs run against its idle frames, on the active OpenXR runtime
+    /// (`resect xr` per repetition; default mesh phantom:1000000; see
+    /// docs/benchmarks.md for the xr-sim command).
+    #[arg(long)]
+    xr: bool,
+    /// Session length of each `--xr` repetition (seconds of the runtime's clock).
+    #[arg(long, default_value_t = 20)]
+    xr_seconds: u32,
 }
 
 /// Scene building on a visibility change, and frames at 1280×720: CPU time of a frame
@@ -255,6 +264,15 @@ pub fn partition_bytes(p: &Partition) -> usize {
 
 /// Runs the benchmark.
 pub fn run(a: BenchArgs) -> Result<ExitCode> {
+    if a.xr {
+        let meshes = match a.meshes.is_empty() {
+            true => vec!["phantom:1000000".to_string()],
+            false => a.meshes.clone(),
+        };
+        let v = super::bench_xr::run(&meshes, a.reps.max(1), a.xr_seconds)?;
+        super::bench_xr::write_json(a.json.as_ref(), &v)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut specs = a.meshes.clone();
     if specs.is_empty() {
         specs = ["phantom:50k", "phantom:280k", "phantom:1m", "phantom:4m"]

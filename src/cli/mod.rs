@@ -8,6 +8,7 @@
 mod out;
 
 mod bench;
+mod bench_xr;
 #[cfg(feature = "gpu")]
 mod mirror;
 mod progress;
