@@ -83,21 +83,7 @@ impl XrInput {
         hands: Hands,
         enabled_extensions: &[&str],
     ) -> Result<XrInput, XrError> {
-        let set = xr_call(
-            "xrCreateActionSet",
-            instance.create_action_set("resect", "resect planning", 0),
-        )?;
-        let actions = Actions {
-            pen_pose: action(&set, Role::PenPose)?,
-            pen_tip: action(&set, Role::PenTip)?,
-            pen_secondary: action(&set, Role::PenSecondary)?,
-            panel_pose: action(&set, Role::PanelPose)?,
-            pen_haptic: action(&set, Role::PenHaptic)?,
-            panel_haptic: action(&set, Role::PanelHaptic)?,
-        };
-        for profile in Profile::available(enabled_extensions) {
-            suggest(instance, &actions, profile, hands)?;
-        }
+        let (set, actions) = Actions::suggested(instance, hands, enabled_extensions)?;
         xr_call(
             "xrAttachSessionActionSets",
             session.attach_action_sets(&[&set]),
@@ -272,6 +258,33 @@ impl PoseSource for XrInput {
     }
 }
 
+impl Actions {
+    /// The action set and its actions, with bindings suggested for every profile the
+    /// enabled extensions allow (`hands` says which hand is which).
+    fn suggested(
+        instance: &xr::Instance,
+        hands: Hands,
+        enabled_extensions: &[&str],
+    ) -> Result<(xr::ActionSet, Actions), XrError> {
+        let set = xr_call(
+            "xrCreateActionSet",
+            instance.create_action_set("resect", "resect planning", 0),
+        )?;
+        let actions = Actions {
+            pen_pose: action(&set, Role::PenPose)?,
+            pen_tip: action(&set, Role::PenTip)?,
+            pen_secondary: action(&set, Role::PenSecondary)?,
+            panel_pose: action(&set, Role::PanelPose)?,
+            pen_haptic: action(&set, Role::PenHaptic)?,
+            panel_haptic: action(&set, Role::PanelHaptic)?,
+        };
+        for profile in Profile::available(enabled_extensions) {
+            suggest(instance, &actions, profile, hands)?;
+        }
+        Ok((set, actions))
+    }
+}
+
 /// The action of a role (its type `T` must be the role's kind).
 fn action<T: xr::ActionTy>(set: &xr::ActionSet, role: Role) -> Result<xr::Action<T>, XrError> {
     xr_call(
@@ -329,4 +342,53 @@ fn reference_spaces(session: &xr::Session<xr::Vulkan>) -> Result<(xr::Space, xr:
         session.create_reference_space(xr::ReferenceSpaceType::VIEW, xr::Posef::IDENTITY),
     )?;
     Ok((stage, view))
+}
+
+/// In-process tests on the strict test runtime (tools/xr-sim linked in, no loader).
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An instance of xr-sim with the stylus extension enabled.
+    fn instance() -> xr::Instance {
+        // SAFETY: xr-sim's xrGetInstanceProcAddr follows the specification (it is the
+        // same function the loader calls through its manifest).
+        let entry = unsafe {
+            xr::Entry::from_get_instance_proc_addr(xr_sim::get_instance_proc_addr(), &())
+        }
+        .expect("an entry on xr-sim");
+        let mut wanted = xr::ExtensionSet::default();
+        wanted.logitech_mx_ink_stylus_interaction = true;
+        entry
+            .create_instance(&super::super::run::APP, &wanted, &[], &())
+            .expect("an xr-sim instance")
+    }
+
+    #[test]
+    fn every_suggested_binding_is_one_a_strict_runtime_accepts_for_either_hand() {
+        let instance = instance();
+        let extensions = ["XR_LOGITECH_mx_ink_stylus_interaction"];
+        for hands in [Hands::new(false), Hands::new(true)] {
+            let made = Actions::suggested(&instance, hands, &extensions);
+            assert!(made.is_ok(), "{hands:?}: {:?}", made.err());
+        }
+        assert_eq!(Profile::available(&extensions).count(), 6);
+    }
+
+    #[test]
+    fn the_runtime_refuses_a_path_its_profile_does_not_have() {
+        // The check above could not fail if the runtime took any path.
+        let instance = instance();
+        let set = instance.create_action_set("probe", "probe", 0).unwrap();
+        let tip: xr::Action<f32> = set.create_action("tip", "tip", &[]).unwrap();
+        let profile = instance
+            .string_to_path("/interaction_profiles/khr/simple_controller")
+            .unwrap();
+        let wrong = instance
+            .string_to_path("/user/hand/right/input/trigger/value")
+            .unwrap();
+        let refused = instance
+            .suggest_interaction_profile_bindings(profile, &[xr::Binding::new(&tip, wrong)]);
+        assert_eq!(refused, Err(xr::sys::Result::ERROR_PATH_UNSUPPORTED));
+    }
 }

@@ -209,7 +209,7 @@ fn settle(client: &mut Client) -> Result<(), XrError> {
 }
 
 /// resect as OpenXR sees it; API version 1.0 (Debian's loader 1.0.20 refuses 1.1).
-const APP: xr::ApplicationInfo<'static> = xr::ApplicationInfo {
+pub(super) const APP: xr::ApplicationInfo<'static> = xr::ApplicationInfo {
     application_name: "resect",
     application_version: 1,
     engine_name: "resect",
@@ -217,12 +217,16 @@ const APP: xr::ApplicationInfo<'static> = xr::ApplicationInfo {
     api_version: xr::Version::new(1, 0, 0),
 };
 
-/// The loader and the instance, with the extensions resect uses that the runtime offers.
-fn create_instance() -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
-    // SAFETY: the Khronos loader (libopenxr_loader.so.1) conforms to the specification;
-    // loading it runs its initialisers, as in every OpenXR application.
-    let entry = unsafe { xr::Entry::load(&()) }
-        .map_err(|e| XrError::NoRuntime(format!("the OpenXR loader could not be loaded ({e})")))?;
+/// The Khronos loader (libopenxr_loader.so.1).
+fn loader() -> Result<xr::Entry, XrError> {
+    // SAFETY: the Khronos loader conforms to the specification; loading it runs its
+    // initialisers, as in every OpenXR application.
+    unsafe { xr::Entry::load(&()) }
+        .map_err(|e| XrError::NoRuntime(format!("the OpenXR loader could not be loaded ({e})")))
+}
+
+/// The instance on `entry`, with the extensions resect uses that the runtime offers.
+fn create_instance(entry: &xr::Entry) -> Result<(xr::Instance, Enable, Vec<String>), XrError> {
     let offered = entry.enumerate_extensions().map_err(|e| {
         XrError::NoRuntime(format!(
             "xrEnumerateInstanceExtensionProperties failed: {e}"
@@ -292,7 +296,7 @@ fn client_sync(instance: &xr::Instance, enabled: &[String]) -> Option<SetClientB
 
 impl Xr {
     fn start(opts: &XrOptions) -> Result<Xr, XrError> {
-        let (instance, enable, extensions) = create_instance()?;
+        let (instance, enable, extensions) = create_instance(&loader()?)?;
         let props = xr_call("xrGetInstanceProperties", instance.properties())?;
         let runtime = format!("{} {}", props.runtime_name, props.runtime_version);
         let system = xr_call(
@@ -1059,8 +1063,7 @@ fn dump_frame(
 /// Whether an OpenXR runtime is active with a headset: `Ok(runtime name and
 /// version)`, or why not. Creates and destroys an instance; starts no session.
 pub fn probe() -> Result<String, String> {
-    // SAFETY: as in create_instance: the Khronos loader conforms to the specification.
-    let entry = unsafe { xr::Entry::load(&()) }.map_err(|e| format!("no OpenXR loader ({e})"))?;
+    let entry = loader().map_err(|e| e.to_string())?;
     let instance = entry
         .create_instance(&APP, &xr::ExtensionSet::default(), &[], &())
         .map_err(|e| format!("xrCreateInstance: {e}"))?;
@@ -1071,4 +1074,39 @@ pub fn probe() -> Result<String, String> {
         .system(xr::FormFactor::HEAD_MOUNTED_DISPLAY)
         .map_err(|e| format!("{}: no headset ({e})", props.runtime_name))?;
     Ok(format!("{} {}", props.runtime_name, props.runtime_version))
+}
+
+/// In-process tests on the strict test runtime (tools/xr-sim linked in, no loader).
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_instance_takes_every_extension_resect_uses_that_the_runtime_offers() {
+        // SAFETY: xr-sim's xrGetInstanceProcAddr follows the specification.
+        let entry = unsafe {
+            xr::Entry::from_get_instance_proc_addr(xr_sim::get_instance_proc_addr(), &())
+        }
+        .unwrap();
+        let (instance, enable, names) = create_instance(&entry).unwrap();
+        assert_eq!(enable, Enable::Two, "enable2 is preferred when offered");
+        for wanted in [
+            "XR_KHR_vulkan_enable2",
+            "XR_KHR_composition_layer_depth",
+            "XR_LOGITECH_mx_ink_stylus_interaction",
+            CLIENT_SYNC_EXTENSION,
+        ] {
+            assert!(
+                names.iter().any(|n| n == wanted),
+                "{wanted} not in {names:?}"
+            );
+        }
+        assert!(
+            !names.iter().any(|n| n == "XR_KHR_vulkan_enable"),
+            "{names:?}"
+        );
+        // The handshake's function is found on that instance, and only when enabled.
+        assert!(client_sync(&instance, &names).is_some());
+        assert!(client_sync(&instance, &[]).is_none());
+    }
 }
