@@ -38,6 +38,7 @@ fn command_of(name: &str) -> Option<Command> {
         "undo" => Some(Command::Undo),
         "strategy.trunk" => Some(Command::SetStrategy(None)),
         "strategy.new" => Some(Command::NewStrategy),
+        "recentre" => Some(Command::Recentre),
         "redo" | "edit_last" => None,
         other => panic!("the test does not know widget {other}"),
     }
