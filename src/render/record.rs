@@ -120,7 +120,9 @@ impl Renderer {
         // this frame's fence.
         unsafe {
             self.record_viewport(&pass);
-            self.record_id_pass(&pass, plan);
+            // The id pass's depth is kept only for an external depth target.
+            let keep_depth = matches!(output, Output::Layer { depth: Some(_), .. });
+            self.record_id_pass(&pass, plan, keep_depth);
             self.record_opaque_pass(&pass, plan);
             if plan.has_ghost {
                 self.record_ghost_pass(&pass, plan.has_xray);
@@ -262,11 +264,13 @@ impl Renderer {
     }
 
     /// Pass 1, region ids (1×): opaque surfaces, then x-ray meshes over everything.
+    /// Its depth is stored with `keep_depth` (for [`Renderer::record_depth_copy`]),
+    /// else discarded.
     ///
     /// # Safety
     /// As [`Renderer::record_items`], outside any rendering scope: the id image and its
     /// depth are in their attachment layouts.
-    unsafe fn record_id_pass(&self, pass: &Pass<'_>, plan: &FramePlan) {
+    unsafe fn record_id_pass(&self, pass: &Pass<'_>, plan: &FramePlan, keep_depth: bool) {
         let target = pass.target;
         let colors = [color_attachment(
             &target.ids,
@@ -277,12 +281,13 @@ impl Renderer {
             vk::AttachmentLoadOp::CLEAR,
             vk::AttachmentStoreOp::STORE,
         )];
-        // Stored: an external depth target may copy it (record_depth_copy).
-        let depth = depth_attachment(
-            &target.id_depth,
-            vk::AttachmentLoadOp::CLEAR,
-            vk::AttachmentStoreOp::STORE,
-        );
+        // Stored only when an external depth target copies it (record_depth_copy).
+        let store = if keep_depth {
+            vk::AttachmentStoreOp::STORE
+        } else {
+            vk::AttachmentStoreOp::DONT_CARE
+        };
+        let depth = depth_attachment(&target.id_depth, vk::AttachmentLoadOp::CLEAR, store);
         let device = &self.gpu.device;
         // SAFETY: see the function's contract; the scope begun here is ended here.
         unsafe {
