@@ -21,7 +21,7 @@ use resect::interact::command::Command;
 use resect::interact::pose_file::{PoseFile, PoseFileSource};
 use resect::interact::tools::tool_frame;
 use resect::interact::{Button, ButtonEdge, InputFrame, Pose, ToolKind};
-use resect::jobs::{FaultHook, JobOptions};
+use resect::jobs::{Fault, FaultHook, JobOptions};
 use resect::mesh::phantom::{generate, PhantomParams};
 use resect::partition::tool::Tool;
 use resect::partition::Partition;
@@ -154,9 +154,9 @@ fn tapping_the_placed_tool_keeps_redo() {
 /// far away).
 fn far_planes_fail() -> FaultHook {
     Arc::new(|_, tool: &Tool| match tool {
-        Tool::Plane { point, .. } if resect::geom::norm(*point) > 5000.0 => {
-            Some("plane far outside the organ (injected)".into())
-        }
+        Tool::Plane { point, .. } if resect::geom::norm(*point) > 5000.0 => Some(Fault::Refuse(
+            "plane far outside the organ (injected)".into(),
+        )),
         _ => None,
     })
 }
@@ -322,7 +322,7 @@ fn a_failure_while_another_tool_is_placed_loses_neither() {
             while !gate.load(Ordering::SeqCst) {
                 std::thread::sleep(Duration::from_millis(1));
             }
-            return Some("injected".into());
+            return Some(Fault::Refuse("injected".into()));
         }
         None
     });
@@ -442,8 +442,9 @@ fn step() -> impl Strategy<Value = Step> {
 /// Tools whose origin lies more than 25 mm right of the organ's centre fail.
 fn right_side_fails(centre_x: f64) -> (FaultHook, impl Fn(&Tool) -> bool) {
     let fails = move |t: &Tool| tool_frame(t).0.x > centre_x + 25.0;
-    let hook: FaultHook =
-        Arc::new(move |_, t: &Tool| fails(t).then(|| "injected: right of the organ".into()));
+    let hook: FaultHook = Arc::new(move |_, t: &Tool| {
+        fails(t).then(|| Fault::Refuse("injected: right of the organ".into()))
+    });
     (hook, fails)
 }
 

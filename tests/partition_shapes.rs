@@ -54,6 +54,14 @@ fn rel_err(v: f64, exact: f64) -> f64 {
     (v - exact).abs() / exact
 }
 
+/// The deviation a sphere's or cylinder's cut keeps to (their deviation scale,
+/// the radius, is the same everywhere).
+fn shape_deviation(p: &Partition, t: &Tool) -> f64 {
+    let scale = t.shape().expect("a shape").deviation_scale([0.0; 3]);
+    p.tolerances
+        .shape_deviation(p.mesh.bounds().diagonal(), scale)
+}
+
 /// Every tet lies on one side of operation `k` within the deviation tolerance:
 /// the shape's value at its centroid has the tet's sign, or the centroid is
 /// within `tol` of the boundary.
@@ -130,7 +138,7 @@ fn every_tet_within_max_deviation_of_its_side() {
             let p = apply_all(&m, std::slice::from_ref(t), tol(rel), false);
             let st = &p.ops[0].stats;
             assert!(!st.refine.limit_hit, "{t:?}: {:?}", st.refine);
-            let d = p.tolerances.max_deviation(p.mesh.bounds().diagonal());
+            let d = shape_deviation(&p, t);
             let (depth, tet) = deepest_wrong_side(&p, 0, t);
             assert!(
                 depth <= d,
@@ -151,7 +159,13 @@ fn sphere_inside_a_box_within_half_percent_and_converging() {
     let mut errs = Vec::new();
     for rel in [1e-3, 3e-4, 1e-4] {
         let t = sphere(c, r);
-        let p = apply_all(&m, std::slice::from_ref(&t), tol(rel), true);
+        // The raw cut: with the bias correction the error is at rounding level
+        // already (see `small_spheres_are_unbiased_at_every_resolution`).
+        let raw = Tolerances {
+            cancel_volume_bias: false,
+            ..tol(rel)
+        };
+        let p = apply_all(&m, std::slice::from_ref(&t), raw, true);
         let st = &p.ops[0].stats;
         assert!(
             !st.refine.limit_hit && st.refine.unresolved == 0,
@@ -202,6 +216,9 @@ fn sphere_error_shrinks_with_the_mesh() {
                 Tolerances {
                     max_deviation_rel: 1.0,
                     max_deviation_edge_rel: 1.0,
+                    max_deviation_radius_rel: 1.0,
+                    // The raw cut, whose inscribed facets converge as h².
+                    cancel_volume_bias: false,
                     // Snapping at 5 % of the edge, not the default 10 %, so the
                     // linear cut's own error is what converges.
                     snap_fraction: 0.05,
@@ -219,6 +236,34 @@ fn sphere_error_shrinks_with_the_mesh() {
         "errors do not shrink: {errs:?}"
     );
     assert!(errs[2] < 5e-3, "{errs:?}");
+}
+
+/// With the default tolerances (deviation relative to the radius, bias
+/// cancelled) a sphere of under two edge lengths' radius comes out within 0.2 %
+/// at every resolution, far closer than the raw cut of the same mesh.
+#[test]
+fn small_spheres_are_unbiased_at_every_resolution() {
+    let (c, r) = ([5.1, 4.9, 5.05], 3.0);
+    let exact = 4.0 / 3.0 * PI * r * r * r;
+    for n in [6, 12, 24] {
+        let m = box_mesh([n, n, n], [0.0; 3], [10.0; 3]);
+        let p = apply_all(&m, &[sphere(c, r)], Tolerances::default(), true);
+        let raw = Tolerances {
+            cancel_volume_bias: false,
+            ..Default::default()
+        };
+        let q = apply_all(&m, &[sphere(c, r)], raw, false);
+        let (e, e_raw) = (rel_err(inside(&p, 0), exact), rel_err(inside(&q, 0), exact));
+        let bias = p.ops[0].stats.bias.expect("a sphere cut is corrected");
+        eprintln!(
+            "{n}³: error {:.4} % (raw {:.4} %), {bias:?}",
+            e * 100.0,
+            e_raw * 100.0
+        );
+        assert!(e < 2e-3, "{n}³ cubes: volume error {e}");
+        assert!(e < e_raw, "{n}³ cubes: corrected {e} not below raw {e_raw}");
+        assert!(bias.offset > 0.0 && bias.gap_volume > 0.0, "{bias:?}");
+    }
 }
 
 #[test]
@@ -631,15 +676,19 @@ proptest! {
         rel in prop::sample::select(vec![1e-2, 3e-3]),
     ) {
         let m = box_mesh([4, 4, 4], [0.0; 3], [4.0; 3]);
-        let mut p = Partition::new(m.clone(), tol(rel)).unwrap();
+        // Needles of radius 0.2 in unit tets: a deviation of 2 % of that radius
+        // would take more tets than the refinement budget; 10 % keeps the cases
+        // within it (the default is measured on the livers).
+        let tol = Tolerances { max_deviation_radius_rel: 0.1, ..tol(rel) };
+        let mut p = Partition::new(m.clone(), tol).unwrap();
         for t in &tools {
             p.apply(t).unwrap();
             check_invariants(&p, &m);
             // Every tet on its side within δ, sampled independently of the
             // refinement's bounds (spheres and cylinders, whose values are true
             // distances; the ellipsoid's is only first-order near the boundary).
-            let d = p.tolerances.max_deviation(p.mesh.bounds().diagonal());
             if matches!(t, Tool::Sphere { .. } | Tool::Cylinder { .. }) {
+                let d = shape_deviation(&p, t);
                 let (depth, tet) = deepest_wrong_side(&p, p.ops.len() - 1, t);
                 prop_assert!(depth <= d, "{t:?}: tet {tet} lies {depth:e} on the wrong side (δ {d:e})");
             }

@@ -196,7 +196,7 @@ fn analytic_description_matches_mesh() {
     assert_eq!(p.stats.snapped, 0, "no vertex snapped at 50k");
     let (adj, _) = Adjacency::build(m);
     for id in adj.boundary_faces() {
-        for v in m.face((id / 4) as usize, (id % 4) as usize) {
+        for v in m.half_face(id) {
             let d = resect::mesh::phantom::organ_sdf(m.positions[v as usize]);
             assert!(
                 d.abs() < 1e-6,

@@ -136,11 +136,7 @@ pub fn tool_gizmo(tool: &Tool, bounds: &crate::geom::Aabb) -> SurfaceMesh {
 /// id buffer are these indices). Every region has boundary faces, so the codes
 /// present are those of the candidates' tets: the cost follows the interface size.
 pub fn region_ids(p: &Partition) -> BTreeMap<u64, u32> {
-    let mut codes: Vec<u64> = p
-        .candidates
-        .iter()
-        .map(|&c| p.codes[(c / 4) as usize])
-        .collect();
+    let mut codes: Vec<u64> = p.candidates.iter().map(|&c| p.codes[c.tet()]).collect();
     codes.sort_unstable();
     codes.dedup();
     codes

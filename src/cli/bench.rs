@@ -9,7 +9,7 @@ use resect::geom::Tolerances;
 use resect::mesh::{grid, TetMesh};
 use resect::partition::interface::extract_set;
 use resect::partition::region::RegionSet;
-use resect::partition::{Partition, Tool};
+use resect::partition::{OpStats, Partition, Tool};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,6 +46,16 @@ pub struct BenchArgs {
     /// docs/benchmarks.md for the xr-sim command).
     #[arg(long)]
     xr: bool,
+    /// Instead of the partition benchmark: the inside volume of spheres, ellipsoids
+    /// and capped cylinders wholly inside each mesh against their analytic
+    /// volumes, with the tets and milliseconds the accuracy costs (and VTK's
+    /// table-based clip of the same spheres with `--vtk`). Default meshes: the
+    /// repository's 50k-tet liver and RESECT_BENCH_MESHES.
+    #[arg(long)]
+    accuracy: bool,
+    /// Points per sphere radius for `--accuracy`, besides the fixed one.
+    #[arg(long, default_value_t = 2)]
+    positions: usize,
     /// Session length of each `--xr` repetition (seconds of the runtime's clock).
     #[arg(long, default_value_t = 20)]
     xr_seconds: u32,
@@ -137,7 +147,7 @@ fn bench_render(_p: &Partition, _reps: usize) -> Result<serde_json::Value> {
 }
 
 /// Runs the VTK peer script on `mesh_file` with the given plane; returns its JSON.
-fn run_vtk(
+pub(super) fn run_vtk(
     python: &std::path::Path,
     mesh_file: &std::path::Path,
     tool: &Tool,
@@ -154,6 +164,7 @@ fn run_vtk(
                 center[0], center[1], center[2], radius
             )
         }
+        // `Tool` is non-exhaustive outside the library: any other kind is refused.
         _ => bail!("the VTK comparison takes a plane or a sphere"),
     };
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/vtk_clip_bench.py");
@@ -175,6 +186,23 @@ fn run_vtk(
         );
     }
     Ok(serde_json::from_slice(&out.stdout)?)
+}
+
+/// Step times of one operation, `(step, ms)`.
+type Steps = Vec<(String, f64)>;
+
+/// Applies `tool` to a fresh copy of `base` `reps` times: the wall-clock times,
+/// the last operation's figures and every repetition's step times.
+fn time_tool(base: &Partition, tool: &Tool, reps: usize) -> (Vec<f64>, OpStats, Vec<Steps>) {
+    let (mut times, mut all, mut last) = (Vec::new(), Vec::new(), None);
+    for _ in 0..reps {
+        let mut p = base.clone();
+        times.push(time_ms(|| {
+            last = Some(p.apply(tool).expect("the tool applies").clone());
+        }));
+        all.push(last.as_ref().expect("just set").timings_ms.clone());
+    }
+    (times, last.expect("at least one repetition"), all)
 }
 
 /// The median of each named step over the repetitions (steps in the order of
@@ -275,9 +303,11 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
     }
     let mut specs = a.meshes.clone();
     if specs.is_empty() {
-        specs = ["phantom:50k", "phantom:280k", "phantom:1m", "phantom:4m"]
-            .map(String::from)
-            .to_vec();
+        if !a.accuracy {
+            specs = ["phantom:50k", "phantom:280k", "phantom:1m", "phantom:4m"]
+                .map(String::from)
+                .to_vec();
+        }
         // The repository's real liver, then any larger meshes named outside it
         // (e.g. the 280k-tet SPL mesh; see docs/benchmarks.md).
         let sample =
@@ -288,6 +318,17 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         }
     }
     let reps = a.reps.max(1);
+    if a.accuracy {
+        let meshes = specs
+            .iter()
+            .map(|s| Ok((s.clone(), load(s)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let v = super::bench_accuracy::run(&meshes, reps, a.positions, a.vtk.as_deref())?;
+        if let Some(path) = &a.json {
+            std::fs::write(path, serde_json::to_string_pretty(&v)?)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut rows = Vec::new();
     say!(
         "{:<28} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8}",
@@ -349,27 +390,19 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         );
         // A sphere of radius 0.3 × the smallest extent, just off the centre
         // (radius 30 in a 100 mm box).
+        let sphere_radius = 0.3 * e[0].min(e[1]).min(e[2]);
+        let sphere_center = [
+            c[0] + 0.0123 * e[0],
+            c[1] - 0.0071 * e[1],
+            c[2] + 0.0037 * e[2],
+        ];
         let sphere = Tool::Sphere {
-            center: [
-                c[0] + 0.0123 * e[0],
-                c[1] - 0.0071 * e[1],
-                c[2] + 0.0037 * e[2],
-            ],
-            radius: 0.3 * e[0].min(e[1]).min(e[2]),
+            center: sphere_center,
+            radius: sphere_radius,
         };
-        let mut sphere_t = Vec::new();
-        let mut sphere_stats = None;
-        let mut sphere_all = Vec::new();
-        for _ in 0..reps {
-            let mut p = base.clone();
-            sphere_t.push(time_ms(|| {
-                sphere_stats = Some(p.apply(&sphere).expect("sphere applies").clone());
-            }));
-            sphere_all.push(sphere_stats.as_ref().expect("just set").timings_ms.clone());
-        }
+        let (sphere_t, sphere_stats, sphere_all) = time_tool(&base, &sphere, reps);
         let sphere_steps = step_medians(&sphere_all);
-        let sphere_stats = sphere_stats.expect("at least one rep");
-        let sphere_r = 0.3 * e[0].min(e[1]).min(e[2]);
+        let sphere_r = sphere_radius;
         let sphere_exact = 4.0 / 3.0 * std::f64::consts::PI * sphere_r.powi(3);
         let sphere_err = (sphere_stats.inside_volume - sphere_exact) / sphere_exact;
         let sm = median(sphere_t.clone());
@@ -387,6 +420,21 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
         say!(
             "{spec}: sphere steps, median ms: {}",
             show_steps(&sphere_steps)
+        );
+        // A tumour-sized sphere (10 mm) at the same centre.
+        let small = Tool::Sphere {
+            center: sphere_center,
+            radius: 10.0,
+        };
+        let (small_t, small_stats, small_all) = time_tool(&base, &small, reps);
+        let small_exact = 4.0 / 3.0 * std::f64::consts::PI * 1000.0;
+        let small_err = (small_stats.inside_volume - small_exact) / small_exact;
+        let small_pm = median(step_per_rep(&small_all, "partition"));
+        let small_m = median(small_t.clone());
+        say!(
+            "{spec}: sphere r 10: median {small_m:.2} ms (partition {small_pm:.2}), volume error {:+.4} %, tets {:+}",
+            small_err * 100.0,
+            small_stats.tets_created as i64 - small_stats.tets_split as i64 + small_stats.refine.edges_split as i64
         );
         // Three cuts, then interface extraction of several region sets.
         let mut p3 = base.clone();
@@ -474,7 +522,8 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
                 };
                 let plane = run_vtk(py, &file, &tool, reps)?;
                 let sph = run_vtk(py, &file, &sphere, reps)?;
-                Some((plane, sph))
+                let small = run_vtk(py, &file, &small, reps)?;
+                Some((plane, sph, small))
             }
         };
         let render = if a.render {
@@ -503,10 +552,20 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             bytes,
             rss_per
         );
-        let (vtk, vtk_sphere) = match vtk {
-            Some((a, b)) => (Some(a), Some(b)),
-            None => (None, None),
+        let (vtk, vtk_sphere, vtk_small) = match vtk {
+            Some((a, b, c)) => (Some(a), Some(b), Some(c)),
+            None => (None, None, None),
         };
+        if let Some(t) = vtk_small
+            .as_ref()
+            .and_then(|v| v["table_based"]["median_ms"].as_f64())
+        {
+            say!(
+                "  sphere r=10: partition {small_pm:.2} ms, with figures {small_m:.2} ms, vtk table-based {t:.2} ms (resect/vtk {:.2}, with figures {:.2})",
+                small_pm / t,
+                small_m / t
+            );
+        }
         let (vtk_tb, vtk_cd) = vtk.as_ref().map_or((None, None), |v| {
             (
                 v["table_based"]["median_ms"].as_f64(),
@@ -518,10 +577,7 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             .and_then(|v| v["table_based"]["median_ms"].as_f64());
         say!(
             "  sphere r={:.1}: partition {spm:.2} ms (refinement and every step, as the plane column), with figures {:.2} ms{}",
-            match sphere {
-                Tool::Sphere { radius, .. } => radius,
-                _ => 0.0,
-            },
+            sphere_radius,
             sm,
             vtk_sph.map_or(String::new(), |t| format!(
                 ", vtk table-based {t:.2} ms (resect/vtk {:.2}, with figures {:.2})",
@@ -552,6 +608,10 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             "sphere_partition_ms_median": spm, "sphere_partition_ms": sphere_part,
             "sphere_volume_rel_error": sphere_err, "sphere_tets_split": sphere_stats.tets_split,
             "sphere_refine": sphere_stats.refine, "sphere_steps_ms_median": sphere_steps,
+            "sphere_bias": sphere_stats.bias,
+            "sphere10_ms_median": small_m, "sphere10_partition_ms_median": small_pm,
+            "sphere10_volume_rel_error": small_err, "sphere10_steps_ms_median": step_medians(&small_all),
+            "sphere10_vtk": vtk_small,
         }));
         drop(p3);
         drop(base);

@@ -8,6 +8,7 @@
 mod out;
 
 mod bench;
+mod bench_accuracy;
 mod bench_xr;
 #[cfg(feature = "gpu")]
 mod mirror;

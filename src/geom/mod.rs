@@ -148,4 +148,9 @@ impl KahanSum {
     pub fn value(&self) -> f64 {
         self.sum + self.comp
     }
+
+    /// The running sum and its compensation, as kept (for state hashes).
+    pub fn parts(&self) -> (f64, f64) {
+        (self.sum, self.comp)
+    }
 }

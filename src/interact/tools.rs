@@ -212,7 +212,9 @@ pub fn hovers(tool: &Tool, tip: [f64; 3]) -> bool {
             let n = dv(*normal).normalize_or(DVec3::Z);
             (dv(tip) - dv(*point)).dot(n).abs() < HOVER_MM
         }
-        _ => tool.shape().is_some_and(|s| s.value(tip) < HOVER_MM),
+        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
+            tool.shape().is_some_and(|s| s.value(tip) < HOVER_MM)
+        }
     }
 }
 

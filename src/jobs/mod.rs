@@ -142,8 +142,18 @@ struct PreviewRequest {
 }
 
 /// A test hook that fails operations on the worker: given an operation's index and
-/// tool, `Some(message)` makes it fail with that message before it is applied.
-pub type FaultHook = Arc<dyn Fn(usize, &Tool) -> Option<String> + Send + Sync>;
+/// tool, `Some(fault)` makes it fail (see [`Fault`]).
+pub type FaultHook = Arc<dyn Fn(usize, &Tool) -> Option<Fault> + Send + Sync>;
+
+/// How a [`FaultHook`] fails an operation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Fault {
+    /// Refused with this message before the partition is touched.
+    Refuse(String),
+    /// The partitioner fails after this step of the operation
+    /// (`Partition::apply_with_fault`): the worker sees a real, mid-operation error.
+    After(crate::partition::Step),
+}
 
 /// Options of the job threads.
 #[derive(Clone, Default)]
@@ -328,7 +338,7 @@ impl PrefixCache {
         let mut part = (*done.partition).clone();
         for (k, tool) in req.tools.iter().enumerate().skip(start) {
             if let Err(e) = self.apply(&mut part, k, tool) {
-                // `part` may hold half of the failed operation: the reply carries the
+                // A failed operation leaves `part` as it was; the reply carries the
                 // last completed prefix, the only kind of snapshot ever cached.
                 return Reply::Failed {
                     request: req.id,
@@ -356,12 +366,16 @@ impl PrefixCache {
     }
 
     /// Applies operation `k` (its tool) to `part`, or says why not; the fault hook,
-    /// when set, can fail it first.
+    /// when set, can fail it.
     fn apply(&self, part: &mut Partition, k: usize, tool: &Tool) -> Result<(), String> {
-        if let Some(msg) = self.fault.as_ref().and_then(|f| f(k, tool)) {
-            return Err(msg);
-        }
-        part.apply(tool).map(|_| ()).map_err(|e| e.to_string())
+        let step = match self.fault.as_ref().and_then(|f| f(k, tool)) {
+            Some(Fault::Refuse(msg)) => return Err(msg),
+            Some(Fault::After(step)) => Some(step),
+            None => None,
+        };
+        part.apply_with_fault(tool, step)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     }
 
     /// Stores the snapshot of the first `len` tools.
@@ -421,22 +435,17 @@ fn preview_loop(rx: Receiver<PreviewRequest>, tx: Sender<Reply>) {
 /// tumour material).
 pub fn preview_volume(p: &Partition, tool: &Tool, tet_volumes: &[f64]) -> (f64, f64) {
     use rayon::prelude::*;
-    let inside: Vec<bool> = match tool.shape() {
-        Some(shape) => p
-            .mesh
-            .positions
-            .par_iter()
-            .map(|&x| shape.value(x) < 0.0)
+    let positions = p.mesh.positions.par_iter();
+    let inside: Vec<bool> = match tool {
+        Tool::Plane { point, normal } => positions
+            .map(|&x| crate::geom::dot(crate::geom::sub(x, *point), *normal) < 0.0)
             .collect(),
-        None => match tool {
-            Tool::Plane { point, normal } => p
-                .mesh
-                .positions
-                .par_iter()
-                .map(|&x| crate::geom::dot(crate::geom::sub(x, *point), *normal) < 0.0)
-                .collect(),
-            _ => vec![false; p.mesh.positions.len()],
-        },
+        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
+            let shape = tool
+                .shape()
+                .expect("a sphere, ellipsoid or cylinder is a shape");
+            positions.map(|&x| shape.value(x) < 0.0).collect()
+        }
     };
     let parts: Vec<(KahanSum, KahanSum)> = crate::mesh::chunk_ranges(p.mesh.tets.len())
         .collect::<Vec<_>>()
@@ -570,7 +579,9 @@ mod tests {
         let base = Partition::new(mesh, Tolerances::default()).unwrap();
         let options = JobOptions {
             threads: Some(1),
-            fault: Some(Arc::new(|k, _| (k == 2).then(|| "injected".to_string()))),
+            fault: Some(Arc::new(|k, _| {
+                (k == 2).then(|| Fault::Refuse("injected".to_string()))
+            })),
         };
         let (mut jobs, _) = Jobs::start(base, options);
         let id = jobs.request_partition(vec![plane(0.3), plane(0.6), plane(0.9)]);
@@ -594,6 +605,57 @@ mod tests {
         let again = jobs.request_partition(vec![plane(0.3), plane(0.6)]);
         let done = wait_done(&jobs, again);
         assert!(Arc::ptr_eq(&done, &failed));
+    }
+
+    /// A fault in the middle of an operation (after each step in turn, the
+    /// sphere's refinement included) fails the request with the completed
+    /// prefix, bit-identical to the same prefix computed directly, and the next
+    /// operation from that cached prefix is right too.
+    #[test]
+    fn a_fault_inside_an_operation_leaves_the_prefix_as_computed() {
+        use crate::partition::Step;
+        let mesh = box_mesh([4, 4, 4], [0.0; 3], [1.0; 3]);
+        let base = Partition::new(mesh, Tolerances::default()).unwrap();
+        let sphere = Tool::Sphere {
+            center: [0.52, 0.47, 0.5],
+            radius: 0.2,
+        };
+        let mut direct = base.clone();
+        direct.apply(&plane(0.3)).unwrap();
+        let prefix = direct.state_hash();
+        direct.apply(&plane(0.6)).unwrap();
+        let both = direct.state_hash();
+        for step in Step::ALL {
+            let options = JobOptions {
+                threads: Some(1),
+                fault: Some(Arc::new(move |k, t| {
+                    (k == 1 && matches!(t, Tool::Sphere { .. })).then_some(Fault::After(step))
+                })),
+            };
+            let (mut jobs, _) = Jobs::start(base.clone(), options);
+            let id = jobs.request_partition(vec![plane(0.3), sphere.clone()]);
+            let failed = loop {
+                match jobs.wait(Duration::from_secs(60)).unwrap() {
+                    Reply::Failed {
+                        request,
+                        op,
+                        error,
+                        snapshot,
+                        ..
+                    } => {
+                        assert_eq!((request, op), (id, 1), "{step:?}");
+                        assert!(error.contains("injected"), "{step:?}: {error}");
+                        break snapshot;
+                    }
+                    Reply::Done { .. } => panic!("{step:?}: must fail"),
+                    _ => {}
+                }
+            };
+            assert_eq!(failed.partition.state_hash(), prefix, "{step:?}");
+            let next = jobs.request_partition(vec![plane(0.3), plane(0.6)]);
+            let done = wait_done(&jobs, next);
+            assert_eq!(done.partition.state_hash(), both, "{step:?}");
+        }
     }
 
     #[test]

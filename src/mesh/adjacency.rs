@@ -1,20 +1,64 @@
 //! Face adjacency: for each tet face, the neighbouring tet face across it.
 //!
-//! Entries pack `tet * 4 + local_face`, so updating a neighbour's back link needs
-//! no search. Built in parallel by sorting face keys; the result does not depend
+//! Entries are [`HalfFace`]s (a tet and one of its four faces in one `u32`), so
+//! updating a neighbour's back link needs no search. Built in parallel by sorting face keys; the result does not depend
 //! on the thread count because keys are unique once paired with their face id.
 
 use super::{TetMesh, TET_FACES};
 use rayon::prelude::*;
 
-/// Marker for a face on the mesh boundary.
-pub const NONE: u32 = u32::MAX;
+/// One face of one tet: face `f` of tet `t` (the face opposite local vertex
+/// `f`, see [`TET_FACES`]), packed as `4 t + f` in a `u32` (hence
+/// `mesh::MAX_TETS`). Adjacency links and interface candidates name faces so;
+/// sorting half-faces sorts by tet, then face.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(transparent)]
+pub struct HalfFace(u32);
 
-/// Neighbour across each face: `tet * 4 + face` of the other side, or [`NONE`].
+impl HalfFace {
+    /// No face: the link of a face on the mesh boundary.
+    pub const NONE: HalfFace = HalfFace(u32::MAX);
+
+    /// Face `face` (0–3) of tet `tet`.
+    #[inline]
+    pub fn new(tet: usize, face: usize) -> HalfFace {
+        debug_assert!(face < 4 && tet < super::MAX_TETS, "half-face {tet}/{face}");
+        HalfFace((tet * 4 + face) as u32)
+    }
+
+    /// The tet.
+    #[inline]
+    pub fn tet(self) -> usize {
+        (self.0 / 4) as usize
+    }
+
+    /// The local face (0–3).
+    #[inline]
+    pub fn face(self) -> usize {
+        (self.0 % 4) as usize
+    }
+
+    /// The packed number `4 t + f` (for reports and files).
+    #[inline]
+    pub fn packed(self) -> u32 {
+        self.0
+    }
+
+    /// Whether this is [`HalfFace::NONE`].
+    #[inline]
+    pub fn is_none(self) -> bool {
+        self == HalfFace::NONE
+    }
+}
+
+/// Marker for a face on the mesh boundary (the link across it).
+pub const NONE: HalfFace = HalfFace::NONE;
+
+/// Neighbour across each face: the half-face on the other side, or [`NONE`].
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Adjacency {
     /// Per tet, per local face (the face opposite local vertex `f`).
-    pub neighbours: Vec<[u32; 4]>,
+    pub neighbours: Vec<[HalfFace; 4]>,
 }
 
 /// A triangle shared by more than two tets (found while building adjacency).
@@ -47,9 +91,14 @@ impl Adjacency {
     /// returned separately (and left unlinked); the mesh is then not a complex.
     pub fn build(mesh: &TetMesh) -> (Adjacency, Vec<NonManifoldFace>) {
         let n = mesh.tets.len();
-        let mut keys: Vec<([u32; 3], u32)> = (0..n * 4)
+        let mut keys: Vec<([u32; 3], HalfFace)> = (0..n * 4)
             .into_par_iter()
-            .map(|id| (face_key(mesh.face(id / 4, id % 4)), id as u32))
+            .map(|id| {
+                (
+                    face_key(mesh.face(id / 4, id % 4)),
+                    HalfFace::new(id / 4, id % 4),
+                )
+            })
             .collect();
         keys.par_sort_unstable();
         let mut neighbours = vec![[NONE; 4]; n];
@@ -64,12 +113,12 @@ impl Adjacency {
                 1 => {}
                 2 => {
                     let (a, b) = (keys[i].1, keys[i + 1].1);
-                    neighbours[(a / 4) as usize][(a % 4) as usize] = b;
-                    neighbours[(b / 4) as usize][(b % 4) as usize] = a;
+                    neighbours[a.tet()][a.face()] = b;
+                    neighbours[b.tet()][b.face()] = a;
                 }
                 _ => bad.push(NonManifoldFace {
                     vertices: keys[i].0,
-                    tets: keys[i..j].iter().map(|k| k.1 / 4).collect(),
+                    tets: keys[i..j].iter().map(|k| k.1.tet() as u32).collect(),
                 }),
             }
             i = j;
@@ -81,18 +130,18 @@ impl Adjacency {
     #[inline]
     pub fn across(&self, t: usize, f: usize) -> Option<(usize, usize)> {
         let x = self.neighbours[t][f];
-        (x != NONE).then_some(((x / 4) as usize, (x % 4) as usize))
+        (x != NONE).then_some((x.tet(), x.face()))
     }
 
-    /// Boundary faces as packed `tet * 4 + face`, in increasing order.
-    pub fn boundary_faces(&self) -> Vec<u32> {
-        let parts: Vec<Vec<u32>> = super::chunk_ranges(self.neighbours.len())
+    /// Boundary faces, in increasing order.
+    pub fn boundary_faces(&self) -> Vec<HalfFace> {
+        let parts: Vec<Vec<HalfFace>> = super::chunk_ranges(self.neighbours.len())
             .map(|r| {
                 let mut v = Vec::new();
                 for t in r {
                     for f in 0..4 {
                         if self.neighbours[t][f] == NONE {
-                            v.push((t * 4 + f) as u32);
+                            v.push(HalfFace::new(t, f));
                         }
                     }
                 }
@@ -117,11 +166,11 @@ impl Adjacency {
                 if x == NONE {
                     continue;
                 }
-                let (u, g) = ((x / 4) as usize, (x % 4) as usize);
+                let (u, g) = (x.tet(), x.face());
                 if u >= mesh.tets.len() {
                     return Err(format!("tet {t} face {f}: neighbour {u} out of range"));
                 }
-                if self.neighbours[u][g] != (t * 4 + f) as u32 {
+                if self.neighbours[u][g] != HalfFace::new(t, f) {
                     return Err(format!(
                         "tet {t} face {f}: link to {u}/{g} is not symmetric"
                     ));

@@ -335,6 +335,12 @@ impl TetMesh {
         [v[l[0]], v[l[1]], v[l[2]]]
     }
 
+    /// The vertices of half-face `h` (as [`TetMesh::face`]).
+    #[inline]
+    pub fn half_face(&self, h: adjacency::HalfFace) -> [u32; 3] {
+        self.face(h.tet(), h.face())
+    }
+
     /// Distinct material ids in increasing order with their tet counts.
     pub fn material_counts(&self) -> Vec<(u32, usize)> {
         let mut m = std::collections::BTreeMap::new();

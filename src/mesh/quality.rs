@@ -218,7 +218,7 @@ pub fn summarize(mesh: &TetMesh, ids: Option<&[u32]>) -> QualitySummary {
 pub fn boundary_area(mesh: &TetMesh, adj: &Adjacency) -> f64 {
     let mut s = KahanSum::default();
     for id in adj.boundary_faces() {
-        let f = mesh.face((id / 4) as usize, (id % 4) as usize);
+        let f = mesh.half_face(id);
         let p = f.map(|v| mesh.positions[v as usize]);
         s.add(0.5 * norm(cross(sub(p[1], p[0]), sub(p[2], p[0]))));
     }

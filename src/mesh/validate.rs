@@ -9,7 +9,7 @@
 //! a combinatorial check cannot see); the volume enclosed by the boundary equals
 //! the tets' total volume; no unused vertices.
 
-use super::adjacency::{opposite_orientation, Adjacency};
+use super::adjacency::{opposite_orientation, Adjacency, HalfFace};
 use super::{fmt_list, TetMesh};
 use crate::geom::predicates::{self, orient, Sign};
 use crate::geom::{Aabb, KahanSum, P3};
@@ -294,7 +294,7 @@ pub fn validate(mesh: &TetMesh) -> Report {
     let mut directed: Vec<(u32, u32)> = boundary
         .par_iter()
         .flat_map_iter(|&id| {
-            let f = mesh.face((id / 4) as usize, (id % 4) as usize);
+            let f = mesh.half_face(id);
             [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])]
         })
         .collect();
@@ -329,7 +329,7 @@ pub fn validate(mesh: &TetMesh) -> Report {
     rep.volume = volume;
     let mut enclosed = KahanSum::default();
     for &id in &boundary {
-        let f = mesh.face((id / 4) as usize, (id % 4) as usize);
+        let f = mesh.half_face(id);
         let p = [
             mesh.positions[f[0] as usize],
             mesh.positions[f[1] as usize],
@@ -352,11 +352,11 @@ pub fn validate(mesh: &TetMesh) -> Report {
 /// Vertices that lie exactly on a boundary triangle (interior or edge) of which
 /// they are not a corner. Uses a uniform grid over the boundary triangles and
 /// exact predicates; cost grows with the boundary size.
-pub fn boundary_contacts(mesh: &TetMesh, boundary: &[u32]) -> Vec<(u32, u32)> {
+pub fn boundary_contacts(mesh: &TetMesh, boundary: &[HalfFace]) -> Vec<(u32, u32)> {
     if boundary.is_empty() {
         return Vec::new();
     }
-    let tri = |id: u32| mesh.face((id / 4) as usize, (id % 4) as usize);
+    let tri = |id: HalfFace| mesh.half_face(id);
     let mut verts: Vec<u32> = boundary.iter().flat_map(|&id| tri(id)).collect();
     verts.par_sort_unstable();
     verts.dedup();
@@ -376,7 +376,7 @@ pub fn boundary_contacts(mesh: &TetMesh, boundary: &[u32]) -> Vec<(u32, u32)> {
             ((p[2] - bb.min[2]) / cell).floor() as i64,
         )
     };
-    let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
+    let mut grid: HashMap<(i64, i64, i64), Vec<HalfFace>> = HashMap::new();
     for &id in boundary {
         let f = tri(id);
         let b = Aabb::from_points(f.iter().map(|&v| &mesh.positions[v as usize]));
@@ -406,7 +406,7 @@ pub fn boundary_contacts(mesh: &TetMesh, boundary: &[u32]) -> Vec<(u32, u32)> {
                             mesh.positions[f[2] as usize],
                         )
                 })
-                .map(move |&id| (v, id))
+                .map(move |&id| (v, id.packed()))
                 .collect::<Vec<_>>()
         })
         .collect();

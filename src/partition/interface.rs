@@ -13,7 +13,7 @@
 use super::region::RegionSet;
 use super::Partition;
 use crate::geom::{cross, norm, sub, KahanSum};
-use crate::mesh::adjacency::NONE;
+use crate::mesh::adjacency::{HalfFace, NONE};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -36,10 +36,10 @@ pub struct CandidateIndex {
 impl CandidateIndex {
     /// Builds the index of `p.candidates`.
     pub fn build(p: &Partition) -> CandidateIndex {
-        let pair = |c: u32| -> RegionPair {
-            let t = (c / 4) as usize;
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            (p.codes[t], (x != NONE).then(|| p.codes[(x / 4) as usize]))
+        let pair = |c: HalfFace| -> RegionPair {
+            let t = c.tet();
+            let x = p.adjacency.neighbours[t][c.face()];
+            (p.codes[t], (x != NONE).then(|| p.codes[x.tet()]))
         };
         // Per chunk: its own pair ids, with the last pair remembered (neighbouring
         // candidates mostly separate the same two regions).
@@ -131,9 +131,7 @@ pub fn extract(p: &Partition, region_of: impl Fn(u64) -> Option<u32>) -> Interfa
         .candidates
         .par_iter()
         .zip(index.pair_of.par_iter())
-        .filter_map(|(&c, &k)| {
-            take[k as usize].map(|id| (p.mesh.face((c / 4) as usize, (c % 4) as usize), id))
-        })
+        .filter_map(|(&c, &k)| take[k as usize].map(|id| (p.mesh.half_face(c), id)))
         .collect();
     let (triangles, region) = chosen.into_iter().unzip();
     Interface { triangles, region }
@@ -166,29 +164,29 @@ pub fn cut_area(p: &Partition, bit: u64) -> f64 {
 /// they hold every cut face, as the faces an operation changed do (every face
 /// whose two tets take different sides of it is a face of a child or lies on
 /// the tool).
-pub(crate) fn cut_area_among(p: &Partition, bit: u64, faces: &[u32]) -> f64 {
+pub(crate) fn cut_area_among(p: &Partition, bit: u64, faces: &[HalfFace]) -> f64 {
     let tris: Vec<[u32; 3]> = faces
         .iter()
         .filter(|&&c| {
-            let t = (c / 4) as usize;
-            let x = p.adjacency.neighbours[t][(c % 4) as usize];
-            p.codes[t] & bit != 0 && x != NONE && p.codes[(x / 4) as usize] & bit == 0
+            let t = c.tet();
+            let x = p.adjacency.neighbours[t][c.face()];
+            p.codes[t] & bit != 0 && x != NONE && p.codes[x.tet()] & bit == 0
         })
-        .map(|&c| p.mesh.face((c / 4) as usize, (c % 4) as usize))
+        .map(|&c| p.mesh.half_face(c))
         .collect();
     area(p, &tris)
 }
 
 /// The candidate list recomputed from scratch (for checks).
-pub fn all_candidates(p: &Partition) -> Vec<u32> {
-    let parts: Vec<Vec<u32>> = crate::mesh::chunk_ranges(p.mesh.tets.len())
+pub fn all_candidates(p: &Partition) -> Vec<HalfFace> {
+    let parts: Vec<Vec<HalfFace>> = crate::mesh::chunk_ranges(p.mesh.tets.len())
         .map(|r| {
             let mut v = Vec::new();
             for t in r {
                 for f in 0..4 {
                     let x = p.adjacency.neighbours[t][f];
-                    if x == NONE || p.codes[(x / 4) as usize] != p.codes[t] {
-                        v.push((t * 4 + f) as u32);
+                    if x == NONE || p.codes[x.tet()] != p.codes[t] {
+                        v.push(HalfFace::new(t, f));
                     }
                 }
             }
@@ -249,7 +247,7 @@ pub fn material_surface(p: &Partition, material: u32) -> MaterialSurface {
                 }
                 for f in 0..4 {
                     let x = p.adjacency.neighbours[t][f];
-                    if x == NONE || p.mesh.materials[(x / 4) as usize] != material {
+                    if x == NONE || p.mesh.materials[x.tet()] != material {
                         v.push((p.mesh.face(t, f), t as u32));
                     }
                 }
@@ -305,7 +303,7 @@ mod tests {
             };
             for f in 0..4 {
                 let x = p.adjacency.neighbours[t][f];
-                if x == NONE || region_of(p.codes[(x / 4) as usize]) != Some(id) {
+                if x == NONE || region_of(p.codes[x.tet()]) != Some(id) {
                     out.triangles.push(p.mesh.face(t, f));
                     out.region.push(id);
                 }
@@ -361,7 +359,7 @@ mod tests {
         let leaves = extract(&p, |c| Some(c as u32));
         let inner = (p.candidates.iter().zip(&index.pair_of))
             .filter(|(_, &k)| shared(&index.pairs[k as usize]))
-            .map(|(&c, _)| p.mesh.face((c / 4) as usize, (c % 4) as usize));
+            .map(|(&c, _)| p.mesh.half_face(c));
         let inner: Vec<[u32; 3]> = inner.collect();
         assert!(!inner.is_empty());
         assert!(inner.iter().all(|t| !grouped.triangles.contains(t)));

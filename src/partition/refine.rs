@@ -5,25 +5,27 @@
 //! *flagged* when the single-crossing cut could not represent the shape in it
 //! within tolerance:
 //!
-//! - **poked**: no vertex is inside, yet the shape enters the tet deeper than `Tolerances::max_deviation_local` (the smaller of
-//!   `max_deviation_rel` × bounding-box diagonal and `max_deviation_edge_rel` ×
-//!   the tet's longest edge). This covers an edge crossed twice, a sphere smaller
-//!   than a tet and a shape bulging through a face;
+//! - **poked**: no vertex is inside, yet the shape enters the tet deeper than
+//!   `Tolerances::poke_deviation` (the smaller of the shape's deviation, below,
+//!   and `max_deviation_edge_rel` × the tet's longest edge). This covers an edge
+//!   crossed twice, a sphere smaller than a tet and a shape bulging through a face;
 //! - **deviating**: the tet straddles the shape, and the shape's value at the
 //!   centroid of the cut points (edge crossings and vertices on the shape) or at
-//!   the midpoint of any two of them exceeds `max_deviation_rel` × diagonal, or
-//!   — for tets longer than a quarter of the boundary's smallest curvature
-//!   radius, where a few samples no longer bound the deviation — the shape
-//!   pokes deeper than that into one of the children the cut would assign
-//!   outside (computed with the same case table and diagonals). The
-//!   children assigned inside need no test: their corners are inside or on a
-//!   convex shape. (Not the edge-relative bound here: along a crease — a
-//!   cylinder's rim — a single cut deviates by about a third of the edge length
-//!   however fine the mesh.)
+//!   the midpoint of any two of them exceeds the shape's deviation there,
+//!   `Tolerances::shape_deviation` (the smaller of `max_deviation_rel` ×
+//!   diagonal and `max_deviation_radius_rel` × the shape's local radius of
+//!   curvature, `Shape::deviation_scale` at the tet's centroid), or — for tets
+//!   longer than a quarter of the boundary's smallest curvature radius, where a
+//!   few samples no longer bound the deviation — the shape pokes deeper than
+//!   that into one of the children the cut would assign outside (computed with
+//!   the same case table and diagonals). The children assigned inside need no
+//!   test: their corners are inside or on a convex shape. (Not the
+//!   edge-relative bound here: along a crease — a cylinder's rim — a single cut
+//!   deviates by about a third of the edge length however fine the mesh.)
 //!
 //! A tet whose vertices are all inside (or on) the shape is never flagged: the
 //! shapes are convex, so it lies wholly inside. Nor is a tet whose longest edge
-//! is at most the absolute tolerance: it meets the tolerance trivially, and
+//! is at most the shape's deviation: it meets the tolerance trivially, and
 //! this bounds refinement along creases such as a cylinder's rims.
 //!
 //! Flagged tets are refined by conforming edge splits. Per round the edges of
@@ -63,7 +65,7 @@ use super::shape::{edge_crossing, Shape};
 use super::Partition;
 use crate::geom::predicates::{orient, Sign};
 use crate::geom::{lerp, scale, Tolerances, P3};
-use crate::mesh::adjacency::NONE;
+use crate::mesh::adjacency::{HalfFace, NONE};
 use crate::mesh::{TetMesh, TET_EDGES};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -129,11 +131,12 @@ fn flagged(
     // of it is within `lmax` of its cut points, which lie on the shape. This also
     // ends refinement along creases (a cylinder's rims), where the deviation of a
     // single cut stays proportional to the edge length.
-    let dev = tol.max_deviation(diag);
+    let c = [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
+    let dev = tol.shape_deviation(diag, shape.deviation_scale(c));
     if lmax <= dev {
         return false;
     }
-    let tol = tol.max_deviation_local(diag, lmax);
+    let tol = tol.poke_deviation(dev, lmax);
     // (The cut declines any node snap that would break this; see the module docs.)
     cut_flagged(tet, &p, &s, shape, dev, tol, lmax)
 }
@@ -357,7 +360,7 @@ fn edge_ring(p: &Partition, a: u32, b: u32, start: u32) -> Vec<u32> {
             if x == NONE {
                 break;
             }
-            let u = x / 4;
+            let u = x.tet() as u32;
             if u == start {
                 return ring; // closed ring
             }
@@ -366,9 +369,9 @@ fn edge_ring(p: &Partition, a: u32, b: u32, start: u32) -> Vec<u32> {
                 "ring walk around {a}-{b} does not close (adjacency invariant)"
             );
             ring.push(u);
-            // Entered through the face opposite local vertex x % 4; leave through
+            // Entered through the face opposite local vertex x.face(); leave through
             // the other face holding the edge, opposite the entered face's third vertex.
-            let entered = (x % 4) as usize;
+            let entered = x.face();
             let o = others(u);
             exit = if o[0] == entered { o[1] } else { o[0] };
             t = u;
@@ -391,7 +394,12 @@ fn halves(tet: [u32; 4], a: u32, b: u32, m: u32) -> [[u32; 4]; 2] {
 }
 
 /// Refines `p` for `shape` (see the module docs). Regions are unchanged.
-pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineStats {
+pub(super) fn refine(
+    p: &mut Partition,
+    shape: &dyn Shape,
+    diag: f64,
+    undo: &mut super::undo::Undo,
+) -> RefineStats {
     let tol = p.tolerances;
     let mut st = RefineStats::default();
     // Value and clearance per vertex, computed once.
@@ -603,7 +611,7 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
         }
         // Split: the first child replaces its parent, the second is appended.
         let mut split: Vec<u32> = Vec::new();
-        let mut old_adj: Vec<[u32; 4]> = Vec::new();
+        let mut old_adj: Vec<[HalfFace; 4]> = Vec::new();
         let mut old_tets: Vec<[u32; 4]> = Vec::new();
         let mut created: Vec<u32> = Vec::new();
         let round_base = p.mesh.positions.len() as u32;
@@ -622,18 +630,16 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             vals.push(at(mid));
             for &t in &cand[i].2 {
                 let tu = t as usize;
+                let (tet, row) = (p.mesh.tets[tu], p.adjacency.neighbours[tu]);
+                undo.rewrite(t, tet, row);
                 split.push(t);
-                old_adj.push(p.adjacency.neighbours[tu]);
-                old_tets.push(p.mesh.tets[tu]);
-                let [c1, c2] = halves(p.mesh.tets[tu], a, b, m);
+                old_adj.push(row);
+                old_tets.push(tet);
+                let [c1, c2] = halves(tet, a, b, m);
                 p.mesh.tets[tu] = c1;
                 created.push(t);
-                created.push(p.mesh.tets.len() as u32);
-                p.mesh.tets.push(c2);
-                p.mesh.materials.push(p.mesh.materials[tu]);
-                p.codes.push(p.codes[tu]);
-                p.origin.push(p.origin[tu]);
-                p.adjacency.neighbours.push([NONE; 4]);
+                let code = p.codes[tu];
+                created.push(super::commit::push_child(p, tu, c2, code));
             }
         }
         st.edges_split += accepted.len();
@@ -648,7 +654,7 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
         // relink wants parents sorted, each with its row and its two children.
         let mut order: Vec<usize> = (0..split.len()).collect();
         order.sort_unstable_by_key(|&k| split[k]);
-        let old_adj: Vec<[u32; 4]> = order.iter().map(|&k| old_adj[k]).collect();
+        let old_adj: Vec<[HalfFace; 4]> = order.iter().map(|&k| old_adj[k]).collect();
         let old_tets: Vec<[u32; 4]> = order.iter().map(|&k| old_tets[k]).collect();
         let kids: Vec<u32> = order
             .iter()
@@ -666,7 +672,9 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
             },
             round_base,
             &new_edges,
+            Some(undo.links()),
         );
+        undo.end_round();
         touched.extend(split.iter().copied().filter(|&t| (t as usize) < n_start));
         let mut next = created;
         next.extend_from_slice(&flags);
@@ -675,6 +683,7 @@ pub(crate) fn refine(p: &mut Partition, shape: &dyn Shape, diag: f64) -> RefineS
         pending = Some(next);
     }
     if p.mesh.tets.len() > n_start {
+        undo.caches(p);
         touched.par_sort_unstable();
         touched.dedup();
         for &t in &touched {

@@ -452,6 +452,25 @@ impl ChunkVolumes {
         (s.value(), k)
     }
 
+    /// Feeds every cached sum and box, bit for bit, to `h`.
+    pub(crate) fn hash_into(&self, h: &mut impl std::hash::Hasher) {
+        for x in &self.sums {
+            let Some(f) = x else {
+                h.write_u8(0);
+                continue;
+            };
+            let (s, c) = f.volume.parts();
+            h.write_u8(1);
+            h.write_u64(s.to_bits());
+            h.write_u64(c.to_bits());
+            for b in std::iter::once(&f.boxes.all).chain(&f.boxes.sub) {
+                for v in b.min.iter().chain(&b.max) {
+                    h.write_u64(v.to_bits());
+                }
+            }
+        }
+    }
+
     /// Checks every cached sum against a fresh one.
     pub(crate) fn check(&self, mesh: &crate::mesh::TetMesh) -> Result<(), String> {
         let n = mesh.tets.len();
@@ -539,9 +558,24 @@ mod tests {
         let codes = point_codes(&p, &centres);
         // The plane cut is exact: every centre is on its tet's side.
         assert!(codes.iter().zip(&p.codes).all(|(a, b)| a & 1 == b & 1));
-        // The sphere's cut follows the sphere within a tolerance: nearly all agree.
-        let same = codes.iter().zip(&p.codes).filter(|(a, b)| a == b).count();
-        assert!(same * 100 >= codes.len() * 99, "{same} of {}", codes.len());
+        // The sphere's cut follows the sphere within its deviation: a tet whose
+        // centre the sphere puts on the other side has it within that of the sphere.
+        let sphere = p.ops[1].tool.shape().expect("a sphere");
+        let dev = p
+            .tolerances
+            .shape_deviation(p.mesh.bounds().diagonal(), 0.3);
+        let mut differ = 0;
+        for ((a, b), c) in codes.iter().zip(&p.codes).zip(&centres) {
+            if a != b {
+                differ += 1;
+                let v = sphere.value(*c);
+                assert!(
+                    v.abs() <= dev,
+                    "centre {c:?} is {v} from the sphere (deviation {dev})"
+                );
+            }
+        }
+        assert!(differ * 10 < codes.len(), "{differ} of {}", codes.len());
         assert!(codes.iter().any(|c| c & 2 != 0) && codes.iter().any(|c| c & 2 == 0));
     }
 }

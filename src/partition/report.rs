@@ -56,6 +56,7 @@ pub fn build(p: &Partition, input: (usize, usize, f64), timings: &[(String, f64)
                 "misses_mesh": o.stats.misses_mesh,
                 "note": o.stats.note,
                 "refine": o.stats.refine,
+                "bias": o.stats.bias,
                 "timings_ms": t,
             })
         })

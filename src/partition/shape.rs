@@ -58,6 +58,19 @@ pub trait Shape: Sync + Send {
     /// smaller than this, and tests the cut's outside children otherwise.
     fn min_curvature_radius(&self) -> f64;
 
+    /// The length the deviation tolerance near `p` is relative to
+    /// (`Tolerances::max_deviation_radius_rel`): the boundary's smallest
+    /// principal radius of curvature at the boundary point nearest `p` along the
+    /// ray from the shape's centre (an ellipsoid), or everywhere (a sphere's
+    /// radius; a cylinder's radius, which also sets the size of its rims).
+    fn deviation_scale(&self, p: P3) -> f64;
+
+    /// The shape grown outward by `d` along its normals (shrunk when `d < 0`;
+    /// `|d|` far below the shape's size). A cylinder keeps its caps: only its
+    /// curved side is grown. Used to cancel the volume bias of the cut's
+    /// inscribed facets (`partition::bias`).
+    fn offset(&self, d: f64) -> Box<dyn Shape>;
+
     /// All crossings of the segment `a → b` strictly between its ends, sorted.
     fn crossings(&self, a: P3, b: P3) -> Crossings {
         let mut c = Crossings::default();
@@ -320,6 +333,15 @@ impl Shape for Sphere {
     fn min_curvature_radius(&self) -> f64 {
         self.radius
     }
+    fn deviation_scale(&self, _p: P3) -> f64 {
+        self.radius
+    }
+    fn offset(&self, d: f64) -> Box<dyn Shape> {
+        Box::new(Sphere {
+            center: self.center,
+            radius: self.radius + d,
+        })
+    }
 }
 
 /// An ellipsoid: the unit ball scaled by `radii` along local axes, rotated by a
@@ -431,6 +453,36 @@ impl Shape for Ellipsoid {
     }
     fn min_curvature_radius(&self) -> f64 {
         self.r_min * self.r_min / self.r_max
+    }
+    fn deviation_scale(&self, p: P3) -> f64 {
+        let l = norm(self.unit_from_world(p));
+        if l == 0.0 {
+            return self.min_curvature_radius();
+        }
+        // The boundary point on the ray from the centre, in local axes.
+        let d = sub(p, self.center);
+        let x = [0, 1, 2].map(|i| dot(self.rot_t[i], d) / l);
+        let [a, b, c] = self.radii;
+        let h2 = (0..3)
+            .map(|i| x[i] * x[i] / self.radii[i].powi(4))
+            .sum::<f64>();
+        let abc2 = (a * b * c).powi(2);
+        // Gaussian and mean curvature of the ellipsoid at x; the larger
+        // principal curvature is |H| + √(H² − K).
+        let gauss = 1.0 / (abc2 * h2 * h2);
+        let mean = (dot(x, x) - a * a - b * b - c * c).abs() / (2.0 * abc2 * h2 * h2.sqrt());
+        let k_max = mean + (mean * mean - gauss).max(0.0).sqrt();
+        (1.0 / k_max).clamp(
+            self.min_curvature_radius(),
+            self.r_max * self.r_max / self.r_min,
+        )
+    }
+    fn offset(&self, d: f64) -> Box<dyn Shape> {
+        let mut e = self.clone();
+        e.radii = self.radii.map(|r| r + d);
+        e.r_min += d;
+        e.r_max += d;
+        Box::new(e)
     }
 }
 
@@ -564,6 +616,14 @@ impl Shape for Cylinder {
     fn min_curvature_radius(&self) -> f64 {
         0.0 // the rims are creases
     }
+    fn deviation_scale(&self, _p: P3) -> f64 {
+        self.radius
+    }
+    fn offset(&self, d: f64) -> Box<dyn Shape> {
+        let mut c = self.clone();
+        c.radius += d;
+        Box::new(c)
+    }
 }
 
 #[cfg(test)]
@@ -614,6 +674,24 @@ mod tests {
             (c.as_slice()[0] - 1.0 / 8.0).abs() < 1e-12
                 && (c.as_slice()[1] - 7.0 / 8.0).abs() < 1e-12
         );
+    }
+
+    #[test]
+    fn ellipsoid_deviation_scale_is_the_smallest_principal_radius() {
+        // Semi-axes 30, 20, 12 along x, y, z: at the tip of the long axis the
+        // principal curvatures are a/b² and a/c², at the tip of the short one
+        // c/a² and c/b².
+        let e = Ellipsoid::new([1.0, 2.0, 3.0], [30.0, 20.0, 12.0], [0.0, 0.0, 0.0, 1.0]);
+        let tip_a = e.deviation_scale([1.0 + 45.0, 2.0, 3.0]);
+        assert!((tip_a - 144.0 / 30.0).abs() < 1e-9, "{tip_a}");
+        let tip_c = e.deviation_scale([1.0, 2.0, 3.0 + 6.0]);
+        assert!((tip_c - 400.0 / 12.0).abs() < 1e-9, "{tip_c}");
+        // A sphere's is its radius everywhere.
+        let s = Ellipsoid::new([0.0; 3], [5.0; 3], [0.1, 0.2, 0.3, 0.9]);
+        assert!((s.deviation_scale([1.0, 2.0, -1.0]) - 5.0).abs() < 1e-12);
+        // The offset grows every semi-axis.
+        let o = e.offset(0.5);
+        assert!(o.value([1.0 + 30.5, 2.0, 3.0]).abs() < 1e-12);
     }
 
     #[test]

@@ -395,11 +395,32 @@ pub trait Classifier: Sync {
 pub struct ShapeClassifier<'a> {
     /// The shape.
     pub shape: &'a dyn Shape,
-    /// Node snapping is allowed only for vertices within this distance.
-    pub max_deviation: f64,
-    /// The deviation the cut must keep to (`Tolerances::max_deviation`);
-    /// refinement has made the cut without snapping keep to it.
-    pub tolerance: f64,
+    /// The deviation the cut must keep to near each point; refinement has made
+    /// the cut without snapping keep to it, and node snapping keeps to half of it.
+    pub deviation: ShapeDeviation,
+}
+
+/// The deviation a shape's cut keeps to near a point:
+/// `Tolerances::shape_deviation` at the shape's local radius of curvature, less
+/// what an offset of the shape (the volume-bias correction) has already used.
+#[derive(Clone, Copy, Debug)]
+pub struct ShapeDeviation {
+    /// The partition's tolerances.
+    pub tolerances: crate::geom::Tolerances,
+    /// The mesh's bounding-box diagonal.
+    pub diag: f64,
+    /// Part of the tolerance already taken (the offset's magnitude).
+    pub used: f64,
+}
+
+impl ShapeDeviation {
+    /// The deviation allowed near `p`.
+    pub fn at(&self, shape: &dyn Shape, p: P3) -> f64 {
+        let dev = self
+            .tolerances
+            .shape_deviation(self.diag, shape.deviation_scale(p));
+        (dev - self.used).max(0.0)
+    }
 }
 
 impl Classifier for ShapeClassifier<'_> {
@@ -419,7 +440,7 @@ impl Classifier for ShapeClassifier<'_> {
         }
     }
     fn may_snap(&self, p: P3) -> bool {
-        self.shape.reach(p) <= self.max_deviation
+        self.shape.reach(p) <= 0.5 * self.deviation.at(self.shape, p)
     }
     /// A box the boundary stays clear of lies on the side of its centre.
     fn box_sign(&self, b: &Aabb) -> Option<Sign> {
@@ -428,7 +449,9 @@ impl Classifier for ShapeClassifier<'_> {
             .filter(|&s| s != Sign::Zero)
     }
     fn snap_breaks(&self, tet: [u32; 4], p: &[P3; 4], picks: u8) -> bool {
-        super::refine::snapping_deviates(self.shape, tet, p, picks, self.tolerance)
+        let c = [0, 1, 2].map(|a| (p[0][a] + p[1][a] + p[2][a] + p[3][a]) * 0.25);
+        let dev = self.deviation.at(self.shape, c);
+        super::refine::snapping_deviates(self.shape, tet, p, picks, dev)
     }
     fn may_break_on_snap(&self) -> bool {
         true
