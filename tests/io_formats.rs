@@ -51,7 +51,10 @@ fn same_mesh(a: &TetMesh, b: &TetMesh, what: &str) {
 
 fn tet_round_trip(format: TetFormat, opts: TetWriteOptions, with_codes: bool, what: &str) {
     let (mesh, codes) = test_mesh();
-    let cells = CellData { code: Some(&codes) };
+    let cells = CellData {
+        code: Some(&codes),
+        ops: 0,
+    };
     let bytes = tet_mesh_to_bytes(format, &mesh, cells, &opts).unwrap();
     let raw = tet_mesh_from_bytes(format, &bytes).unwrap_or_else(|e| panic!("{what}: {e}"));
     let (back, rep, c) = assemble(raw, Path::new(what)).unwrap();
@@ -86,7 +89,7 @@ fn msh22_ascii_round_trip() {
         msh: MshFormat::Ascii22,
         ..Default::default()
     };
-    tet_round_trip(TetFormat::Msh, o, false, "msh 2.2 ascii");
+    tet_round_trip(TetFormat::Msh, o, true, "msh 2.2 ascii");
 }
 
 #[test]
@@ -95,7 +98,124 @@ fn msh22_binary_round_trip() {
         msh: MshFormat::Binary22,
         ..Default::default()
     };
-    tet_round_trip(TetFormat::Msh, o, false, "msh 2.2 binary");
+    tet_round_trip(TetFormat::Msh, o, true, "msh 2.2 binary");
+}
+
+/// Physical names of a written `.msh` ("tag name" per line).
+fn physical_names(bytes: &[u8]) -> Vec<String> {
+    let text = String::from_utf8_lossy(bytes);
+    let start = text
+        .find("$PhysicalNames\n")
+        .expect("a $PhysicalNames section")
+        + 15;
+    let end = text.find("$EndPhysicalNames").expect("its end");
+    text[start..end]
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn msh_group_names_spell_codes_as_the_report_does() {
+    // Two operations: code 1 is "inside op 0 only", which the report prints "10".
+    let mut mesh = box_mesh([1, 1, 1], [0.0; 3], [1.0; 3]);
+    let n = mesh.tets.len();
+    for (t, m) in mesh.materials.iter_mut().enumerate() {
+        *m = if t < n / 2 { 1 } else { 2 };
+    }
+    let codes: Vec<u64> = (0..n as u64).map(|t| t % 2).collect();
+    for msh in [MshFormat::Ascii41, MshFormat::Ascii22] {
+        let o = TetWriteOptions {
+            msh,
+            ..Default::default()
+        };
+        let cells = CellData {
+            code: Some(&codes),
+            ops: 2,
+        };
+        let bytes = tet_mesh_to_bytes(TetFormat::Msh, &mesh, cells, &o).unwrap();
+        // One group per (material, code), each tag once.
+        assert_eq!(
+            physical_names(&bytes),
+            [
+                "3 1 \"material=1 code=00\"",
+                "3 2 \"material=1 code=10\"",
+                "3 3 \"material=2 code=00\"",
+                "3 4 \"material=2 code=10\""
+            ],
+            "{msh:?}"
+        );
+        let raw = tet_mesh_from_bytes(TetFormat::Msh, &bytes).unwrap();
+        assert_eq!(raw.codes.as_deref(), Some(&codes[..]), "{msh:?}");
+        assert_eq!(raw.materials, mesh.materials, "{msh:?}");
+    }
+}
+
+#[test]
+fn msh_without_codes_names_materials_and_avoids_tag_zero() {
+    let mut mesh = box_mesh([1, 1, 1], [0.0; 3], [1.0; 3]);
+    for (t, m) in mesh.materials.iter_mut().enumerate() {
+        *m = [0, 3][t % 2];
+    }
+    let bytes = tet_mesh_to_bytes(
+        TetFormat::Msh,
+        &mesh,
+        CellData::default(),
+        &TetWriteOptions::default(),
+    )
+    .unwrap();
+    // Material 3 keeps its tag (what other readers take as the material); Gmsh
+    // drops physical tag 0, so material 0 gets the next free tag and its name.
+    assert_eq!(
+        physical_names(&bytes),
+        ["3 4 \"material=0\"", "3 3 \"material=3\""]
+    );
+    let raw = tet_mesh_from_bytes(TetFormat::Msh, &bytes).unwrap();
+    assert_eq!(raw.materials, mesh.materials);
+    assert!(raw.codes.is_none());
+}
+
+#[test]
+fn msh_from_resect_before_0_2_reads_its_code_groups_msb_first() {
+    // The old layout: material and code in separate groups, bits MSB first.
+    let text = std::fs::read_to_string(fixture("tet/two_tets_41.msh"))
+        .unwrap()
+        .replace("\"tumour\"", "\"code=10\"");
+    let raw = tet_mesh_from_bytes(TetFormat::Msh, text.as_bytes()).unwrap();
+    // Entity 1 has groups 1 ("liver", material 1); entity 2 has group 2, now the
+    // old-style code group 0b10 = 2, its material falls back to the entity tag.
+    assert_eq!(raw.materials, [1, 2]);
+    assert_eq!(raw.codes.as_deref(), Some(&[0, 2][..]));
+}
+
+#[test]
+fn duplicate_tets_are_refused_on_load() {
+    // A Gmsh 2.2 file listing the tet once per physical tag, as Gmsh writes an
+    // element that two physical groups contain.
+    let text =
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n\
+                $EndNodes\n$Elements\n2\n1 4 2 1 1 1 2 3 4\n2 4 2 7 1 1 2 3 4\n$EndElements\n";
+    let d = tmp_dir("dup");
+    let p = d.join("dup.msh");
+    std::fs::write(&p, text).unwrap();
+    let e = read_tet_mesh(&p).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            io::IoError::DuplicateTets {
+                count: 1,
+                first: (0, 1),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("dup.msh"), "{e}");
+    // validate's path still loads it, to report the problem.
+    let raw = read_tet_mesh_raw(&p).unwrap();
+    assert!(io::assemble_unchecked(raw, &p).is_ok());
+    std::fs::remove_dir_all(&d).ok();
 }
 
 #[test]
@@ -156,7 +276,15 @@ fn file_round_trip_by_extension() {
     let d = tmp_dir("ext");
     for name in ["m.msh", "m.vtk", "m.vtu", "m.mesh", "m.node"] {
         let p = d.join(name);
-        write_tet_mesh(&p, &mesh, CellData { code: Some(&codes) }).unwrap();
+        write_tet_mesh(
+            &p,
+            &mesh,
+            CellData {
+                code: Some(&codes),
+                ops: 0,
+            },
+        )
+        .unwrap();
         let (back, _, c) = read_tet_mesh_with_cells(&p).unwrap_or_else(|e| panic!("{e}"));
         same_mesh(&mesh, &back, name);
         if matches!(name, "m.msh" | "m.vtk" | "m.vtu") {
@@ -195,6 +323,7 @@ fn code_length_mismatch_is_an_error() {
         &mesh,
         CellData {
             code: Some(&codes[1..]),
+            ops: 0,
         },
         &TetWriteOptions::default(),
     )

@@ -98,7 +98,10 @@ fn check_poses(data: &[u8], what: &str) {
 fn make_seeds() -> Vec<Seed> {
     let m = box_mesh([1, 1, 2], [0.25, 0.5, 0.75], [1.0, 2.0, 3.0]);
     let codes: Vec<u64> = (0..m.tets.len() as u64).collect();
-    let cells = CellData { code: Some(&codes) };
+    let cells = CellData {
+        code: Some(&codes),
+        ops: 0,
+    };
     let w = |f: TetFormat, o: TetWriteOptions| tet_mesh_to_bytes(f, &m, cells, &o).unwrap();
     let o = TetWriteOptions::default();
     let s = TriSurface {

@@ -332,7 +332,8 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         MeshCmd::Validate { file, json } => {
-            let (mesh, _) = io::read_tet_mesh(&file)?;
+            // Unchecked: duplicate tets are one of the problems validate reports.
+            let (mesh, _, _) = io::assemble_unchecked(io::read_tet_mesh_raw(&file)?, &file)?;
             let rep = mesh::validate::validate(&mesh);
             if json {
                 say!("{}", serde_json::to_string_pretty(&rep)?);
@@ -544,6 +545,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
             &part.mesh,
             io::CellData {
                 code: Some(&part.codes),
+                ops: part.ops.len(),
             },
         )?;
         timings.push(("write".into(), t.elapsed().as_secs_f64() * 1e3));

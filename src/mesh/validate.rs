@@ -163,6 +163,25 @@ pub fn duplicate_vertices(positions: &[P3]) -> Vec<(u32, u32)> {
         .collect()
 }
 
+/// Pairs of tets (lower index first) that use the same four vertices in any order.
+pub fn duplicate_tets(tets: &[[u32; 4]]) -> Vec<(u32, u32)> {
+    let mut sorted: Vec<([u32; 4], u32)> = tets
+        .par_iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let mut s = *t;
+            s.sort_unstable();
+            (s, i as u32)
+        })
+        .collect();
+    sorted.par_sort_unstable();
+    sorted
+        .windows(2)
+        .filter(|w| w[0].0 == w[1].0)
+        .map(|w| (w[0].1, w[1].1))
+        .collect()
+}
+
 /// Validates the mesh exhaustively. Never panics on bad input.
 pub fn validate(mesh: &TetMesh) -> Report {
     let mut rep = Report {
@@ -237,22 +256,7 @@ pub fn validate(mesh: &TetMesh) -> Report {
         });
     }
     // Duplicate tets.
-    let mut sorted: Vec<([u32; 4], u32)> = mesh
-        .tets
-        .par_iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let mut s = *t;
-            s.sort_unstable();
-            (s, i as u32)
-        })
-        .collect();
-    sorted.par_sort_unstable();
-    let dup_t: Vec<(u32, u32)> = sorted
-        .windows(2)
-        .filter(|w| w[0].0 == w[1].0)
-        .map(|w| (w[0].1, w[1].1))
-        .collect();
+    let dup_t = duplicate_tets(&mesh.tets);
     if !dup_t.is_empty() {
         rep.problems.push(Problem::DuplicateTets {
             count: dup_t.len(),
@@ -286,9 +290,11 @@ pub fn validate(mesh: &TetMesh) -> Report {
     }
     let boundary = adj.boundary_faces();
     rep.boundary_faces = boundary.len();
-    rep.interior_faces = (mesh.tets.len() * 4
-        - boundary.len()
-        - nonmanifold.iter().map(|f| f.tets.len()).sum::<usize>())
+    // Saturating: with duplicate tets a non-manifold face's tets are also counted
+    // among the boundary faces.
+    rep.interior_faces = (mesh.tets.len() * 4)
+        .saturating_sub(boundary.len())
+        .saturating_sub(nonmanifold.iter().map(|f| f.tets.len()).sum::<usize>())
         / 2;
     // Closed, consistently oriented boundary: each directed edge once, with its reverse.
     let mut directed: Vec<(u32, u32)> = boundary

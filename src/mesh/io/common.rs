@@ -566,6 +566,46 @@ pub(crate) fn require_utf8(data: &[u8]) -> PResult<&str> {
     })
 }
 
+/// A region code as the partition report writes it: character k is the side of
+/// operation k (`1` = inside), `width` characters.
+pub(crate) fn code_bits(code: u64, width: usize) -> String {
+    (0..width)
+        .map(|k| {
+            if k < 64 && code >> k & 1 == 1 {
+                '1'
+            } else {
+                '0'
+            }
+        })
+        .collect()
+}
+
+/// Parses [`code_bits`] (character k = bit k); `None` unless 1..=64 of `0`/`1`.
+pub(crate) fn parse_code_bits(bits: &str) -> Option<u64> {
+    if bits.is_empty() || bits.len() > 64 || !bits.bytes().all(|b| b == b'0' || b == b'1') {
+        return None;
+    }
+    Some(
+        bits.bytes()
+            .enumerate()
+            .fold(0u64, |c, (k, b)| c | u64::from(b == b'1') << k),
+    )
+}
+
+/// Characters a code string needs: `ops` when known (non-zero), else enough for
+/// the largest code (at least 1).
+pub(crate) fn code_width(codes: &[u64], ops: usize) -> usize {
+    if ops > 0 {
+        return ops.min(64);
+    }
+    codes
+        .iter()
+        .map(|c| 64 - c.leading_zeros() as usize)
+        .max()
+        .unwrap_or(1)
+        .max(1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -599,5 +639,18 @@ mod tests {
         assert_eq!(l.u64("n"), Ok(12));
         assert_eq!(l.at(), Location::Line(4));
         assert!(l.u64("n").unwrap_err().msg.contains("negative"));
+    }
+
+    #[test]
+    fn code_bits_put_operation_k_at_character_k() {
+        assert_eq!(code_bits(0b01, 2), "10");
+        assert_eq!(code_bits(0b110, 3), "011");
+        assert_eq!(parse_code_bits("011"), Some(0b110));
+        assert_eq!(parse_code_bits(&code_bits(u64::MAX, 64)), Some(u64::MAX));
+        assert_eq!(parse_code_bits("0x1"), None);
+        assert_eq!(parse_code_bits(""), None);
+        assert_eq!(code_width(&[0b101, 1], 0), 3);
+        assert_eq!(code_width(&[0], 0), 1);
+        assert_eq!(code_width(&[1], 4), 4);
     }
 }

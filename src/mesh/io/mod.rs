@@ -7,7 +7,7 @@
 //!
 //! | format | read | write | materials / codes |
 //! |---|---|---|---|
-//! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | physical tag (else elementary); codes as 4.1 `code=<bits>` groups |
+//! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | one physical group per (material, code), named `material=<id> code=<bits>` (2.2 and 4.1); else the physical tag, else the elementary |
 //! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | region attribute |
 //! | `.mesh` | ASCII Medit | ASCII | tet reference |
 //! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells | 4.2 ASCII or binary | `material`, `code` cell arrays |
@@ -95,6 +95,20 @@ pub enum IoError {
         /// Why.
         msg: String,
     },
+    /// Several tets use the same four vertices: a mesh loaded this way would count
+    /// their volume twice.
+    #[error("{}: {count} tet(s) repeat another tet's four vertices (first: tets {} and {} in file order); \
+             expected each tet once. A Gmsh 2.2 file whose elements carry several physical tags lists every \
+             element once per tag: resave it with one physical group per element, or run `resect mesh validate` \
+             for the full check", path.display(), first.0, first.1)]
+    DuplicateTets {
+        /// File.
+        path: PathBuf,
+        /// How many tets repeat an earlier one.
+        count: usize,
+        /// The first repeated pair (0-based tet indices in file order).
+        first: (u32, u32),
+    },
     /// The parsed arrays do not form a valid mesh.
     #[error("{}: {source}", path.display())]
     Mesh {
@@ -110,6 +124,9 @@ pub enum IoError {
 pub struct CellData<'a> {
     /// Region location code per tet (bit k = side of operation k).
     pub code: Option<&'a [u64]>,
+    /// Operations behind the codes, i.e. the length of their report strings
+    /// (0: as many characters as the largest code needs).
+    pub ops: usize,
 }
 
 /// Tet-mesh extensions this build reads.
@@ -144,9 +161,9 @@ pub enum MshFormat {
     Ascii41,
     /// 4.1 binary little-endian (fastest to load).
     Binary41,
-    /// Legacy 2.2 ASCII (codes are not stored).
+    /// Legacy 2.2 ASCII.
     Ascii22,
-    /// Legacy 2.2 binary (codes are not stored).
+    /// Legacy 2.2 binary.
     Binary22,
 }
 
@@ -285,8 +302,28 @@ pub fn read_tet_mesh_raw(path: &Path) -> Result<RawTetMesh, IoError> {
     parse_tet_mesh(format, &data, path)
 }
 
-/// Assembles a raw mesh, attaching the file name to mesh errors.
+/// Assembles a raw mesh, attaching the file name to mesh errors. Refuses a mesh
+/// with duplicate tets ([`IoError::DuplicateTets`]): every command that loads a
+/// mesh goes through here, and `mesh validate` (which reports them) uses
+/// [`assemble_unchecked`].
 pub fn assemble(
+    raw: RawTetMesh,
+    path: &Path,
+) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {
+    let (mesh, report, codes) = assemble_unchecked(raw, path)?;
+    let dups = crate::mesh::validate::duplicate_tets(&mesh.tets);
+    if let Some(&first) = dups.first() {
+        return Err(IoError::DuplicateTets {
+            path: path.to_path_buf(),
+            count: dups.len(),
+            first,
+        });
+    }
+    Ok((mesh, report, codes))
+}
+
+/// [`assemble`] without the duplicate-tet check.
+pub fn assemble_unchecked(
     raw: RawTetMesh,
     path: &Path,
 ) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {

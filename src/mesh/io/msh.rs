@@ -1,14 +1,19 @@
 //! Gmsh `.msh` 2.2 and 4.1, ASCII and binary.
 //!
-//! Materials come from the physical tag of a tet's entity (4.1) or element (2.2),
-//! falling back to the elementary tag. Region codes round-trip through 4.1
-//! physical groups named `code=<bits>` (most significant bit first). Elements of
+//! resect writes one physical group per (material, code) combination, named
+//! `material=<id> code=<bits>` (the bits as the partition report prints them:
+//! character k = operation k), so every entity and element has exactly one
+//! physical tag and a Gmsh 2.2 resave does not repeat elements. On read, a group
+//! name in that form gives the material and code; otherwise the physical tag of a
+//! tet's entity (4.1) or element (2.2) is the material, falling back to the
+//! elementary tag. Elements of
 //! lower dimension are skipped and counted; other volume elements are an error.
 //! Elements are returned in element-tag order, so a written mesh reads back in
 //! its own tet order.
 
 use super::common::{
-    finite, guard_count, perr, show, Cursor, Endian, Lexer, PErr, PResult, Progress,
+    code_bits, code_width, finite, guard_count, parse_code_bits, perr, show, Cursor, Endian, Lexer,
+    PErr, PResult, Progress,
 };
 use super::{CellData, Location, MshFormat, RawTetMesh};
 use crate::mesh::TetMesh;
@@ -234,7 +239,8 @@ impl Elems {
 struct State {
     version: u8, // 2 or 4
     binary: bool,
-    names: HashMap<(i64, i64), String>,
+    /// Volume physical tag → what its name says.
+    groups: HashMap<i64, GroupName>,
     /// Volume entity tag → physical tags.
     volumes: HashMap<i64, Vec<i64>>,
     node_tags: Vec<u64>,
@@ -248,13 +254,48 @@ struct State {
     saw_elements: bool,
 }
 
-/// Parses a `code=<bits>` physical-group name.
-fn parse_code_name(name: &str) -> Option<u64> {
-    let bits = name.strip_prefix("code=")?;
-    if bits.is_empty() || bits.len() > 64 {
-        return None;
+/// What a physical group's name says about its tets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct GroupName {
+    material: Option<u32>,
+    code: Option<u64>,
+}
+
+/// Parses the names resect writes: `material=<id>` and `code=<bits>` tokens
+/// (character k of the bits = operation k, as in the partition report). A name
+/// that is only `code=<bits>` comes from resect before 0.2, which wrote codes in
+/// groups of their own with the most significant bit first; `material <id>` is
+/// that version's material name.
+fn parse_group_name(name: &str) -> GroupName {
+    let mut g = GroupName::default();
+    let tokens: Vec<&str> = name.split_whitespace().collect();
+    if let [only] = tokens[..] {
+        if let Some(bits) = only.strip_prefix("code=") {
+            let reversed: String = bits.chars().rev().collect();
+            g.code = parse_code_bits(&reversed);
+            return g;
+        }
     }
-    u64::from_str_radix(bits, 2).ok()
+    if let ["material", id] = tokens[..] {
+        g.material = id.parse().ok();
+        return g;
+    }
+    for t in tokens {
+        if let Some(v) = t.strip_prefix("material=") {
+            g.material = v.parse().ok();
+        } else if let Some(v) = t.strip_prefix("code=") {
+            g.code = parse_code_bits(v);
+        }
+    }
+    g
+}
+
+/// The name of the physical group of the tets of `material` (and `code`).
+fn group_name(material: u32, code: Option<u64>, width: usize) -> String {
+    match code {
+        Some(c) => format!("material={material} code={}", code_bits(c, width)),
+        None => format!("material={material}"),
+    }
 }
 
 /// Reads a `.msh` file from memory.
@@ -499,7 +540,9 @@ fn physical_names(l: &mut Lexer<'_>, st: &mut State) -> PResult<()> {
                     show(s.as_bytes())
                 ),
             })?;
-        st.names.insert((dim, tag), name.to_string());
+        if dim == 3 {
+            st.groups.insert(tag, parse_group_name(name));
+        }
     }
     l.keyword("$EndPhysicalNames")
 }
@@ -625,21 +668,31 @@ fn nodes41<S: Src>(s: &mut S, st: &mut State, progress: &Progress) -> PResult<()
 }
 
 fn entity_material(st: &State, tag: i64, at: Location) -> PResult<(u32, Option<u64>)> {
-    let mut material = None;
+    let phys = st.volumes.get(&tag).map(Vec::as_slice).unwrap_or(&[]);
+    resolve_material(st, phys, tag, at)
+}
+
+/// Material and code of tets with physical tags `phys`: a named group says both;
+/// else the first unnamed non-zero physical tag is the material, else `fallback`
+/// (the elementary tag).
+fn resolve_material(
+    st: &State,
+    phys: &[i64],
+    fallback: i64,
+    at: Location,
+) -> PResult<(u32, Option<u64>)> {
+    let mut named = None;
+    let mut tagged = None;
     let mut code = None;
-    if let Some(phys) = st.volumes.get(&tag) {
-        for &p in phys {
-            match st.names.get(&(3, p)).and_then(|n| parse_code_name(n)) {
-                Some(c) if code.is_none() => code = Some(c),
-                _ => {
-                    if material.is_none() {
-                        material = Some(p);
-                    }
-                }
-            }
+    for &p in phys {
+        let g = st.groups.get(&p).copied().unwrap_or_default();
+        named = named.or(g.material);
+        code = code.or(g.code);
+        if g == GroupName::default() && p != 0 {
+            tagged = tagged.or(Some(p));
         }
     }
-    let m = material.unwrap_or(tag);
+    let m = named.map(i64::from).or(tagged).unwrap_or(fallback);
     let m = u32::try_from(m).or_else(|_| {
         perr(
             at,
@@ -875,8 +928,9 @@ fn elements22(l: &mut Lexer<'_>, data: &[u8], st: &mut State, progress: &Progres
                     }
                     *v = lookup(st, nt as u64, nat, tag as u64)?;
                 }
-                let mat = material22(&tags[..(ntags as usize).min(2)], eat)?;
-                st.elems.push(tag.max(0) as u64, t, mat, None);
+                let (mat, code) = material22(st, &tags[..(ntags as usize).min(2)], eat)?;
+                st.has_code |= code.is_some();
+                st.elems.push(tag.max(0) as u64, t, mat, code);
             }
         }
         l.set_pos(c.pos);
@@ -904,8 +958,9 @@ fn elements22(l: &mut Lexer<'_>, data: &[u8], st: &mut State, progress: &Progres
                 let nt = l.u64("a node tag of a tetrahedron")?;
                 *v = lookup(st, nt, l.at(), tag)?;
             }
-            let mat = material22(&tags[..tags.len().min(2)], tyat)?;
-            st.elems.push(tag, t, mat, None);
+            let (mat, code) = material22(st, &tags[..tags.len().min(2)], tyat)?;
+            st.has_code |= code.is_some();
+            st.elems.push(tag, t, mat, code);
             if i % 65536 == 0 {
                 progress.set(l.pos());
             }
@@ -914,35 +969,69 @@ fn elements22(l: &mut Lexer<'_>, data: &[u8], st: &mut State, progress: &Progres
     Ok(())
 }
 
-fn material22(tags: &[i64], at: Location) -> PResult<u32> {
-    let m = match tags {
-        [] => 0,
-        [p] => *p,
-        [p, e, ..] => {
-            if *p != 0 {
-                *p
-            } else {
-                *e
-            }
-        }
-    };
-    u32::try_from(m).or_else(|_| perr(at, format!("found material tag {m}, expected a tag ≥ 0")))
+/// Material and code of a 2.2 element from its (physical, elementary) tags.
+fn material22(st: &State, tags: &[i64], at: Location) -> PResult<(u32, Option<u64>)> {
+    match tags {
+        [] => Ok((0, None)),
+        [p] => resolve_material(st, tags, *p, at),
+        [p, e, ..] => resolve_material(st, std::slice::from_ref(p), *e, at),
+    }
 }
 
-/// Groups of tets sharing (material, code), in first-appearance order.
-fn groups(mesh: &TetMesh, cells: CellData<'_>) -> (Vec<(u32, Option<u64>)>, Vec<u32>) {
-    let mut ids: HashMap<(u32, Option<u64>), u32> = HashMap::new();
-    let mut list = Vec::new();
-    let mut of = Vec::with_capacity(mesh.tets.len());
-    for t in 0..mesh.tets.len() {
-        let key = (mesh.materials[t], cells.code.map(|c| c[t]));
-        let g = *ids.entry(key).or_insert_with(|| {
-            list.push(key);
-            list.len() as u32 - 1
-        });
-        of.push(g);
+/// One physical group per (material, code) combination, so every entity has a
+/// single physical tag (Gmsh 2.2 writes an element once per tag).
+struct Groups {
+    /// (material, code) per group, sorted.
+    keys: Vec<(u32, Option<u64>)>,
+    /// Group of each tet.
+    of: Vec<u32>,
+    /// Physical tag per group: the material itself when there are no codes and
+    /// it is not 0 (Gmsh drops tag 0), else 1, 2, ….
+    tags: Vec<i32>,
+    /// Physical name per group ([`group_name`]).
+    names: Vec<String>,
+}
+
+fn groups(mesh: &TetMesh, cells: CellData<'_>) -> Groups {
+    let key = |t: usize| (mesh.materials[t], cells.code.map(|c| c[t]));
+    let mut keys: Vec<_> = (0..mesh.tets.len()).map(key).collect();
+    keys.sort_unstable();
+    keys.dedup();
+    let of = (0..mesh.tets.len())
+        .map(|t| {
+            keys.binary_search(&key(t))
+                .expect("every tet's key is in the sorted key list") as u32
+        })
+        .collect();
+    let max = keys.iter().map(|k| k.0).max().unwrap_or(0);
+    let by_material = cells.code.is_none() && max < i32::MAX as u32;
+    let tags = keys
+        .iter()
+        .enumerate()
+        .map(|(g, &(m, _))| match (by_material, m) {
+            (true, 0) => max as i32 + 1,
+            (true, m) => m as i32,
+            (false, _) => g as i32 + 1,
+        })
+        .collect();
+    let codes: Vec<u64> = keys.iter().filter_map(|k| k.1).collect();
+    let width = code_width(&codes, cells.ops);
+    let names = keys.iter().map(|&(m, c)| group_name(m, c, width)).collect();
+    Groups {
+        keys,
+        of,
+        tags,
+        names,
     }
-    (list, of)
+}
+
+fn physical_names_text(g: &Groups) -> String {
+    let mut s = format!("$PhysicalNames\n{}\n", g.keys.len());
+    for (tag, name) in g.tags.iter().zip(&g.names) {
+        let _ = writeln!(s, "3 {tag} \"{name}\"");
+    }
+    s.push_str("$EndPhysicalNames\n");
+    s
 }
 
 /// Encodes a mesh (the caller checked array lengths).
@@ -964,12 +1053,8 @@ pub(crate) fn write(
     match format {
         MshFormat::Ascii41 => Ok(write41(mesh, cells, false)),
         MshFormat::Binary41 => Ok(write41(mesh, cells, true)),
-        MshFormat::Ascii22 | MshFormat::Binary22 => {
-            if cells.code.is_some() {
-                tracing::warn!("Gmsh 2.2 files do not store region codes; they are not written");
-            }
-            Ok(write22(mesh, format == MshFormat::Binary22))
-        }
+        MshFormat::Ascii22 => Ok(write22(mesh, cells, false)),
+        MshFormat::Binary22 => Ok(write22(mesh, cells, true)),
     }
 }
 
@@ -1033,7 +1118,6 @@ fn start_file(version: &str, binary: bool, capacity: usize) -> Out {
 }
 
 fn write41(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
-    let (groups, of) = groups(mesh, cells);
     let n = mesh.positions.len();
     let m = mesh.tets.len();
     let cap = if binary {
@@ -1043,48 +1127,23 @@ fn write41(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
     };
     let mut o = start_file("4.1", binary, cap);
     o.text("$EndMeshFormat\n");
-    // Physical groups: materials keep their id; codes get tags above them.
-    let mut mats: Vec<u32> = groups.iter().map(|g| g.0).collect();
-    mats.sort_unstable();
-    mats.dedup();
-    let mut codes: Vec<u64> = groups.iter().filter_map(|g| g.1).collect();
-    codes.sort_unstable();
-    codes.dedup();
-    let base = mats.last().map(|&x| x as i64 + 1).unwrap_or(1).max(1);
-    let width = codes
-        .iter()
-        .map(|c| 64 - c.leading_zeros() as usize)
-        .max()
-        .unwrap_or(1)
-        .max(1);
-    let code_tag = |c: u64| base + codes.binary_search(&c).unwrap_or(0) as i64;
-    let mut s = String::new();
-    let _ = writeln!(s, "$PhysicalNames\n{}", mats.len() + codes.len());
-    for &mt in &mats {
-        let _ = writeln!(s, "3 {mt} \"material {mt}\"");
-    }
-    for &c in &codes {
-        let _ = writeln!(s, "3 {} \"code={c:0width$b}\"", code_tag(c));
-    }
-    s.push_str("$EndPhysicalNames\n$Entities\n");
-    o.text(&s);
+    let groups = groups(mesh, cells);
+    o.text(&physical_names_text(&groups));
+    o.text("$Entities\n");
     let bb = mesh.bounds();
     for c in [0u64, 0, 0] {
         o.size(c, ' ');
     }
-    o.size(groups.len() as u64, '\n');
-    for (g, &(mat, code)) in groups.iter().enumerate() {
+    o.size(groups.keys.len() as u64, '\n');
+    for (g, &tag) in groups.tags.iter().enumerate() {
         o.int(g as i32 + 1, ' ');
         for v in [
             bb.min[0], bb.min[1], bb.min[2], bb.max[0], bb.max[1], bb.max[2],
         ] {
             o.dbl(v, ' ');
         }
-        o.size(1 + code.is_some() as u64, ' ');
-        o.int(mat as i32, ' ');
-        if let Some(c) = code {
-            o.int(code_tag(c) as i32, ' ');
-        }
+        o.size(1, ' ');
+        o.int(tag, ' ');
         o.size(0, '\n');
     }
     o.end_binary();
@@ -1107,11 +1166,11 @@ fn write41(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
     }
     o.end_binary();
     o.text("$EndNodes\n$Elements\n");
-    let mut members: Vec<Vec<u32>> = vec![Vec::new(); groups.len()];
-    for (t, &g) in of.iter().enumerate() {
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); groups.keys.len()];
+    for (t, &g) in groups.of.iter().enumerate() {
         members[g as usize].push(t as u32);
     }
-    o.size(groups.len() as u64, ' ');
+    o.size(groups.keys.len() as u64, ' ');
     o.size(m as u64, ' ');
     o.size(1, ' ');
     o.size(m as u64, '\n');
@@ -1134,7 +1193,8 @@ fn write41(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
     o.buf
 }
 
-fn write22(mesh: &TetMesh, binary: bool) -> Vec<u8> {
+fn write22(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
+    let groups = groups(mesh, cells);
     let n = mesh.positions.len();
     let m = mesh.tets.len();
     let cap = if binary {
@@ -1143,7 +1203,9 @@ fn write22(mesh: &TetMesh, binary: bool) -> Vec<u8> {
         64 * n + 48 * m + 256
     };
     let mut o = start_file("2.2", binary, cap);
-    o.text(&format!("$EndMeshFormat\n$Nodes\n{n}\n"));
+    o.text("$EndMeshFormat\n");
+    o.text(&physical_names_text(&groups));
+    o.text(&format!("$Nodes\n{n}\n"));
     for (i, p) in mesh.positions.iter().enumerate() {
         o.int(i as i32 + 1, ' ');
         o.dbl(p[0], ' ');
@@ -1158,13 +1220,13 @@ fn write22(mesh: &TetMesh, binary: bool) -> Vec<u8> {
         o.int(2, ' ');
     }
     for (t, v) in mesh.tets.iter().enumerate() {
-        let mat = mesh.materials[t] as i32;
+        let g = groups.of[t] as usize;
         o.int(t as i32 + 1, ' ');
         if !binary {
             o.text("4 2 ");
         }
-        o.int(mat, ' ');
-        o.int(mat, ' ');
+        o.int(groups.tags[g], ' ');
+        o.int(g as i32 + 1, ' ');
         o.int(v[0] as i32 + 1, ' ');
         o.int(v[1] as i32 + 1, ' ');
         o.int(v[2] as i32 + 1, ' ');
