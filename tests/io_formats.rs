@@ -219,8 +219,24 @@ fn duplicate_tets_are_refused_on_load() {
 }
 
 #[test]
-fn medit_round_trip() {
-    tet_round_trip(TetFormat::Medit, TetWriteOptions::default(), false, "medit");
+fn medit_round_trip_with_codes() {
+    tet_round_trip(TetFormat::Medit, TetWriteOptions::default(), true, "medit");
+}
+
+#[test]
+fn medit_without_codes_keeps_materials_as_references() {
+    let (mesh, _) = test_mesh();
+    let bytes = tet_mesh_to_bytes(
+        TetFormat::Medit,
+        &mesh,
+        CellData::default(),
+        &TetWriteOptions::default(),
+    )
+    .unwrap();
+    assert!(!String::from_utf8_lossy(&bytes).contains("resect-group"));
+    let raw = tet_mesh_from_bytes(TetFormat::Medit, &bytes).unwrap();
+    assert_eq!(raw.materials, mesh.materials);
+    assert!(raw.codes.is_none());
 }
 
 #[test]
@@ -262,12 +278,23 @@ fn vtu_binary_round_trip_with_codes() {
 }
 
 #[test]
-fn tetgen_round_trip() {
-    let (mesh, _) = test_mesh();
-    let (node, ele) = tetgen::to_bytes(&mesh);
+fn tetgen_round_trip_with_codes() {
+    let (mesh, codes) = test_mesh();
+    let cells = CellData {
+        code: Some(&codes),
+        ops: 0,
+    };
+    let (node, ele) = tetgen::to_bytes(&mesh, cells);
     let raw = tetgen::from_bytes(&node, &ele).unwrap();
-    let (back, _, _) = assemble(raw, Path::new("tetgen")).unwrap();
+    let (back, _, c) = assemble(raw, Path::new("tetgen")).unwrap();
     same_mesh(&mesh, &back, "tetgen");
+    assert_eq!(c.as_deref(), Some(&codes[..]), "tetgen codes");
+    // Without codes: one attribute, no code comment, none read back.
+    let (node, ele) = tetgen::to_bytes(&mesh, CellData::default());
+    assert!(ele.starts_with(format!("{} 4 1\n", mesh.tets.len()).as_bytes()));
+    let raw = tetgen::from_bytes(&node, &ele).unwrap();
+    assert!(raw.codes.is_none());
+    assert_eq!(raw.materials, mesh.materials);
 }
 
 #[test]
@@ -287,9 +314,7 @@ fn file_round_trip_by_extension() {
         .unwrap();
         let (back, _, c) = read_tet_mesh_with_cells(&p).unwrap_or_else(|e| panic!("{e}"));
         same_mesh(&mesh, &back, name);
-        if matches!(name, "m.msh" | "m.vtk" | "m.vtu") {
-            assert_eq!(c.as_deref(), Some(&codes[..]), "{name}");
-        }
+        assert_eq!(c.as_deref(), Some(&codes[..]), "{name}");
     }
     // The .ele path reads the same pair.
     let (back, _) = read_tet_mesh(&d.join("m.ele")).unwrap();

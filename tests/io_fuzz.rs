@@ -114,7 +114,7 @@ fn make_seeds() -> Vec<Seed> {
         triangles: vec![[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]],
     };
     let sw = |f: SurfaceFormat| surface_to_bytes(f, &s).unwrap();
-    let (node, ele) = tetgen::to_bytes(&m);
+    let (node, ele) = tetgen::to_bytes(&m, cells);
     vec![
         (
             Kind::Tet(TetFormat::Msh),

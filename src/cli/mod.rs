@@ -118,7 +118,7 @@ struct PartitionArgs {
     /// axis from A to B).
     #[arg(long = "op", required = true)]
     ops: Vec<String>,
-    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh).
+    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Write the JSON report here.
@@ -277,18 +277,31 @@ pub fn parse_size(option: &str, s: &str) -> Result<(u32, u32)> {
 }
 
 /// Loads a mesh file, logging what was repaired, and reorders large meshes.
+/// Region codes in the file are not carried into a new partition: it says so.
 pub fn load_mesh(path: &Path) -> Result<TetMesh> {
+    let (mut m, codes) = load_mesh_cells(path)?;
+    if codes.is_some() {
+        tracing::warn!(
+            "{}: the file's region codes are ignored; the operations given here start from the whole mesh",
+            path.display()
+        );
+    }
+    if m.tets.len() >= mesh::order::AUTO_REORDER_TETS {
+        mesh::order::reorder(&mut m);
+    }
+    Ok(m)
+}
+
+/// Loads a mesh file in file order with its region codes, if it has them.
+pub fn load_mesh_cells(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>)> {
     let t = Instant::now();
-    let (mut m, rep) = io::read_tet_mesh(path)?;
+    let (m, rep, codes) = io::read_tet_mesh_with_cells(path)?;
     if rep.flipped > 0 {
         tracing::info!(
             "{}: flipped {} negatively oriented tets",
             path.display(),
             rep.flipped
         );
-    }
-    if m.tets.len() >= mesh::order::AUTO_REORDER_TETS {
-        mesh::order::reorder(&mut m);
     }
     tracing::info!(
         "{}: {} vertices, {} tets in {:.0} ms",
@@ -297,7 +310,7 @@ pub fn load_mesh(path: &Path) -> Result<TetMesh> {
         m.tets.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    Ok(m)
+    Ok((m, codes))
 }
 
 /// The built-in phantom's mesh.
@@ -322,8 +335,11 @@ pub fn phantom_mesh(tets: usize) -> Result<TetMesh> {
 fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
     match m {
         MeshCmd::Info { file, json } => {
-            let mesh = load_mesh(&file)?;
-            let info = mesh_info(&mesh);
+            let (mesh, codes) = load_mesh_cells(&file)?;
+            let mut info = mesh_info(&mesh);
+            if let Some(c) = &codes {
+                info["regions"] = region_info(&mesh, c);
+            }
             if json {
                 say!("{}", serde_json::to_string_pretty(&info)?);
             } else {
@@ -383,12 +399,46 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         MeshCmd::Convert { input, output } => {
-            let (mesh, _) = io::read_tet_mesh(&input)?;
-            io::write_tet_mesh(&output, &mesh, io::CellData::default())?;
-            say!("wrote {}", output.display());
+            let (mesh, codes) = load_mesh_cells(&input)?;
+            let cells = io::CellData {
+                code: codes.as_deref(),
+                ops: 0,
+            };
+            io::write_tet_mesh(&output, &mesh, cells)?;
+            match &codes {
+                Some(_) => say!("wrote {} (with region codes)", output.display()),
+                None => say!("wrote {}", output.display()),
+            }
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Tets and volume per region code (strings as the report spells them, as long
+/// as the largest code needs).
+fn region_info(mesh: &TetMesh, codes: &[u64]) -> serde_json::Value {
+    let ops = codes
+        .iter()
+        .map(|c| 64 - c.leading_zeros() as usize)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let mut by_code: std::collections::BTreeMap<u64, (usize, f64)> = Default::default();
+    for (t, &c) in codes.iter().enumerate() {
+        let e = by_code.entry(c).or_default();
+        e.0 += 1;
+        e.1 += mesh.tet_volume(t);
+    }
+    by_code
+        .into_iter()
+        .map(|(c, (tets, volume))| {
+            serde_json::json!({
+                "code": partition::region::code_string(c, ops),
+                "tets": tets,
+                "volume": volume,
+            })
+        })
+        .collect()
 }
 
 /// Figures printed by `resect mesh info`.
@@ -427,6 +477,17 @@ fn print_info(file: &Path, v: &serde_json::Value) {
         v["boundary_area"].as_f64().unwrap_or(0.0)
     );
     say!("  materials (id, tets) {}", v["materials"]);
+    if let Some(regions) = v["regions"].as_array() {
+        say!("  regions (code from the file: tets, volume)");
+        for r in regions {
+            say!(
+                "    region {}: {} tets, {:.3} mL",
+                r["code"].as_str().unwrap_or(""),
+                r["tets"],
+                r["volume"].as_f64().unwrap_or(0.0) / 1000.0
+            );
+        }
+    }
     let q = &v["quality"];
     say!(
         "  dihedral angles     {:.3}° … {:.3}°",

@@ -1,10 +1,17 @@
 //! Medit / INRIA `.mesh` (ASCII): `Vertices`, `Tetrahedra` with reference →
 //! material. Lower-dimensional sections are skipped and counted; other volume
 //! elements are an error. Indices are 1-based.
+//!
+//! A partitioned mesh is written with one reference per (material, code) group
+//! and comment lines `# resect-group <ref> material=<id> code=<bits>` that say
+//! what each reference stands for; the reader honours them, so codes round-trip
+//! while other tools see one reference per region.
 
 use super::common::{guard_count, perr, show, Lexer, PResult};
-use super::RawTetMesh;
+use super::groups::{groups, parse_group_name, GroupName};
+use super::{CellData, RawTetMesh};
 use crate::mesh::TetMesh;
+use std::collections::HashMap;
 use std::fmt::Write as _;
 
 /// Skippable sections: (keyword, numbers per entry, counts as ignored elements).
@@ -32,7 +39,45 @@ const VOLUME: &[&str] = &[
     "HexahedraQ2",
 ];
 
+const GROUP_COMMENT: &[u8] = b"# resect-group ";
+
+/// The `# resect-group` comments: reference → what the group's name says.
+fn group_comments(data: &[u8]) -> HashMap<i64, GroupName> {
+    data.split(|&b| b == b'\n')
+        .filter_map(|line| line.strip_prefix(GROUP_COMMENT))
+        .filter_map(|rest| {
+            let rest = std::str::from_utf8(rest).ok()?.trim();
+            let (r, name) = rest.split_once(' ')?;
+            Some((r.parse().ok()?, parse_group_name(name)))
+        })
+        .collect()
+}
+
+/// Replaces group references by the materials and codes their comments name.
+fn apply_groups(raw: &mut RawTetMesh, refs: &[u32], groups: &HashMap<i64, GroupName>) {
+    let has_code = groups.values().any(|g| g.code.is_some());
+    let mut codes = Vec::with_capacity(if has_code { refs.len() } else { 0 });
+    for (t, &r) in refs.iter().enumerate() {
+        let g = groups.get(&i64::from(r)).copied().unwrap_or_default();
+        raw.materials[t] = g.material.unwrap_or(r);
+        if has_code {
+            codes.push(g.code.unwrap_or(0));
+        }
+    }
+    raw.codes = has_code.then_some(codes);
+}
+
 pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
+    let mut raw = read_plain(data)?;
+    let groups = group_comments(data);
+    if !groups.is_empty() {
+        let refs = raw.materials.clone();
+        apply_groups(&mut raw, &refs, &groups);
+    }
+    Ok(raw)
+}
+
+fn read_plain(data: &[u8]) -> PResult<RawTetMesh> {
     let mut l = Lexer::new(data, Some(b'#'));
     if l.peek().is_none() {
         return perr(l.at(), "empty file; expected \"MeshVersionFormatted\"");
@@ -153,19 +198,30 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     Ok(raw)
 }
 
-pub(crate) fn write(mesh: &TetMesh) -> Vec<u8> {
+pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>) -> Vec<u8> {
     let mut s = String::with_capacity(mesh.positions.len() * 64 + mesh.tets.len() * 36 + 128);
-    let _ = write!(
-        s,
-        "MeshVersionFormatted 2\nDimension 3\nVertices\n{}\n",
-        mesh.positions.len()
-    );
+    let _ = writeln!(s, "MeshVersionFormatted 2\nDimension 3");
+    // Without codes the reference is the material itself.
+    let grouped = cells.code.is_some().then(|| groups(mesh, cells));
+    if let Some(g) = &grouped {
+        s.push_str(
+            "# Tetrahedra references are regions: material and code (character k = operation k)\n",
+        );
+        for (tag, name) in g.tags.iter().zip(&g.names) {
+            let _ = writeln!(s, "# resect-group {tag} {name}");
+        }
+    }
+    let _ = write!(s, "Vertices\n{}\n", mesh.positions.len());
     for p in &mesh.positions {
         let _ = writeln!(s, "{} {} {} 0", p[0], p[1], p[2]);
     }
     let _ = write!(s, "Tetrahedra\n{}\n", mesh.tets.len());
-    for (t, m) in mesh.tets.iter().zip(&mesh.materials) {
-        let _ = writeln!(s, "{} {} {} {} {m}", t[0] + 1, t[1] + 1, t[2] + 1, t[3] + 1);
+    for (i, (t, m)) in mesh.tets.iter().zip(&mesh.materials).enumerate() {
+        let r = match &grouped {
+            Some(g) => g.tags[g.of[i] as usize] as i64,
+            None => i64::from(*m),
+        };
+        let _ = writeln!(s, "{} {} {} {} {r}", t[0] + 1, t[1] + 1, t[2] + 1, t[3] + 1);
     }
     s.push_str("End\n");
     s.into_bytes()

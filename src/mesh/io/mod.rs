@@ -8,8 +8,8 @@
 //! | format | read | write | materials / codes |
 //! |---|---|---|---|
 //! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | one physical group per (material, code), named `material=<id> code=<bits>` (2.2 and 4.1); else the physical tag, else the elementary |
-//! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | region attribute |
-//! | `.mesh` | ASCII Medit | ASCII | tet reference |
+//! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | first attribute; codes as a second one (marked by a comment) |
+//! | `.mesh` | ASCII Medit | ASCII | tet reference; with codes one reference per (material, code), explained in `# resect-group` comments |
 //! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells | 4.2 ASCII or binary | `material`, `code` cell arrays |
 //! | `.vtu` | inline `ascii` and base64 `binary` | both | `material` Int32, `code` Int64 |
 //! | `.stl` | ASCII and binary (by size) | binary (default) and ASCII | — |
@@ -24,6 +24,7 @@
 
 pub(crate) mod common;
 pub mod gltf;
+mod groups;
 pub mod medit;
 pub mod msh;
 pub mod obj;
@@ -418,7 +419,7 @@ pub fn tet_mesh_to_bytes(
     check_cells(path, mesh, cells)?;
     match format {
         TetFormat::Msh => msh::write(mesh, cells, options.msh),
-        TetFormat::Medit => Ok(medit::write(mesh)),
+        TetFormat::Medit => Ok(medit::write(mesh, cells)),
         TetFormat::Vtk => Ok(vtk::write(mesh, cells, options.vtk_binary)),
         TetFormat::Vtu => Ok(vtu::write(mesh, cells, options.vtu_binary)),
         TetFormat::TetGen => Err("TetGen meshes are two files; use tetgen::to_bytes".into()),
@@ -437,7 +438,7 @@ pub fn write_tet_mesh_with(
     let format = tet_format_of(path)?;
     check_cells(path, mesh, cells)?;
     if format == TetFormat::TetGen {
-        let (node, ele) = tetgen::to_bytes(mesh);
+        let (node, ele) = tetgen::to_bytes(mesh, cells);
         write_bytes(&path.with_extension("node"), &node)?;
         return write_bytes(&path.with_extension("ele"), &ele);
     }

@@ -12,9 +12,9 @@
 //! its own tet order.
 
 use super::common::{
-    code_bits, code_width, finite, guard_count, parse_code_bits, perr, show, Cursor, Endian, Lexer,
-    PErr, PResult, Progress,
+    finite, guard_count, perr, show, Cursor, Endian, Lexer, PErr, PResult, Progress,
 };
+use super::groups::{groups, parse_group_name, GroupName, Groups};
 use super::{CellData, Location, MshFormat, RawTetMesh};
 use crate::mesh::TetMesh;
 use std::collections::HashMap;
@@ -252,50 +252,6 @@ struct State {
     has_code: bool,
     ignored: usize,
     saw_elements: bool,
-}
-
-/// What a physical group's name says about its tets.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-struct GroupName {
-    material: Option<u32>,
-    code: Option<u64>,
-}
-
-/// Parses the names resect writes: `material=<id>` and `code=<bits>` tokens
-/// (character k of the bits = operation k, as in the partition report). A name
-/// that is only `code=<bits>` comes from resect before 0.2, which wrote codes in
-/// groups of their own with the most significant bit first; `material <id>` is
-/// that version's material name.
-fn parse_group_name(name: &str) -> GroupName {
-    let mut g = GroupName::default();
-    let tokens: Vec<&str> = name.split_whitespace().collect();
-    if let [only] = tokens[..] {
-        if let Some(bits) = only.strip_prefix("code=") {
-            let reversed: String = bits.chars().rev().collect();
-            g.code = parse_code_bits(&reversed);
-            return g;
-        }
-    }
-    if let ["material", id] = tokens[..] {
-        g.material = id.parse().ok();
-        return g;
-    }
-    for t in tokens {
-        if let Some(v) = t.strip_prefix("material=") {
-            g.material = v.parse().ok();
-        } else if let Some(v) = t.strip_prefix("code=") {
-            g.code = parse_code_bits(v);
-        }
-    }
-    g
-}
-
-/// The name of the physical group of the tets of `material` (and `code`).
-fn group_name(material: u32, code: Option<u64>, width: usize) -> String {
-    match code {
-        Some(c) => format!("material={material} code={}", code_bits(c, width)),
-        None => format!("material={material}"),
-    }
 }
 
 /// Reads a `.msh` file from memory.
@@ -975,53 +931,6 @@ fn material22(st: &State, tags: &[i64], at: Location) -> PResult<(u32, Option<u6
         [] => Ok((0, None)),
         [p] => resolve_material(st, tags, *p, at),
         [p, e, ..] => resolve_material(st, std::slice::from_ref(p), *e, at),
-    }
-}
-
-/// One physical group per (material, code) combination, so every entity has a
-/// single physical tag (Gmsh 2.2 writes an element once per tag).
-struct Groups {
-    /// (material, code) per group, sorted.
-    keys: Vec<(u32, Option<u64>)>,
-    /// Group of each tet.
-    of: Vec<u32>,
-    /// Physical tag per group: the material itself when there are no codes and
-    /// it is not 0 (Gmsh drops tag 0), else 1, 2, ….
-    tags: Vec<i32>,
-    /// Physical name per group ([`group_name`]).
-    names: Vec<String>,
-}
-
-fn groups(mesh: &TetMesh, cells: CellData<'_>) -> Groups {
-    let key = |t: usize| (mesh.materials[t], cells.code.map(|c| c[t]));
-    let mut keys: Vec<_> = (0..mesh.tets.len()).map(key).collect();
-    keys.sort_unstable();
-    keys.dedup();
-    let of = (0..mesh.tets.len())
-        .map(|t| {
-            keys.binary_search(&key(t))
-                .expect("every tet's key is in the sorted key list") as u32
-        })
-        .collect();
-    let max = keys.iter().map(|k| k.0).max().unwrap_or(0);
-    let by_material = cells.code.is_none() && max < i32::MAX as u32;
-    let tags = keys
-        .iter()
-        .enumerate()
-        .map(|(g, &(m, _))| match (by_material, m) {
-            (true, 0) => max as i32 + 1,
-            (true, m) => m as i32,
-            (false, _) => g as i32 + 1,
-        })
-        .collect();
-    let codes: Vec<u64> = keys.iter().filter_map(|k| k.1).collect();
-    let width = code_width(&codes, cells.ops);
-    let names = keys.iter().map(|&(m, c)| group_name(m, c, width)).collect();
-    Groups {
-        keys,
-        of,
-        tags,
-        names,
     }
 }
 

@@ -3,10 +3,12 @@
 //! Numbering starts at the first point number of the `.node` file (0 or 1) and
 //! must be consecutive, as TetGen requires. The first `.ele` attribute is the
 //! region → material (0 when the file has none); second-order tets keep their four
-//! corners.
+//! corners. resect writes the region code as a second attribute and says so in a
+//! first-line comment (`# resect attributes: material code`); only then is the
+//! second attribute read back as the code (an integer, exact to 64 bits).
 
 use super::common::{guard_count, perr, Lexer, PResult};
-use super::{attach, IoError, RawTetMesh};
+use super::{attach, CellData, IoError, RawTetMesh};
 use crate::geom::P3;
 use crate::mesh::TetMesh;
 use std::fmt::Write as _;
@@ -82,12 +84,15 @@ pub(crate) fn read_node(data: &[u8]) -> PResult<(Vec<P3>, u64)> {
     Ok((pos, base))
 }
 
+/// The comment that marks resect's second `.ele` attribute as the region code.
+const CODE_ATTRIBUTE: &[u8] = b"# resect attributes: material code";
+
+/// Tets, materials and (when the file says it has them) codes of a `.ele`.
+type Ele = (Vec<[u64; 4]>, Vec<u32>, Option<Vec<u64>>);
+
 /// Parsed `.ele`, given the point count and first point number.
-pub(crate) fn read_ele(
-    data: &[u8],
-    npoints: usize,
-    base: u64,
-) -> PResult<(Vec<[u64; 4]>, Vec<u32>)> {
+pub(crate) fn read_ele(data: &[u8], npoints: usize, base: u64) -> PResult<Ele> {
+    let with_code = data.starts_with(CODE_ATTRIBUTE);
     let mut l = Lexer::new(data, Some(b'#'));
     if l.peek().is_none() {
         return perr(
@@ -119,8 +124,15 @@ pub(crate) fn read_ele(
             "the .ele file holds no tetrahedra; expected at least one",
         );
     }
+    if with_code && nattr < 2 {
+        return perr(
+            mat,
+            format!("the file says its second attribute is the region code but has {nattr} attribute(s); expected 2"),
+        );
+    }
     let mut tets = Vec::with_capacity(m);
     let mut mats = Vec::with_capacity(m);
+    let mut codes = Vec::with_capacity(if with_code { m } else { 0 });
     for _ in 0..m {
         let id = l.u64("a tetrahedron number")?;
         let mut t = [0u64; 4];
@@ -143,6 +155,10 @@ pub(crate) fn read_ele(
         }
         let mut material = 0u32;
         for a in 0..nattr {
+            if a == 1 && with_code {
+                codes.push(l.u64("a region code (whole number ≥ 0)")?);
+                continue;
+            }
             let v = l.f64("a region attribute")?;
             if a == 0 {
                 if v < 0.0 || v > u32::MAX as f64 || v.fract() != 0.0 {
@@ -166,7 +182,7 @@ pub(crate) fn read_ele(
             ),
         );
     }
-    Ok((tets, mats))
+    Ok((tets, mats, with_code.then_some(codes)))
 }
 
 /// Parses in-memory `.node` and `.ele` bytes.
@@ -181,12 +197,12 @@ pub fn from_bytes(node: &[u8], ele: &[u8]) -> Result<RawTetMesh, IoError> {
 
 fn parse(node: &[u8], ele: &[u8], np: &Path, ep: &Path) -> Result<RawTetMesh, IoError> {
     let (positions, base) = read_node(node).map_err(attach(np))?;
-    let (tets, materials) = read_ele(ele, positions.len(), base).map_err(attach(ep))?;
+    let (tets, materials, codes) = read_ele(ele, positions.len(), base).map_err(attach(ep))?;
     Ok(RawTetMesh {
         positions,
         tets,
         materials,
-        codes: None,
+        codes,
         ignored_elements: 0,
     })
 }
@@ -206,18 +222,28 @@ pub(crate) fn read_files(path: &Path) -> Result<RawTetMesh, IoError> {
     parse(&node, &ele, &np, &ep)
 }
 
-/// Encodes `.node` and `.ele` (1-based, region attribute = material).
-pub fn to_bytes(mesh: &TetMesh) -> (Vec<u8>, Vec<u8>) {
+/// Encodes `.node` and `.ele` (1-based, region attribute = material, then the
+/// code when `cells` has one).
+pub fn to_bytes(mesh: &TetMesh, cells: CellData<'_>) -> (Vec<u8>, Vec<u8>) {
     let mut node = String::with_capacity(mesh.positions.len() * 64 + 64);
     let _ = writeln!(node, "{} 3 0 0", mesh.positions.len());
     for (i, p) in mesh.positions.iter().enumerate() {
         let _ = writeln!(node, "{} {} {} {}", i + 1, p[0], p[1], p[2]);
     }
-    let mut ele = String::with_capacity(mesh.tets.len() * 40 + 64);
-    let _ = writeln!(ele, "{} 4 1", mesh.tets.len());
+    let mut ele = String::with_capacity(mesh.tets.len() * 48 + 64);
+    if cells.code.is_some() {
+        ele.push_str(std::str::from_utf8(CODE_ATTRIBUTE).unwrap_or_default());
+        ele.push('\n');
+    }
+    let _ = writeln!(
+        ele,
+        "{} 4 {}",
+        mesh.tets.len(),
+        1 + cells.code.is_some() as u8
+    );
     for (i, t) in mesh.tets.iter().enumerate() {
         let m = mesh.materials.get(i).copied().unwrap_or(0);
-        let _ = writeln!(
+        let _ = write!(
             ele,
             "{} {} {} {} {} {m}",
             i + 1,
@@ -226,6 +252,12 @@ pub fn to_bytes(mesh: &TetMesh) -> (Vec<u8>, Vec<u8>) {
             t[2] + 1,
             t[3] + 1
         );
+        match cells.code.and_then(|c| c.get(i)) {
+            Some(c) => {
+                let _ = writeln!(ele, " {c}");
+            }
+            None => ele.push('\n'),
+        }
     }
     (node.into_bytes(), ele.into_bytes())
 }

@@ -1,0 +1,162 @@
+//! The file commands as a user runs them: `partition --out` and `mesh convert` keep
+//! region codes in every format, `mesh info` lists the regions exactly as the
+//! partition report does, and a mesh with duplicate tets is refused with the pair.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const EXE: &str = env!("CARGO_BIN_EXE_resect");
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("resect-cli-fmt-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn resect(args: &[&str]) -> Output {
+    Command::new(EXE).args(args).output().unwrap()
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = resect(args);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// (code string, tets) per region of `mesh info --json`.
+fn info_regions(file: &Path) -> Vec<(String, u64)> {
+    let out = ok(&["mesh", "info", "--json", s(file)]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let regions = v["regions"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{}: no regions in mesh info", file.display()));
+    regions
+        .iter()
+        .map(|r| {
+            (
+                r["code"].as_str().unwrap().to_string(),
+                r["tets"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// (code string, tets) per region of a partition report, sorted by code value.
+fn report_regions(report: &Path) -> Vec<(String, u64)> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report).unwrap()).unwrap();
+    let mut r: Vec<(String, u64)> = v["regions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["code"].as_str().unwrap().to_string(),
+                r["tets"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    // mesh info lists regions by code value; character k is bit k.
+    let value = |c: &str| {
+        c.bytes()
+            .enumerate()
+            .map(|(k, b)| u64::from(b == b'1') << k)
+            .sum::<u64>()
+    };
+    r.sort_by_key(|(c, _)| value(c));
+    r
+}
+
+#[test]
+fn codes_survive_partition_out_and_convert_in_every_format() {
+    let dir = scratch("codes");
+    let report = dir.join("report.json");
+    let first = dir.join("part.msh");
+    ok(&[
+        "partition",
+        "--phantom-tets",
+        "5000",
+        "--op",
+        "plane:0,0,0,1,0,0",
+        "--op",
+        "plane:0,0,0,0.6,0.8,0",
+        "--out",
+        s(&first),
+        "--report",
+        s(&report),
+    ]);
+    let expected = report_regions(&report);
+    assert_eq!(
+        expected.len(),
+        4,
+        "two planes through the phantom make four regions"
+    );
+    assert_eq!(info_regions(&first), expected, "part.msh");
+    for name in ["c.vtu", "c.vtk", "c.mesh", "c.node", "c.msh"] {
+        let out = dir.join(name);
+        let said = ok(&["mesh", "convert", s(&first), s(&out)]);
+        assert!(
+            String::from_utf8_lossy(&said.stdout).contains("with region codes"),
+            "{name}"
+        );
+        assert_eq!(info_regions(&out), expected, "{name}");
+    }
+    for name in ["p.vtu", "p.mesh", "p.node"] {
+        let out = dir.join(name);
+        ok(&[
+            "partition",
+            "--phantom-tets",
+            "5000",
+            "--op",
+            "plane:0,0,0,1,0,0",
+            "--op",
+            "plane:0,0,0,0.6,0.8,0",
+            "--out",
+            s(&out),
+        ]);
+        assert_eq!(info_regions(&out), expected, "{name}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_mesh_with_duplicate_tets_is_refused_by_info_and_reported_by_validate() {
+    let dir = scratch("dup");
+    let p = dir.join("dup.msh");
+    std::fs::write(
+        &p,
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n\
+         $EndNodes\n$Elements\n2\n1 4 2 1 1 1 2 3 4\n2 4 2 7 1 1 2 3 4\n$EndElements\n",
+    )
+    .unwrap();
+    for cmd in [
+        &["mesh", "info", s(&p)][..],
+        &["mesh", "convert", s(&p), s(&dir.join("x.vtu"))],
+        &["partition", s(&p), "--op", "plane:0,0,0,1,0,0"],
+    ] {
+        let out = resect(cmd);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{cmd:?}: {stderr}");
+        assert!(
+            stderr.contains("dup.msh") && stderr.contains("tets 0 and 1"),
+            "{cmd:?}: {stderr}"
+        );
+    }
+    let out = resect(&["mesh", "validate", s(&p)]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("1 duplicate tet pair(s): [(0, 1)]"),
+        "{stdout}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
