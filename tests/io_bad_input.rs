@@ -683,27 +683,96 @@ fn vtu_unknown_version() {
 }
 
 #[test]
-fn vtu_compressed_data_is_named() {
+fn vtu_unknown_compressor_is_named() {
     let s = edit(
         &vtu_fx(),
         "byte_order",
-        "compressor=\"vtkZLibDataCompressor\" byte_order",
+        "compressor=\"vtkZstdDataCompressor\" byte_order",
     );
-    parse_err(vtu(&s), Location::Line(3), "compressed data");
+    parse_err(vtu(&s), Location::Line(3), "vtkZstdDataCompressor");
 }
 
 #[test]
-fn vtu_appended_data_is_named() {
+fn vtu_appended_array_without_appended_data() {
     let s = edit(
         &vtu_fx(),
         "Name=\"offsets\" format=\"ascii\"",
-        "Name=\"offsets\" format=\"appended\"",
+        "Name=\"offsets\" format=\"appended\" offset=\"0\"",
     );
-    parse_err(
-        vtu(&s),
-        Location::Line(13),
-        "appended data is not supported",
-    );
+    parse_err(vtu(&s), Location::Line(13), "has no <AppendedData>");
+}
+
+fn peer_bytes(name: &str) -> Vec<u8> {
+    let f = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/io/peers")
+        .join(name);
+    std::fs::read(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()))
+}
+
+/// Line of the DataArray named `name` in a `.vtu`.
+fn array_line(b: &[u8], name: &str) -> usize {
+    let at = find(b, format!("Name=\"{name}\"").as_bytes(), 0);
+    1 + b[..at].iter().filter(|&&c| c == b'\n').count()
+}
+
+#[test]
+fn vtu_appended_offset_past_the_data() {
+    let b = peer_bytes("vtk_appended_raw.vtu");
+    let line = array_line(&b, "material");
+    let text = String::from_utf8_lossy(&b[..find(&b, b"<AppendedData", 0)]).into_owned();
+    let at = text.find("Name=\"material\"").unwrap();
+    let off = at + text[at..].find("offset=\"").unwrap() + 8;
+    let end = off + text[off..].find('"').unwrap();
+    let mut bad = b[..off].to_vec();
+    bad.extend_from_slice(b"99999999");
+    bad.extend_from_slice(&b[end..]);
+    parse_err(tet(TetFormat::Vtu, &bad), Location::Line(line), "past the");
+}
+
+#[test]
+fn vtu_corrupt_zlib_block_names_the_array_and_block() {
+    let mut b = peer_bytes("vtk_appended_zlib.vtu");
+    // The first compressed bytes after the appended marker and the header of the
+    // array at offset 0 (the material): overwrite its zlib stream header.
+    let start = find(&b, b"_", find(&b, b"<AppendedData", 0)) + 1;
+    let header = 4 * 4; // UInt32 header: blocks, block size, last size, one block
+    for x in &mut b[start + header..start + header + 4] {
+        *x = 0xff;
+    }
+    let line = array_line(&b, "material");
+    match tet(TetFormat::Vtu, &b) {
+        Err(IoError::Parse { msg, at, .. }) => {
+            assert!(msg.contains("zlib") && msg.contains("block 0"), "{msg}");
+            assert!(msg.contains("material"), "{msg}");
+            assert_eq!(at, Location::Line(line));
+        }
+        other => panic!("expected a zlib error, got {other:?}"),
+    }
+}
+
+#[test]
+fn vtu_forged_block_size_is_refused_before_allocating() {
+    let mut b = peer_bytes("vtk_appended_lz4.vtu");
+    let start = find(&b, b"_", find(&b, b"<AppendedData", 0)) + 1;
+    // The last-block size of the first array: claim 4 GB from a few bytes.
+    b[start + 8..start + 12].copy_from_slice(&u32::MAX.to_le_bytes());
+    match tet(TetFormat::Vtu, &b) {
+        Err(IoError::Parse { msg, .. }) => {
+            assert!(msg.contains("no codec expands that much"), "{msg}")
+        }
+        other => panic!("expected a size error, got {other:?}"),
+    }
+}
+
+#[test]
+fn vtk_field_data_with_a_bad_string_length_is_an_error() {
+    let mut b = peer_bytes("vtk_field_binary.vtk");
+    let at = find(&b, b"note 1 1 string\n", 0) + 16;
+    b[at] = 0x3f; // an 8-byte length follows: far past the end
+    match tet(TetFormat::Vtk, &b) {
+        Err(IoError::Parse { msg, .. }) => assert!(msg.contains("string"), "{msg}"),
+        other => panic!("expected a string-length error, got {other:?}"),
+    }
 }
 
 #[test]
@@ -810,7 +879,11 @@ fn vtu_binary_block_too_short() {
     blk.extend_from_slice(&[10, 10]);
     let enc = resect_b64(&blk);
     let bad = format!("{}{enc}{}", &s[..j], &s[k..]);
-    parse_err(vtu(&bad), Location::Line(17), "only 2 bytes remain");
+    parse_err(
+        vtu(&bad),
+        Location::Line(17),
+        "holds 2 bytes, expected 6 for 6 values",
+    );
 }
 
 /// Test-side base64 (so the test does not trust the encoder under test).

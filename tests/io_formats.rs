@@ -592,3 +592,118 @@ CELL_DATA 2\nFIELD FieldData 2\nmaterial 1 2 int\n3 4\ncode 1 2 vtktypeint64\n7 
     assert_eq!(raw.materials, vec![3, 4]);
     assert_eq!(raw.codes, Some(vec![7, 8]));
 }
+
+/// A file under `tests/fixtures/io/peers/` (made by tools/make_format_fixtures.py
+/// with the real Gmsh, meshio and VTK), read raw.
+fn peer(name: &str) -> io::RawTetMesh {
+    read_tet_mesh_raw(&fixture(&format!("peers/{name}"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Same points (bit for bit, except in ASCII files written by VTK and Gmsh,
+/// which print 11 and 16 significant digits: `text` allows 1e-10 of the size),
+/// and the same tets with the same materials and codes; `any_order` when the
+/// writer renumbers elements (Gmsh groups them by entity).
+fn same_raw(a: &io::RawTetMesh, b: &io::RawTetMesh, text: bool, any_order: bool, what: &str) {
+    assert_eq!(a.positions.len(), b.positions.len(), "{what}: points");
+    let tol = if text { 1e-10 } else { 0.0 };
+    for (i, (p, q)) in a.positions.iter().zip(&b.positions).enumerate() {
+        assert!(
+            p.iter()
+                .zip(q)
+                .all(|(x, y)| (x - y).abs() <= tol * x.abs().max(1.0)),
+            "{what}: point {i} {p:?} != {q:?}"
+        );
+    }
+    if any_order {
+        assert_eq!(cells_sorted(a), cells_sorted(b), "{what}: cells");
+        return;
+    }
+    assert_eq!(a.tets, b.tets, "{what}: tets");
+    assert_eq!(a.materials, b.materials, "{what}: materials");
+    assert_eq!(a.codes, b.codes, "{what}: codes");
+}
+
+/// (tet, material, code) of every cell, sorted.
+fn cells_sorted(m: &io::RawTetMesh) -> Vec<([u64; 4], u32, Option<u64>)> {
+    let mut v: Vec<_> = (0..m.tets.len())
+        .map(|t| (m.tets[t], m.materials[t], m.codes.as_ref().map(|c| c[t])))
+        .collect();
+    v.sort_unstable();
+    v
+}
+
+#[test]
+fn vtu_and_vtk_files_from_vtk_and_meshio_read_as_the_file_they_were_made_from() {
+    let reference = peer("ref.vtu");
+    assert_eq!(reference.tets.len(), 666);
+    assert_eq!(reference.material_array.as_deref(), Some("material"));
+    let codes = reference.codes.as_deref().expect("ref.vtu has codes");
+    assert_eq!(codes.iter().max(), Some(&3), "two operations, four regions");
+    for name in [
+        "vtk_appended_raw.vtu",
+        "vtk_appended_base64.vtu",
+        "vtk_appended_zlib.vtu",
+        "vtk_appended_lz4.vtu",
+        "vtk_appended_base64_lzma.vtu",
+        "vtk_inline_zlib.vtu",
+        "vtk_field_ascii.vtk",
+        "vtk_field_binary.vtk",
+        "meshio_zlib.vtu",
+        "meshio_lzma.vtu",
+        "meshio_none.vtu",
+        "meshio_binary.vtk",
+    ] {
+        let raw = peer(name);
+        same_raw(&reference, &raw, name.contains("ascii"), false, name);
+        assert_eq!(raw.material_array.as_deref(), Some("material"), "{name}");
+    }
+}
+
+#[test]
+fn gmsh_resaves_of_a_partitioned_msh_keep_each_tet_once_with_its_region() {
+    let reference = peer("ref.vtu");
+    for name in ["gmsh_22.msh", "gmsh_22_binary.msh", "gmsh_41_binary.msh"] {
+        let raw = peer(name);
+        same_raw(&reference, &raw, !name.contains("binary"), true, name);
+        // Each tet once: assemble (which refuses duplicates) accepts it.
+        assemble(raw, Path::new(name)).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn materials_named_as_meshio_and_gmsh_name_them_are_read() {
+    let boxes = peer("boxes.msh");
+    let mut counts = std::collections::BTreeMap::new();
+    for &m in &boxes.materials {
+        *counts.entry(m).or_insert(0) += 1;
+    }
+    assert_eq!(counts.len(), 2, "two boxes, two materials: {counts:?}");
+    // meshio's gmsh:physical, with the boundary triangles first (mixed cells).
+    let mixed = peer("meshio_mixed_gmsh_physical.vtu");
+    assert_eq!(mixed.material_array.as_deref(), Some("gmsh:physical"));
+    assert!(mixed.ignored_elements > 0, "triangles are skipped");
+    assert_eq!(mixed.tets, boxes.tets);
+    assert_eq!(mixed.materials, boxes.materials);
+    // Gmsh's own .vtk: CellEntityIds (each box's volume tag is its physical tag).
+    let g = peer("gmsh_boxes.vtk");
+    assert_eq!(g.material_array.as_deref(), Some("CellEntityIds"));
+    assert_eq!(g.tets.len(), boxes.tets.len());
+    assert_eq!(g.materials, boxes.materials);
+}
+
+#[test]
+fn unused_cell_arrays_are_listed_and_the_best_material_array_wins() {
+    let text = std::fs::read_to_string(fixture("tet/two_tets.vtu")).unwrap();
+    // Add meshio-style arrays beside resect's own "material".
+    let extra = "<DataArray type=\"Int32\" Name=\"gmsh:physical\" format=\"ascii\">7 8</DataArray>\n\
+                 <DataArray type=\"Float64\" Name=\"quality\" format=\"ascii\">0.5 0.25</DataArray>\n";
+    let at = text.find("</CellData>").expect("the fixture has cell data");
+    let text = format!("{}{extra}{}", &text[..at], &text[at..]);
+    let raw = tet_mesh_from_bytes(TetFormat::Vtu, text.as_bytes()).unwrap();
+    let plain = read_tet_mesh_raw(&fixture("tet/two_tets.vtu")).unwrap();
+    assert_eq!(raw.material_array.as_deref(), Some("material"));
+    assert_eq!(raw.materials, plain.materials);
+    let mut ignored = raw.ignored_cell_arrays.clone();
+    ignored.sort();
+    assert_eq!(ignored, ["gmsh:physical", "quality"]);
+}

@@ -11,7 +11,7 @@
 //! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | first attribute; codes as a second one (marked by a comment) |
 //! | `.mesh` | ASCII Medit | ASCII | tet reference; with codes one reference per (material, code), explained in `# resect-group` comments |
 //! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells | 4.2 ASCII or binary | `material`, `code` cell arrays |
-//! | `.vtu` | inline `ascii` and base64 `binary` | both | `material` Int32, `code` Int64 |
+//! | `.vtu` | inline `ascii` and base64 `binary`, appended raw and base64; zlib, LZ4, LZMA | both | materials from `material`, `gmsh:physical`, `CellEntityIds`, `medit:ref` or `tetgen:ref`; `code` Int64 |
 //! | `.stl` | ASCII and binary (by size) | binary (default) and ASCII | — |
 //! | `.obj` | `v`/`f`, polygons, negative indices | yes | — |
 //! | `.ply` | ASCII, binary LE/BE | binary LE (default) and ASCII | — |
@@ -33,6 +33,7 @@ pub mod stl;
 pub mod tetgen;
 pub mod vtk;
 pub mod vtu;
+mod vtu_blocks;
 
 use crate::geom::{TriSurface, P3};
 use crate::mesh::{LoadReport, MeshError, TetMesh};
@@ -151,6 +152,10 @@ pub struct RawTetMesh {
     pub codes: Option<Vec<u64>>,
     /// Elements that are not tets (points, lines, triangles) and were skipped.
     pub ignored_elements: usize,
+    /// The cell array the materials came from (`.vtk`/`.vtu`).
+    pub material_array: Option<String>,
+    /// Cell arrays of the file that were not used.
+    pub ignored_cell_arrays: Vec<String>,
 }
 
 /// Gmsh `.msh` variants the writer can produce.
@@ -333,6 +338,17 @@ pub fn assemble_unchecked(
             "{}: skipped {} non-tet element(s)",
             path.display(),
             raw.ignored_elements
+        );
+    }
+    if let Some(name) = &raw.material_array {
+        tracing::info!("{}: materials from cell array {name:?}", path.display());
+    }
+    if !raw.ignored_cell_arrays.is_empty() {
+        tracing::warn!(
+            "{}: ignored cell data {:?} (resect reads materials from one of {:?} and codes from \"code\")",
+            path.display(),
+            raw.ignored_cell_arrays,
+            vtk::MATERIAL_ARRAYS
         );
     }
     if let Some(c) = &raw.codes {

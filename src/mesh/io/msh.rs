@@ -454,6 +454,7 @@ pub(crate) fn read(data: &[u8], progress: &Progress) -> PResult<RawTetMesh> {
         materials: e.mats,
         codes: st.has_code.then_some(e.codes),
         ignored_elements: st.ignored,
+        ..Default::default()
     })
 }
 

@@ -204,6 +204,7 @@ fn parse(node: &[u8], ele: &[u8], np: &Path, ep: &Path) -> Result<RawTetMesh, Io
         materials,
         codes,
         ignored_elements: 0,
+        ..Default::default()
     })
 }
 

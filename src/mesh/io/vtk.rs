@@ -2,9 +2,9 @@
 //!
 //! Reads the classic `CELLS n size` layout and the 5.x `OFFSETS`/`CONNECTIVITY`
 //! layout; cell type 10 (tetra) is kept, cells of lower dimension are skipped
-//! and counted, other volume cells are an error. `CELL_DATA` arrays named
-//! `material` and `code` (as `SCALARS` or `FIELD` arrays) become materials and
-//! region codes.
+//! and counted, other volume cells are an error. `CELL_DATA` arrays (`SCALARS`
+//! or `FIELD`) give the materials (the first of [`MATERIAL_ARRAYS`] present) and
+//! the region codes (`code`); other cell arrays are listed as ignored.
 
 use super::common::{finite, guard_count, perr, show, Cursor, Endian, Lexer, PErr, PResult};
 use super::{CellData, Location, RawTetMesh};
@@ -176,6 +176,37 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// Skips `count` values of a `string` array: one per line in ASCII files; in
+    /// binary ones each with a length prefix whose top two bits give its size.
+    fn skip_strings(&mut self, count: u64, at: Location) -> PResult<()> {
+        let n = guard_count(count, 1, self.l.remaining(), at, "strings")?;
+        self.l.skip_line();
+        if !self.binary {
+            for _ in 0..n {
+                self.l.rest_of_line();
+            }
+            return Ok(());
+        }
+        let mut c = Cursor::new(self.data, self.l.pos(), Endian::Big);
+        for _ in 0..n {
+            let first = c.u8("a string length")?;
+            let len = match first >> 6 {
+                3 => u64::from(first & 0x3f),
+                2 => u64::from(first & 0x3f) << 8 | u64::from(c.u8("a string length")?),
+                1 => {
+                    let rest = c.take(3, "a string length")?;
+                    rest.iter()
+                        .fold(u64::from(first & 0x3f), |v, &b| v << 8 | u64::from(b))
+                }
+                _ => c.u64("a string length")?,
+            };
+            let len = usize::try_from(len).unwrap_or(usize::MAX);
+            c.take(len, "the characters of a string")?;
+        }
+        self.l.set_pos(c.pos);
+        Ok(())
+    }
+
     fn line(&self) -> u32 {
         match self.l.at() {
             Location::Line(n) => n as u32,
@@ -258,8 +289,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     // Cells as (offsets into conn, connectivity, locations of connectivity).
     let mut cells: Option<(Vec<usize>, Nums, Locs)> = None;
     let mut types: Option<(Nums, Locs)> = None;
-    let mut material: Option<(Nums, Locs)> = None;
-    let mut code: Option<(Nums, Locs)> = None;
+    let mut pick = CellPick::default();
     let mut section: Option<(bool, u64)> = None; // (cell data?, count)
     while let Some(tok) = r.l.token() {
         let at = r.l.at();
@@ -359,11 +389,17 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                 section = Some((kw.as_slice() == b"CELL_DATA", n));
             }
             b"SCALARS" | b"FIELD" | b"VECTORS" | b"NORMALS" | b"TENSORS" | b"LOOKUP_TABLE" => {
-                let Some((is_cell, n)) = section else {
-                    return perr(
-                        at,
-                        format!("found {} outside CELL_DATA or POINT_DATA", show(tok)),
-                    );
+                // FIELD before CELL_DATA/POINT_DATA is the dataset's own field
+                // data (VTK writes it first): read past it.
+                let (is_cell, n) = match (section, kw.as_slice()) {
+                    (Some(s), _) => s,
+                    (None, b"FIELD") => (false, 0),
+                    (None, _) => {
+                        return perr(
+                            at,
+                            format!("found {} outside CELL_DATA or POINT_DATA", show(tok)),
+                        )
+                    }
                 };
                 let mut arrays: Vec<ArraySpec<'_>> = Vec::new();
                 match kw.as_slice() {
@@ -418,24 +454,26 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                             let tyat = r.l.at();
                             // Read each field array right away (they follow one another).
                             let count = nc.saturating_mul(nt);
+                            if ty.eq_ignore_ascii_case(b"string") {
+                                r.skip_strings(count, tyat)?;
+                                if is_cell {
+                                    pick.ignore(&String::from_utf8_lossy(&name));
+                                }
+                                continue;
+                            }
                             let arr = r.array(ty, count, "field array values", tyat)?;
-                            take_array(
-                                is_cell,
-                                &name,
-                                nc,
-                                nt,
-                                arr,
-                                tyat,
-                                &mut material,
-                                &mut code,
-                            )?;
+                            if is_cell {
+                                pick.offer(&String::from_utf8_lossy(&name), nc, arr, tyat)?;
+                            }
                         }
                     }
                 }
                 for (name, nc, nt, ty, tyat) in arrays {
                     let count = nc.saturating_mul(nt);
                     let arr = r.array(ty, count, "array values", tyat)?;
-                    take_array(is_cell, &name, nc, nt, arr, tyat, &mut material, &mut code)?;
+                    if is_cell && name != b"__lut" {
+                        pick.offer(&String::from_utf8_lossy(&name), nc, arr, tyat)?;
+                    }
                 }
             }
             b"METADATA" => {
@@ -534,95 +572,139 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             ),
         );
     }
-    raw.materials = match &material {
-        None => vec![0; kept.len()],
-        Some((m, loc)) => {
-            if m.len() != ncells {
-                return perr(
-                    loc.at(0),
-                    format!(
-                        "material has {} values for {ncells} cells; expected one per cell",
-                        m.len()
-                    ),
-                );
-            }
-            let mut out = Vec::with_capacity(kept.len());
-            for &c in &kept {
-                let v = m.int(c).unwrap_or(-1);
-                let v = u32::try_from(v).or_else(|_| {
-                    perr(
-                        loc.at(c),
-                        format!(
-                            "found material {} for cell {c}, expected a whole number ≥ 0",
-                            m.float(c).unwrap_or(f64::NAN)
-                        ),
-                    )
-                })?;
-                out.push(v);
-            }
-            out
-        }
-    };
-    if let Some((cd, loc)) = &code {
-        if cd.len() != ncells {
-            return perr(
-                loc.at(0),
-                format!(
-                    "code has {} values for {ncells} cells; expected one per cell",
-                    cd.len()
-                ),
-            );
-        }
-        let mut out = Vec::with_capacity(kept.len());
-        for &c in &kept {
-            match cd.int(c) {
-                Some(v) => out.push(v as u64),
-                None => {
-                    return perr(
-                        loc.at(c),
-                        format!(
-                            "found code {} for cell {c}, expected an integer",
-                            cd.float(c).unwrap_or(f64::NAN)
-                        ),
-                    )
-                }
-            }
-        }
-        raw.codes = Some(out);
-    }
+    pick.apply(&mut raw, &kept, ncells)?;
     Ok(raw)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn take_array(
-    is_cell: bool,
-    name: &[u8],
-    ncomp: u64,
-    _ntuples: u64,
-    arr: (Nums, Locs),
-    at: Location,
-    material: &mut Option<(Nums, Locs)>,
-    code: &mut Option<(Nums, Locs)>,
-) -> PResult<()> {
-    if !is_cell {
-        return Ok(());
+/// Names other tools give the per-cell material, best first: resect's own,
+/// meshio's from Gmsh, Gmsh's and ParaView's, meshio's from Medit and TetGen.
+pub(crate) const MATERIAL_ARRAYS: [&str; 5] = [
+    "material",
+    "gmsh:physical",
+    "CellEntityIds",
+    "medit:ref",
+    "tetgen:ref",
+];
+
+/// The cell arrays of a file sorted into material, code and the rest.
+#[derive(Default)]
+pub(crate) struct CellPick {
+    /// Rank in [`MATERIAL_ARRAYS`], name, values.
+    pub material: Option<(usize, String, (Nums, Locs))>,
+    /// The `code` array.
+    pub code: Option<(Nums, Locs)>,
+    /// Names of the cell arrays not used.
+    pub ignored: Vec<String>,
+}
+
+impl CellPick {
+    /// Whether an array of this name is used (so it is worth decoding).
+    pub fn wants(&self, name: &str) -> bool {
+        name == "code" || MATERIAL_ARRAYS.contains(&name)
     }
-    let slot = match name {
-        b"material" => material,
-        b"code" => code,
-        _ => return Ok(()),
-    };
-    if ncomp != 1 {
+
+    /// Records an array the reader did not decode.
+    pub fn ignore(&mut self, name: &str) {
+        self.ignored.push(name.to_string());
+    }
+
+    /// Offers a decoded array of `ncomp` components.
+    pub fn offer(
+        &mut self,
+        name: &str,
+        ncomp: u64,
+        arr: (Nums, Locs),
+        at: Location,
+    ) -> PResult<()> {
+        let rank = MATERIAL_ARRAYS.iter().position(|&m| m == name);
+        if rank.is_none() && name != "code" {
+            self.ignore(name);
+            return Ok(());
+        }
+        if ncomp != 1 {
+            return perr(
+                at,
+                format!("cell array {name:?} has {ncomp} components, expected 1"),
+            );
+        }
+        match rank {
+            None => self.code = Some(arr),
+            Some(r) => match &self.material {
+                Some((best, _, _)) if *best <= r => self.ignore(name),
+                _ => {
+                    if let Some((_, old, _)) = self.material.take() {
+                        self.ignore(&old);
+                    }
+                    self.material = Some((r, name.to_string(), arr));
+                }
+            },
+        }
+        Ok(())
+    }
+
+    /// Materials and codes of the kept cells into `raw` (with where they came from).
+    pub fn apply(self, raw: &mut RawTetMesh, kept: &[usize], ncells: usize) -> PResult<()> {
+        raw.materials = match &self.material {
+            None => vec![0; kept.len()],
+            Some((_, name, (m, loc))) => {
+                whole_per_cell(m, loc, kept, ncells, name, |v| u32::try_from(v).ok())?
+            }
+        };
+        if let Some((cd, loc)) = &self.code {
+            let codes = whole_per_cell(cd, loc, kept, ncells, "code", |v| Some(v as u64))?;
+            raw.codes = Some(codes);
+        }
+        raw.material_array = self.material.map(|m| m.1);
+        raw.ignored_cell_arrays = self.ignored;
+        Ok(())
+    }
+}
+
+/// The values of the kept cells, each a whole number that `conv` accepts.
+fn whole_per_cell<T>(
+    a: &Nums,
+    loc: &Locs,
+    kept: &[usize],
+    ncells: usize,
+    name: &str,
+    conv: impl Fn(i64) -> Option<T>,
+) -> PResult<Vec<T>> {
+    if a.len() != ncells {
         return perr(
-            at,
+            loc.at(0),
             format!(
-                "cell array {} has {ncomp} components, expected 1",
-                show(name)
+                "{name} has {} values for {ncells} cells; expected one per cell",
+                a.len()
             ),
         );
     }
-    *slot = Some(arr);
-    Ok(())
+    kept.iter()
+        .map(|&c| {
+            a.int(c).and_then(&conv).ok_or_else(|| PErr {
+                at: loc.at(c),
+                msg: format!(
+                    "found {name} {} for cell {c}, expected a whole number ≥ 0",
+                    a.float(c).unwrap_or(f64::NAN)
+                ),
+            })
+        })
+        .collect()
+}
+
+/// Whether some code does not fit an `int` (more than 31 operations).
+fn code_needs_64_bits(codes: &[u64]) -> bool {
+    codes.iter().any(|&c| c > i32::MAX as u64)
+}
+
+/// The type name of the `code` array: `int` when every code fits, else `long`
+/// (8 bytes in VTK on 64-bit Linux and in meshio, which does not know
+/// `vtktypeint64`).
+fn code_type(wide: bool) -> &'static str {
+    if wide {
+        "long"
+    } else {
+        "int"
+    }
 }
 
 /// Encodes a mesh as legacy VTK 4.2 (classic cell layout).
@@ -667,9 +749,20 @@ pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8
             o.extend_from_slice(&(mt as i32).to_be_bytes());
         }
         if let Some(c) = cells.code {
-            o.extend_from_slice(b"\nSCALARS code vtktypeint64 1\nLOOKUP_TABLE default\n");
+            let wide = code_needs_64_bits(c);
+            o.extend_from_slice(
+                format!(
+                    "\nSCALARS code {} 1\nLOOKUP_TABLE default\n",
+                    code_type(wide)
+                )
+                .as_bytes(),
+            );
             for &v in c {
-                o.extend_from_slice(&(v as i64).to_be_bytes());
+                if wide {
+                    o.extend_from_slice(&(v as i64).to_be_bytes());
+                } else {
+                    o.extend_from_slice(&(v as i32).to_be_bytes());
+                }
             }
         }
         o.push(b'\n');
@@ -694,7 +787,8 @@ pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8
             let _ = writeln!(s, "{}", mt as i32);
         }
         if let Some(c) = cells.code {
-            s.push_str("SCALARS code vtktypeint64 1\nLOOKUP_TABLE default\n");
+            let ty = code_type(code_needs_64_bits(c));
+            let _ = write!(s, "SCALARS code {ty} 1\nLOOKUP_TABLE default\n");
             for &v in c {
                 let _ = writeln!(s, "{}", v as i64);
             }

@@ -1,15 +1,16 @@
-//! VTK XML `.vtu` unstructured grids with inline `ascii` or base64 `binary`
-//! data arrays (uncompressed; `appended` data and compressors are rejected with a
-//! clear message). Cell arrays `material` and `code` become materials and codes.
+//! VTK XML `.vtu` unstructured grids: inline `ascii` or base64 `binary` arrays and
+//! `appended` data (raw or base64), uncompressed or compressed with zlib, LZ4 or
+//! LZMA (see [`vtu_blocks`]). Cell arrays give materials (the first of
+//! [`super::vtk::MATERIAL_ARRAYS`] present) and codes (`code`).
 //!
 //! The XML subset parsed here is what VTK writes: elements, quoted attributes,
 //! text, comments and processing instructions.
 
 use super::common::{
-    base64_decode, base64_encode, guard_count, perr, require_utf8, show, Cursor, Endian, Lexer,
-    PErr, PResult,
+    base64_encode, perr, require_utf8, show, Cursor, Endian, Lexer, PErr, PResult,
 };
-use super::vtk::{decode, type_info, Locs, Nums};
+use super::vtk::{decode, type_info, CellPick, Locs, Nums};
+use super::vtu_blocks::{self, Appended, Compressor, Layout};
 use super::{CellData, Location, RawTetMesh};
 use crate::mesh::TetMesh;
 use std::fmt::Write as _;
@@ -134,8 +135,8 @@ fn tags(s: &str) -> PResult<Vec<Tag<'_>>> {
 
 struct Ctx<'a> {
     data: &'a [u8],
-    endian: Endian,
-    header64: bool,
+    layout: Layout,
+    appended: Option<Appended<'a>>,
 }
 
 fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Nums, Locs)> {
@@ -189,41 +190,121 @@ fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Num
             Ok((nums, Locs::Lines(lines)))
         }
         "binary" => {
-            let bytes = base64_decode(text).map_err(|m| PErr { at, msg: format!("{what}: {m}") })?;
-            let mut c = Cursor::new(&bytes, 0, cx.endian);
-            let len = if cx.header64 { c.u64("the block size")? } else { c.u32("the block size")? as u64 };
-            let n = guard_count(count, info.0 as u64, c.remaining(), at, what)?;
-            if len < (n * info.0) as u64 {
-                return perr(
-                    at,
-                    format!("{what}: the binary block holds {len} bytes, expected {} for {n} values", n * info.0),
-                );
-            }
-            let mut ints = Vec::new();
-            let mut floats = Vec::new();
-            for _ in 0..n {
-                match decode(&mut c, info, what).map_err(|e| PErr { at, msg: e.msg })? {
-                    Ok(i) if !info.1 => ints.push(i),
-                    Ok(i) => floats.push(i as f64),
-                    Err(f) => {
-                        if !f.is_finite() {
-                            return perr(at, format!("{what}: found {f}, expected a finite number"));
-                        }
-                        floats.push(f)
-                    }
-                }
-            }
-            Ok((if info.1 { Nums::F(floats) } else { Nums::I(ints) }, Locs::Same(at)))
+            let bytes = vtu_blocks::inline(text, cx.layout, at, what)?;
+            binary_values(&bytes, cx.layout.endian, info, count, at, what)
+        }
+        "appended" => {
+            let app = cx.appended.as_ref().ok_or_else(|| PErr {
+                at,
+                msg: format!("DataArray {what} is appended, but the file has no <AppendedData>"),
+            })?;
+            let offset = t.attr("offset").unwrap_or("");
+            let offset = offset.trim().parse::<u64>().map_err(|_| PErr {
+                at,
+                msg: format!("DataArray {what} has offset {offset:?}; expected a byte offset into <AppendedData>"),
+            })?;
+            let bytes = vtu_blocks::appended(app, offset, cx.layout, at, what)?;
+            binary_values(&bytes, cx.layout.endian, info, count, at, what)
         }
         other => perr(
             at,
-            format!("DataArray {what} has format {other:?}; expected \"ascii\" or \"binary\" (appended data is not supported)"),
+            format!("DataArray {what} has format {other:?}; expected \"ascii\", \"binary\" or \"appended\""),
         ),
     }
 }
 
+/// `count` values of type `info` from decoded bytes.
+fn binary_values(
+    bytes: &[u8],
+    endian: Endian,
+    info: (usize, bool, bool),
+    count: u64,
+    at: Location,
+    what: &str,
+) -> PResult<(Nums, Locs)> {
+    let need = count.saturating_mul(info.0 as u64);
+    if (bytes.len() as u64) < need {
+        return perr(
+            at,
+            format!(
+                "{what}: the binary block holds {} bytes, expected {need} for {count} values",
+                bytes.len()
+            ),
+        );
+    }
+    let mut c = Cursor::new(bytes, 0, endian);
+    let n = count as usize;
+    let mut ints = Vec::with_capacity(if info.1 { 0 } else { n });
+    let mut floats = Vec::with_capacity(if info.1 { n } else { 0 });
+    for _ in 0..n {
+        match decode(&mut c, info, what).map_err(|e| PErr { at, msg: e.msg })? {
+            Ok(i) if !info.1 => ints.push(i),
+            Ok(i) => floats.push(i as f64),
+            Err(f) => {
+                if !f.is_finite() {
+                    return perr(at, format!("{what}: found {f}, expected a finite number"));
+                }
+                floats.push(f)
+            }
+        }
+    }
+    Ok((
+        if info.1 {
+            Nums::F(floats)
+        } else {
+            Nums::I(ints)
+        },
+        Locs::Same(at),
+    ))
+}
+
+/// Splits off `<AppendedData>` (which may be raw binary) from the XML before it.
+fn split_appended(data: &[u8]) -> PResult<(&[u8], Option<Appended<'_>>)> {
+    const TAG: &[u8] = b"<AppendedData";
+    let Some(pos) = data.windows(TAG.len()).position(|w| w == TAG) else {
+        return Ok((data, None));
+    };
+    let line = 1 + data[..pos].iter().filter(|&&b| b == b'\n').count();
+    let at = Location::Line(line);
+    let head_end = data[pos..]
+        .iter()
+        .position(|&b| b == b'>')
+        .map(|e| pos + e)
+        .ok_or_else(|| PErr {
+            at,
+            msg: "unterminated <AppendedData> tag; the file is truncated".into(),
+        })?;
+    let head = String::from_utf8_lossy(&data[pos..head_end]);
+    let base64 = if head.contains("encoding=\"raw\"") || head.contains("encoding='raw'") {
+        false
+    } else if head.contains("encoding=\"base64\"") || head.contains("encoding='base64'") {
+        true
+    } else {
+        return perr(
+            at,
+            format!(
+                "found {head}>, expected <AppendedData encoding=\"raw\"> or encoding=\"base64\""
+            ),
+        );
+    };
+    let marker = data[head_end..]
+        .iter()
+        .position(|&b| b == b'_')
+        .map(|m| head_end + m)
+        .ok_or_else(|| PErr {
+            at,
+            msg: "<AppendedData> has no '_' before its data; expected \"_\" then the data".into(),
+        })?;
+    let app = Appended {
+        bytes: &data[marker + 1..],
+        base64,
+    };
+    Ok((&data[..pos], Some(app)))
+}
+
 pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
-    let s = require_utf8(data)?;
+    let (xml, appended) = split_appended(data)?;
+    let s = require_utf8(xml)?;
     if s.trim().is_empty() {
         return perr(
             Location::Line(1),
@@ -257,11 +338,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             );
         }
     }
-    if let Some(c) = root.attr("compressor") {
-        if !c.is_empty() {
-            return perr(rat, format!("compressed data ({c}) is not supported; expected uncompressed ascii or binary arrays"));
-        }
-    }
+    let compressor = Compressor::parse(root.attr("compressor").unwrap_or(""), rat)?;
     let endian = match root.attr("byte_order").unwrap_or("LittleEndian") {
         "LittleEndian" => Endian::Little,
         "BigEndian" => Endian::Big,
@@ -283,9 +360,13 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
         }
     };
     let cx = Ctx {
-        data,
-        endian,
-        header64,
+        data: xml,
+        layout: Layout {
+            endian,
+            header64,
+            compressor,
+        },
+        appended,
     };
     let pieces: Vec<&Tag<'_>> = tags
         .iter()
@@ -315,19 +396,12 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     let mut conn = None;
     let mut offsets = None;
     let mut types = None;
-    let mut material = None;
-    let mut code = None;
+    let mut pick = CellPick::default();
     for t in &tags {
         match (t.name, t.closing) {
             ("Points" | "Cells" | "CellData" | "PointData", false) => section = t.name,
             ("Points" | "Cells" | "CellData" | "PointData", true) => section = "",
-            ("AppendedData", false) => {
-                return perr(
-                    Location::Line(t.line),
-                    "appended data is not supported; expected inline ascii or binary arrays",
-                )
-            }
-            ("DataArray", false) if !t.self_closing => {
+            ("DataArray", false) if !t.self_closing || t.attr("format") == Some("appended") => {
                 let name = t.attr("Name").unwrap_or("");
                 match (section, name) {
                     ("Points", _) => {
@@ -348,10 +422,19 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                     ("Cells", "connectivity") => conn = Some(t),
                     ("Cells", "offsets") => offsets = Some(data_array(&cx, t, nc, "cell offsets")?),
                     ("Cells", "types") => types = Some(data_array(&cx, t, nc, "cell types")?),
-                    ("CellData", "material") => {
-                        material = Some(data_array(&cx, t, nc, "material")?)
+                    ("CellData", name) if pick.wants(name) => {
+                        let at = Location::Line(t.line);
+                        let comps = t.attr("NumberOfComponents").unwrap_or("1");
+                        let comps = comps.trim().parse::<u64>().map_err(|_| PErr {
+                            at,
+                            msg: format!(
+                                "found NumberOfComponents={comps:?} in {name:?}, expected a count"
+                            ),
+                        })?;
+                        let arr = data_array(&cx, t, nc.saturating_mul(comps), name)?;
+                        pick.offer(name, comps, arr, at)?;
                     }
-                    ("CellData", "code") => code = Some(data_array(&cx, t, nc, "code")?),
+                    ("CellData", name) => pick.ignore(name),
                     _ => {}
                 }
             }
@@ -443,32 +526,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             ),
         );
     }
-    raw.materials = match &material {
-        None => vec![0; kept.len()],
-        Some((m, loc)) => {
-            let mut out = Vec::with_capacity(kept.len());
-            for &c in &kept {
-                let v = m.int(c).unwrap_or(-1);
-                out.push(u32::try_from(v).or_else(|_| {
-                    perr(
-                        loc.at(c),
-                        format!("found material {v} for cell {c}, expected a whole number ≥ 0"),
-                    )
-                })?);
-            }
-            out
-        }
-    };
-    if let Some((cd, loc)) = &code {
-        let mut out = Vec::with_capacity(kept.len());
-        for &c in &kept {
-            out.push(cd.int(c).ok_or_else(|| PErr {
-                at: loc.at(c),
-                msg: format!("found a non-integer code for cell {c}"),
-            })? as u64);
-        }
-        raw.codes = Some(out);
-    }
+    pick.apply(&mut raw, &kept, nc as usize)?;
     Ok(raw)
 }
 
