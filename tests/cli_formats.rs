@@ -76,12 +76,10 @@ fn report_regions(report: &Path) -> Vec<(String, u64)> {
     r
 }
 
-#[test]
-fn codes_survive_partition_out_and_convert_in_every_format() {
-    let dir = scratch("codes");
-    let report = dir.join("report.json");
-    let first = dir.join("part.msh");
-    ok(&[
+/// `resect partition` of a small phantom with two planes (four regions) writing
+/// `out`, with `extra` arguments; must succeed.
+fn partition_to(out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
         "partition",
         "--phantom-tets",
         "5000",
@@ -90,10 +88,18 @@ fn codes_survive_partition_out_and_convert_in_every_format() {
         "--op",
         "plane:0,0,0,0.6,0.8,0",
         "--out",
-        s(&first),
-        "--report",
-        s(&report),
-    ]);
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    ok(&args)
+}
+
+#[test]
+fn codes_survive_partition_out_and_convert_in_every_format() {
+    let dir = scratch("codes");
+    let report = dir.join("report.json");
+    let first = dir.join("part.msh");
+    partition_to(&first, &["--report", s(&report)]);
     let expected = report_regions(&report);
     assert_eq!(
         expected.len(),
@@ -112,17 +118,7 @@ fn codes_survive_partition_out_and_convert_in_every_format() {
     }
     for name in ["p.vtu", "p.mesh", "p.node"] {
         let out = dir.join(name);
-        ok(&[
-            "partition",
-            "--phantom-tets",
-            "5000",
-            "--op",
-            "plane:0,0,0,1,0,0",
-            "--op",
-            "plane:0,0,0,0.6,0.8,0",
-            "--out",
-            s(&out),
-        ]);
+        partition_to(&out, &[]);
         assert_eq!(info_regions(&out), expected, "{name}");
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -158,5 +154,84 @@ fn a_mesh_with_duplicate_tets_is_refused_by_info_and_reported_by_validate() {
         stdout.contains("1 duplicate tet pair(s): [(0, 1)]"),
         "{stdout}"
     );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn binary_compressed_and_msh22_output_read_back_with_the_same_regions() {
+    let dir = scratch("enc");
+    let report = dir.join("report.json");
+    let part = |out: &Path, flags: &[&str]| {
+        let mut args = vec!["--report", s(&report)];
+        args.extend_from_slice(flags);
+        partition_to(out, &args);
+    };
+    let plain = dir.join("plain.vtu");
+    part(&plain, &[]);
+    let expected = report_regions(&report);
+    let cases: [(&str, &[&str], &[u8]); 5] = [
+        (
+            "z.vtu",
+            &["--compress"],
+            b"compressor=\"vtkZLibDataCompressor\"",
+        ),
+        ("b.vtu", &["--binary"], b"format=\"binary\""),
+        ("b.msh", &["--binary"], b"$MeshFormat\n4.1 1 8\n"),
+        ("a22.msh", &["--msh22"], b"$MeshFormat\n2.2 0 8\n"),
+        ("b.vtk", &["--binary"], b"\nBINARY\n"),
+    ];
+    for (name, flags, marker) in cases {
+        let out = dir.join(name);
+        part(&out, flags);
+        let bytes = std::fs::read(&out).unwrap();
+        assert!(
+            bytes.windows(marker.len()).any(|w| w == marker),
+            "{name}: lacks {:?}",
+            String::from_utf8_lossy(marker)
+        );
+        assert_eq!(info_regions(&out), expected, "{name}");
+    }
+    let z = std::fs::metadata(dir.join("z.vtu")).unwrap().len();
+    let a = std::fs::metadata(&plain).unwrap().len();
+    assert!(z * 2 < a, "compressed {z} bytes, ASCII {a}");
+    // The legend: each code with its report string, the operations, tolerances.
+    let text = std::fs::read_to_string(&plain).unwrap();
+    for needle in [
+        "Name=\"region_code\" NumberOfTuples=\"4\" format=\"ascii\">0 1 2 3<",
+        "code 1: region 10,",
+        "operation 1: plane:0.0,0.0,0.0,0.6,0.8,0.0",
+        "Name=\"tolerance_snap_fraction\"",
+        "<CellData Scalars=\"code\">",
+    ] {
+        assert!(text.contains(needle), "legend lacks {needle:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn encoding_flags_that_do_not_fit_the_format_are_refused() {
+    let dir = scratch("flags");
+    for (out, flag, why) in [
+        ("x.msh", "--compress", "only .vtu output is compressed"),
+        ("x.vtu", "--msh22", "Gmsh .msh version"),
+        ("x.mesh", "--binary", "written as text"),
+    ] {
+        let path = dir.join(out);
+        let args = [
+            "partition",
+            "--phantom-tets",
+            "5000",
+            "--op",
+            "plane:0,0,0,1,0,0",
+            "--out",
+            s(&path),
+            flag,
+        ];
+        let o = resect(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(flag) && stderr.contains(why), "{stderr}");
+        assert!(!path.exists(), "{out} written despite the error");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -53,7 +53,7 @@ fn tet_round_trip(format: TetFormat, opts: TetWriteOptions, with_codes: bool, wh
     let (mesh, codes) = test_mesh();
     let cells = CellData {
         code: Some(&codes),
-        ops: 0,
+        ..Default::default()
     };
     let bytes = tet_mesh_to_bytes(format, &mesh, cells, &opts).unwrap();
     let raw = tet_mesh_from_bytes(format, &bytes).unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -133,6 +133,7 @@ fn msh_group_names_spell_codes_as_the_report_does() {
         let cells = CellData {
             code: Some(&codes),
             ops: 2,
+            legend: None,
         };
         let bytes = tet_mesh_to_bytes(TetFormat::Msh, &mesh, cells, &o).unwrap();
         // One group per (material, code), each tag once.
@@ -278,11 +279,20 @@ fn vtu_binary_round_trip_with_codes() {
 }
 
 #[test]
+fn vtu_zlib_round_trip_with_codes() {
+    let o = TetWriteOptions {
+        vtu_compress: true,
+        ..Default::default()
+    };
+    tet_round_trip(TetFormat::Vtu, o, true, "vtu zlib");
+}
+
+#[test]
 fn tetgen_round_trip_with_codes() {
     let (mesh, codes) = test_mesh();
     let cells = CellData {
         code: Some(&codes),
-        ops: 0,
+        ..Default::default()
     };
     let (node, ele) = tetgen::to_bytes(&mesh, cells);
     let raw = tetgen::from_bytes(&node, &ele).unwrap();
@@ -308,7 +318,7 @@ fn file_round_trip_by_extension() {
             &mesh,
             CellData {
                 code: Some(&codes),
-                ops: 0,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -348,7 +358,7 @@ fn code_length_mismatch_is_an_error() {
         &mesh,
         CellData {
             code: Some(&codes[1..]),
-            ops: 0,
+            ..Default::default()
         },
         &TetWriteOptions::default(),
     )

@@ -100,7 +100,7 @@ fn make_seeds() -> Vec<Seed> {
     let codes: Vec<u64> = (0..m.tets.len() as u64).collect();
     let cells = CellData {
         code: Some(&codes),
-        ops: 0,
+        ..Default::default()
     };
     let w = |f: TetFormat, o: TetWriteOptions| tet_mesh_to_bytes(f, &m, cells, &o).unwrap();
     let o = TetWriteOptions::default();

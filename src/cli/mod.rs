@@ -98,12 +98,14 @@ enum MeshCmd {
         #[arg(long)]
         vessels: Option<PathBuf>,
     },
-    /// Convert a mesh between formats (by extension).
+    /// Convert a mesh between formats (by extension), keeping materials and region codes.
     Convert {
-        /// Input mesh.
+        /// Input mesh (.msh, .node/.ele, .mesh, .vtk, .vtu) or surface (.stl, .obj, .ply, .gltf, .glb).
         input: PathBuf,
-        /// Output mesh.
+        /// Output mesh or surface.
         output: PathBuf,
+        #[command(flatten)]
+        encoding: OutputArgs,
     },
 }
 
@@ -118,9 +120,12 @@ struct PartitionArgs {
     /// axis from A to B).
     #[arg(long = "op", required = true)]
     ops: Vec<String>,
-    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node).
+    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node); a .vtu
+    /// also carries a legend (regions, volumes, operations, tolerances) as field data.
     #[arg(long)]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    encoding: OutputArgs,
     /// Write the JSON report here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -130,6 +135,62 @@ struct PartitionArgs {
     /// Node-snapping fraction of the edge length (0 disables snapping).
     #[arg(long)]
     snap: Option<f64>,
+}
+
+/// How mesh output is encoded (the format follows the extension).
+#[derive(Args, Debug, Clone, Copy, Default)]
+struct OutputArgs {
+    /// Binary output: Gmsh binary .msh, big-endian binary .vtk, base64 .vtu.
+    #[arg(long)]
+    binary: bool,
+    /// zlib-compressed binary .vtu (the only format here with compression).
+    #[arg(long)]
+    compress: bool,
+    /// Gmsh 2.2 instead of 4.1, for older pipelines (.msh only).
+    #[arg(long)]
+    msh22: bool,
+}
+
+impl OutputArgs {
+    /// The write options for `out`, or why these flags do not apply to its format.
+    fn options(self, out: &Path) -> Result<io::TetWriteOptions> {
+        let ext = out
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let refuse = |flag: &str, why: &str| -> Result<io::TetWriteOptions> {
+            bail!("{flag} does not apply to {}: {why}", out.display())
+        };
+        if self.compress && ext != "vtu" {
+            return refuse("--compress", "only .vtu output is compressed");
+        }
+        if self.msh22 && ext != "msh" {
+            return refuse("--msh22", "it selects the Gmsh .msh version");
+        }
+        if self.binary && matches!(ext.as_str(), "mesh" | "node" | "ele") {
+            return refuse(
+                "--binary",
+                "Medit .mesh and TetGen .node/.ele are written as text",
+            );
+        }
+        let msh = match (self.msh22, self.binary) {
+            (false, false) => io::MshFormat::Ascii41,
+            (false, true) => io::MshFormat::Binary41,
+            (true, false) => io::MshFormat::Ascii22,
+            (true, true) => io::MshFormat::Binary22,
+        };
+        Ok(io::TetWriteOptions {
+            msh,
+            vtk_binary: self.binary,
+            vtu_binary: self.binary || self.compress,
+            vtu_compress: self.compress,
+        })
+    }
+
+    fn any(self) -> bool {
+        self.binary || self.compress || self.msh22
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -398,13 +459,18 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        MeshCmd::Convert { input, output } => {
+        MeshCmd::Convert {
+            input,
+            output,
+            encoding,
+        } => {
+            let options = encoding.options(&output)?;
             let (mesh, codes) = load_mesh_cells(&input)?;
             let cells = io::CellData {
                 code: codes.as_deref(),
-                ops: 0,
+                ..Default::default()
             };
-            io::write_tet_mesh(&output, &mesh, cells)?;
+            io::write_tet_mesh_with(&output, &mesh, cells, &options)?;
             match &codes {
                 Some(_) => say!("wrote {} (with region codes)", output.display()),
                 None => say!("wrote {}", output.display()),
@@ -521,9 +587,44 @@ fn print_info(file: &Path, v: &serde_json::Value) {
     );
 }
 
+/// The legend a partitioned .vtu carries: regions as the report lists them, the
+/// operations in their --op form and the tolerances.
+fn legend(
+    stats: &[partition::region::RegionStats],
+    tools: &[Tool],
+    tol: &Tolerances,
+) -> io::Legend {
+    let tolerances = serde_json::to_value(tol)
+        .ok()
+        .and_then(|v| v.as_object().cloned())
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|(k, v)| Some((k, v.as_f64()?)))
+        .collect();
+    io::Legend {
+        regions: stats
+            .iter()
+            .map(|r| io::RegionLegend {
+                code: r.code,
+                tets: r.tets,
+                volume: r.volume,
+            })
+            .collect(),
+        ops: tools.iter().map(Tool::cli_string).collect(),
+        tolerances,
+    }
+}
+
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
     let tools = Tool::parse_all(&a.ops)?;
+    let write_options = match &a.out {
+        Some(out) => a.encoding.options(out)?,
+        None if a.encoding.any() => {
+            bail!("--binary, --compress and --msh22 shape --out; give --out FILE")
+        }
+        None => io::TetWriteOptions::default(),
+    };
     let t0 = Instant::now();
     let mesh = match &a.mesh {
         Some(p) => load_mesh(p)?,
@@ -587,7 +688,8 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         ("load".to_string(), load_ms),
         ("extract_all".to_string(), extract_ms),
     ];
-    for r in partition::region::region_stats(&part) {
+    let stats = partition::region::region_stats(&part);
+    for r in &stats {
         say!(
             "region {}: {} tets, {:.3} mL",
             partition::region::code_string(r.code, part.ops.len()),
@@ -601,14 +703,13 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     );
     if let Some(out) = &a.out {
         let t = Instant::now();
-        io::write_tet_mesh(
-            out,
-            &part.mesh,
-            io::CellData {
-                code: Some(&part.codes),
-                ops: part.ops.len(),
-            },
-        )?;
+        let legend = legend(&stats, &tools, &tol);
+        let cells = io::CellData {
+            code: Some(&part.codes),
+            ops: part.ops.len(),
+            legend: Some(&legend),
+        };
+        io::write_tet_mesh_with(out, &part.mesh, cells, &write_options)?;
         timings.push(("write".into(), t.elapsed().as_secs_f64() * 1e3));
         say!("wrote {}", out.display());
     }

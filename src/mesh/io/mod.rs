@@ -25,6 +25,7 @@
 pub(crate) mod common;
 pub mod gltf;
 mod groups;
+mod legend;
 pub mod medit;
 pub mod msh;
 pub mod obj;
@@ -38,6 +39,7 @@ mod vtu_blocks;
 use crate::geom::{TriSurface, P3};
 use crate::mesh::{LoadReport, MeshError, TetMesh};
 use common::PErr;
+pub use legend::{Legend, RegionLegend};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -129,6 +131,8 @@ pub struct CellData<'a> {
     /// Operations behind the codes, i.e. the length of their report strings
     /// (0: as many characters as the largest code needs).
     pub ops: usize,
+    /// What the codes mean, written into `.vtu` field data.
+    pub legend: Option<&'a Legend>,
 }
 
 /// Tet-mesh extensions this build reads.
@@ -198,6 +202,8 @@ pub struct TetWriteOptions {
     pub vtk_binary: bool,
     /// Base64 `binary` inline data in `.vtu` instead of ASCII.
     pub vtu_binary: bool,
+    /// zlib-compressed binary `.vtu` (implies `vtu_binary`).
+    pub vtu_compress: bool,
 }
 
 /// Triangle-surface file formats (read detects ASCII/binary itself).
@@ -437,7 +443,12 @@ pub fn tet_mesh_to_bytes(
         TetFormat::Msh => msh::write(mesh, cells, options.msh),
         TetFormat::Medit => Ok(medit::write(mesh, cells)),
         TetFormat::Vtk => Ok(vtk::write(mesh, cells, options.vtk_binary)),
-        TetFormat::Vtu => Ok(vtu::write(mesh, cells, options.vtu_binary)),
+        TetFormat::Vtu => Ok(vtu::write(
+            mesh,
+            cells,
+            options.vtu_binary,
+            options.vtu_compress,
+        )),
         TetFormat::TetGen => Err("TetGen meshes are two files; use tetgen::to_bytes".into()),
     }
     .map_err(unsupported(path))

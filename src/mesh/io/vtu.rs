@@ -530,110 +530,185 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     Ok(raw)
 }
 
-fn array_open(s: &mut String, ty: &str, name: &str, comps: usize, binary: bool) {
+/// How the writer encodes arrays.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Enc {
+    Ascii,
+    /// Base64 of a UInt64 byte count and the bytes.
+    Base64,
+    /// Base64 of a zlib block header, then base64 of the compressed blocks.
+    Zlib,
+}
+
+/// Uncompressed bytes per zlib block (VTK's readers take any size).
+const BLOCK: usize = 1 << 20;
+
+/// One `<DataArray>`: `bytes` (little-endian values) for the binary encodings,
+/// `text` (one value or tuple per line) for ASCII; only the one used is built.
+fn put_array(
+    s: &mut String,
+    (ty, name, comps): (&str, &str, usize),
+    enc: Enc,
+    bytes: impl FnOnce() -> Vec<u8>,
+    text: impl FnOnce(&mut String),
+) {
+    let format = if enc == Enc::Ascii { "ascii" } else { "binary" };
     let _ = writeln!(
         s,
-        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"{}\">",
-        if binary { "binary" } else { "ascii" }
+        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"{format}\">"
     );
+    match enc {
+        Enc::Ascii => text(s),
+        Enc::Base64 => {
+            let data = bytes();
+            let mut b = Vec::with_capacity(data.len() + 8);
+            b.extend_from_slice(&(data.len() as u64).to_le_bytes());
+            b.extend_from_slice(&data);
+            s.push_str(&base64_encode(&b));
+            s.push('\n');
+        }
+        Enc::Zlib => {
+            let data = bytes();
+            let blocks: Vec<Vec<u8>> = data.chunks(BLOCK).map(zlib).collect();
+            let last = data.len() % BLOCK;
+            let mut h: Vec<u64> = vec![
+                blocks.len() as u64,
+                BLOCK.min(data.len()) as u64,
+                last as u64,
+            ];
+            h.extend(blocks.iter().map(|b| b.len() as u64));
+            let hb: Vec<u8> = h.iter().flat_map(|v| v.to_le_bytes()).collect();
+            s.push_str(&base64_encode(&hb));
+            s.push_str(&base64_encode(&blocks.concat()));
+            s.push('\n');
+        }
+    }
+    s.push_str("        </DataArray>\n");
 }
 
-fn block(s: &mut String, bytes: Vec<u8>) {
-    let mut b = Vec::with_capacity(bytes.len() + 8);
-    b.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-    b.extend_from_slice(&bytes);
-    s.push_str(&base64_encode(&b));
-    s.push('\n');
+fn zlib(data: &[u8]) -> Vec<u8> {
+    use std::io::Write as _;
+    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    // Writing to a Vec cannot fail.
+    let _ = e.write_all(data);
+    e.finish().unwrap_or_default()
 }
 
-/// Encodes a mesh as `.vtu` (little-endian, UInt64 headers).
-pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
+/// Values one per line.
+fn lines<T: std::fmt::Display>(s: &mut String, v: impl Iterator<Item = T>) {
+    for x in v {
+        let _ = writeln!(s, "{x}");
+    }
+}
+
+/// Encodes a mesh as `.vtu` (little-endian, UInt64 headers): ASCII, base64
+/// `binary`, or base64 zlib-compressed (`compress`, which implies binary).
+pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool, compress: bool) -> Vec<u8> {
+    let enc = match (binary, compress) {
+        (_, true) => Enc::Zlib,
+        (true, false) => Enc::Base64,
+        (false, false) => Enc::Ascii,
+    };
     let n = mesh.positions.len();
     let m = mesh.tets.len();
     let mut s = String::with_capacity(64 * n + 64 * m + 1024);
+    let compressor = if compress {
+        " compressor=\"vtkZLibDataCompressor\""
+    } else {
+        ""
+    };
     let _ = write!(
         s,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <UnstructuredGrid>\n    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <Points>\n"
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\"{compressor}>\n  <UnstructuredGrid>\n"
     );
-    array_open(&mut s, "Float64", "Points", 3, binary);
-    if binary {
-        block(
-            &mut s,
+    if let Some(l) = cells.legend {
+        super::legend::write(&mut s, l, cells);
+    }
+    let _ = write!(
+        s,
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <Points>\n"
+    );
+    let le = |v: &f64| v.to_le_bytes();
+    put_array(
+        &mut s,
+        ("Float64", "Points", 3),
+        enc,
+        || {
             mesh.positions
                 .iter()
-                .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
-                .collect(),
-        );
-    } else {
-        for p in &mesh.positions {
-            let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
-        }
-    }
-    s.push_str("        </DataArray>\n      </Points>\n      <Cells>\n");
-    array_open(&mut s, "Int64", "connectivity", 1, binary);
-    if binary {
-        block(
-            &mut s,
+                .flat_map(|p| p.iter().flat_map(le))
+                .collect()
+        },
+        |s| {
+            lines(
+                s,
+                mesh.positions
+                    .iter()
+                    .map(|p| format!("{} {} {}", p[0], p[1], p[2])),
+            )
+        },
+    );
+    s.push_str("      </Points>\n      <Cells>\n");
+    put_array(
+        &mut s,
+        ("Int64", "connectivity", 1),
+        enc,
+        || {
             mesh.tets
                 .iter()
-                .flat_map(|t| t.iter().flat_map(|&v| (v as i64).to_le_bytes()))
-                .collect(),
-        );
+                .flat_map(|t| t.iter().flat_map(|&v| i64::from(v).to_le_bytes()))
+                .collect()
+        },
+        |s| {
+            lines(
+                s,
+                mesh.tets
+                    .iter()
+                    .map(|t| format!("{} {} {} {}", t[0], t[1], t[2], t[3])),
+            )
+        },
+    );
+    put_array(
+        &mut s,
+        ("Int64", "offsets", 1),
+        enc,
+        || (1..=m as i64).flat_map(|i| (4 * i).to_le_bytes()).collect(),
+        |s| lines(s, (1..=m).map(|i| 4 * i)),
+    );
+    put_array(
+        &mut s,
+        ("UInt8", "types", 1),
+        enc,
+        || vec![10u8; m],
+        |s| lines(s, (0..m).map(|_| 10)),
+    );
+    // Colour by region when there are regions.
+    let scalars = if cells.code.is_some() {
+        "code"
     } else {
-        for t in &mesh.tets {
-            let _ = writeln!(s, "{} {} {} {}", t[0], t[1], t[2], t[3]);
-        }
-    }
-    s.push_str("        </DataArray>\n");
-    array_open(&mut s, "Int64", "offsets", 1, binary);
-    if binary {
-        block(
-            &mut s,
-            (1..=m as i64).flat_map(|i| (4 * i).to_le_bytes()).collect(),
-        );
-    } else {
-        for i in 1..=m {
-            let _ = writeln!(s, "{}", 4 * i);
-        }
-    }
-    s.push_str("        </DataArray>\n");
-    array_open(&mut s, "UInt8", "types", 1, binary);
-    if binary {
-        block(&mut s, vec![10u8; m]);
-    } else {
-        for _ in 0..m {
-            s.push_str("10\n");
-        }
-    }
-    s.push_str("        </DataArray>\n      </Cells>\n      <CellData Scalars=\"material\">\n");
-    array_open(&mut s, "Int32", "material", 1, binary);
-    if binary {
-        block(
-            &mut s,
+        "material"
+    };
+    let _ = writeln!(s, "      </Cells>\n      <CellData Scalars=\"{scalars}\">");
+    put_array(
+        &mut s,
+        ("Int32", "material", 1),
+        enc,
+        || {
             mesh.materials
                 .iter()
                 .flat_map(|&v| (v as i32).to_le_bytes())
-                .collect(),
-        );
-    } else {
-        for &v in &mesh.materials {
-            let _ = writeln!(s, "{}", v as i32);
-        }
-    }
-    s.push_str("        </DataArray>\n");
+                .collect()
+        },
+        |s| lines(s, mesh.materials.iter().map(|&v| v as i32)),
+    );
     if let Some(c) = cells.code {
-        array_open(&mut s, "Int64", "code", 1, binary);
-        if binary {
-            block(
-                &mut s,
-                c.iter().flat_map(|&v| (v as i64).to_le_bytes()).collect(),
-            );
-        } else {
-            for &v in c {
-                let _ = writeln!(s, "{}", v as i64);
-            }
-        }
-        s.push_str("        </DataArray>\n");
+        put_array(
+            &mut s,
+            ("Int64", "code", 1),
+            enc,
+            || c.iter().flat_map(|&v| (v as i64).to_le_bytes()).collect(),
+            |s| lines(s, c.iter().map(|&v| v as i64)),
+        );
     }
     s.push_str("      </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
     s.into_bytes()
