@@ -9,6 +9,9 @@ RESECT_APT_PACKAGES=(
   xvfb x11-apps imagemagick xdotool                        # desktop window tests, screenshots, scripted keys
   weston                                                   # headless Wayland compositor for the Wayland window test
   python3-venv                                             # the independent mesh checker's venv
+  # The PyPI gmsh wheel's libgmsh links these (readelf -d NEEDED); the vtk wheel needs libgl1 too.
+  libglu1-mesa libgl1 libx11-6 libxext6 libxrender1 libxcursor1 libxfixes3 libxft2 libxinerama1
+  libfontconfig1 libgomp1
 )
 
 resect_install_deps() {
@@ -30,13 +33,16 @@ resect_install_deps() {
   fi
 }
 
-# Python venv with numpy + meshio for tools/check_partition.py (the independent
-# checker) and tools/make_liver_sample.py.
+# Python venv with tools/requirements-peer.txt (numpy, meshio, vtk, gmsh) for
+# tools/check_partition.py (the independent checker), tools/check_formats.py (the
+# cross-tool file check) and tools/make_liver_sample.py.
 resect_peer_venv() {
   local venv="${RESECT_VENV:-$HOME/.cache/resect/venv}"
-  if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import numpy, meshio" 2>/dev/null; then
+  local req
+  req="$(dirname "${BASH_SOURCE[0]}")/requirements-peer.txt"
+  if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import numpy, meshio, vtk, gmsh" 2>/dev/null; then
     python3 -m venv "$venv"
-    "$venv/bin/pip" install -q numpy meshio
+    "$venv/bin/pip" install -q -r "$req" >&2
   fi
   echo "$venv/bin/python"
 }
