@@ -185,6 +185,57 @@ fn make_seeds() -> Vec<Seed> {
             ),
             "vtu binary",
         ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            w(
+                TetFormat::Vtu,
+                TetWriteOptions {
+                    vtu_compress: true,
+                    ..o
+                },
+            ),
+            "vtu zlib",
+        ),
+        (
+            Kind::Tet(TetFormat::Medit),
+            w(TetFormat::Medit, o),
+            "medit groups",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_raw.vtu"),
+            "vtu appended raw (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_zlib.vtu"),
+            "vtu appended zlib (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_lz4.vtu"),
+            "vtu appended lz4 (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_base64_lzma.vtu"),
+            "vtu appended base64 lzma (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/meshio_zlib.vtu"),
+            "vtu inline zlib (meshio)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtk),
+            fixture("peers/vtk_field_binary.vtk"),
+            "vtk binary with field data (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Msh),
+            fixture("peers/gmsh_22_binary.msh"),
+            "msh22 binary (Gmsh)",
+        ),
         (Kind::TetGenNode, node, "tetgen node"),
         (Kind::TetGenEle, ele, "tetgen ele"),
         (
