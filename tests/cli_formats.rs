@@ -235,3 +235,65 @@ fn encoding_flags_that_do_not_fit_the_format_are_refused() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn surface_fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/io/surface")
+        .join(name)
+}
+
+fn info_json(file: &Path) -> serde_json::Value {
+    serde_json::from_slice(&ok(&["mesh", "info", "--json", s(file)]).stdout).unwrap()
+}
+
+#[test]
+fn surfaces_are_measured_validated_and_converted() {
+    let dir = scratch("surf");
+    let cube = surface_fixture("cube_quads.obj");
+    let v = info_json(&cube);
+    assert_eq!(v["triangles"], 12, "six quads split in two");
+    assert_eq!(v["closed"], true);
+    assert!(
+        (v["enclosed_volume"].as_f64().unwrap() - 1.0).abs() < 1e-12,
+        "{v}"
+    );
+    assert!((v["area"].as_f64().unwrap() - 6.0).abs() < 1e-12, "{v}");
+    let out = ok(&["mesh", "validate", s(&cube)]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("valid — closed"));
+    // Through every surface format and back: the same figures.
+    let mut previous = cube.clone();
+    for name in ["c.stl", "c.ply", "c.glb", "c.gltf", "c.obj"] {
+        let next = dir.join(name);
+        ok(&["mesh", "convert", s(&previous), s(&next)]);
+        let w = info_json(&next);
+        assert_eq!(w["triangles"], 12, "{name}");
+        assert_eq!(w["closed"], true, "{name}");
+        assert!(
+            (w["enclosed_volume"].as_f64().unwrap() - 1.0).abs() < 1e-6,
+            "{name}: {w}"
+        );
+        previous = next;
+    }
+    // An open surface: the tetra without one face.
+    let open = dir.join("open.obj");
+    std::fs::write(
+        &open,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 2 3 4\nf 1 4 3\nf 1 2 4\n",
+    )
+    .unwrap();
+    let v = info_json(&open);
+    assert_eq!(v["closed"], false);
+    assert_eq!(v["edges"]["boundary"], 3);
+    let out = resect(&["mesh", "validate", s(&open)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("3 boundary edge(s)"));
+    // A surface is not a tet mesh.
+    let out = resect(&["mesh", "convert", s(&cube), s(&dir.join("x.vtu"))]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("a surface converts to a surface"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -70,17 +70,19 @@ enum Cmd {
 
 #[derive(Subcommand, Debug)]
 enum MeshCmd {
-    /// Print counts, bounding box, volume, boundary area and quality figures.
+    /// Print counts, bounding box, volume, boundary area and quality figures (for a
+    /// surface: counts, area, enclosed volume, closedness).
     Info {
-        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu).
+        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu) or surface (.stl, .obj, .ply, .gltf, .glb).
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
-    /// Check that the mesh is a conforming complex of positive tets; exit 1 if not.
+    /// Check that the mesh is a conforming complex of positive tets (a surface: closed
+    /// and consistently oriented); exit 1 if not.
     Validate {
-        /// Mesh file.
+        /// Mesh or surface file.
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -395,6 +397,70 @@ pub fn phantom_mesh(tets: usize) -> Result<TetMesh> {
 
 fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
     match m {
+        MeshCmd::Info { file, json } if io::is_surface_file(&file) => {
+            let info = surface_info(&io::read_surface(&file)?);
+            if json {
+                say!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print_surface_info(&file, &info);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        MeshCmd::Validate { file, json } if io::is_surface_file(&file) => {
+            let info = surface_info(&io::read_surface(&file)?);
+            let closed = info["closed"].as_bool() == Some(true);
+            if json {
+                say!("{}", serde_json::to_string_pretty(&info)?);
+            } else if closed {
+                say!(
+                    "{}: valid — closed, consistently oriented surface of {} triangles enclosing {:.6}",
+                    file.display(),
+                    info["triangles"],
+                    info["enclosed_volume"].as_f64().unwrap_or(0.0)
+                );
+            } else {
+                let e = &info["edges"];
+                say!(
+                    "{}: INVALID (not a closed, consistently oriented surface)",
+                    file.display()
+                );
+                say!(
+                    "  - {} boundary edge(s), {} non-manifold edge(s), {} misoriented edge(s), {} degenerate triangle(s)",
+                    e["boundary"], e["non_manifold"], e["misoriented"], e["degenerate"]
+                );
+            }
+            Ok(if closed {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        MeshCmd::Convert {
+            input,
+            output,
+            encoding,
+        } if io::is_surface_file(&input) || io::is_surface_file(&output) => {
+            if !(io::is_surface_file(&input) && io::is_surface_file(&output)) {
+                bail!(
+                    "{} → {}: a surface converts to a surface ({}) and a tet mesh to a tet mesh ({})",
+                    input.display(),
+                    output.display(),
+                    io::SURFACE_EXTENSIONS,
+                    io::TET_EXTENSIONS
+                );
+            }
+            if encoding.any() {
+                bail!("--binary, --compress and --msh22 apply to tet meshes; a surface's encoding follows its extension");
+            }
+            let surface = io::read_surface(&input)?;
+            io::write_surface(&output, &surface)?;
+            say!(
+                "wrote {} ({} triangles)",
+                output.display(),
+                surface.triangles.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         MeshCmd::Info { file, json } => {
             let (mesh, codes) = load_mesh_cells(&file)?;
             let mut info = mesh_info(&mesh);
@@ -505,6 +571,53 @@ fn region_info(mesh: &TetMesh, codes: &[u64]) -> serde_json::Value {
             })
         })
         .collect()
+}
+
+/// Figures of a triangle surface for `mesh info` / `mesh validate`.
+fn surface_info(s: &resect::geom::TriSurface) -> serde_json::Value {
+    let bb = s.bounds();
+    let edges = s.edge_report();
+    serde_json::json!({
+        "vertices": s.positions.len(),
+        "triangles": s.triangles.len(),
+        "bounds": {"min": bb.min, "max": bb.max, "diagonal": bb.diagonal()},
+        "area": s.area(),
+        "enclosed_volume": s.volume(),
+        "closed": edges.is_closed(),
+        "edges": edges,
+    })
+}
+
+fn print_surface_info(file: &Path, v: &serde_json::Value) {
+    say!("{} (triangle surface)", file.display());
+    say!("  vertices            {}", v["vertices"]);
+    say!("  triangles           {}", v["triangles"]);
+    say!("  bounds min          {}", v["bounds"]["min"]);
+    say!("  bounds max          {}", v["bounds"]["max"]);
+    say!(
+        "  area                {:.3}",
+        v["area"].as_f64().unwrap_or(0.0)
+    );
+    let closed = v["closed"].as_bool() == Some(true);
+    say!(
+        "  enclosed volume     {:.3}{}",
+        v["enclosed_volume"].as_f64().unwrap_or(0.0),
+        if closed {
+            ""
+        } else {
+            " (not closed: only indicative)"
+        }
+    );
+    let e = &v["edges"];
+    say!(
+        "  closed              {} ({} edges: {} boundary, {} non-manifold, {} misoriented; {} degenerate triangles)",
+        if closed { "yes" } else { "no" },
+        e["edges"],
+        e["boundary"],
+        e["non_manifold"],
+        e["misoriented"],
+        e["degenerate"]
+    );
 }
 
 /// Figures printed by `resect mesh info`.

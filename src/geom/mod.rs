@@ -12,7 +12,7 @@ pub mod surface;
 pub mod tolerance;
 
 pub use aabb::Aabb;
-pub use surface::TriSurface;
+pub use surface::{EdgeReport, TriSurface};
 pub use tolerance::Tolerances;
 
 /// A point or vector in mesh coordinates (millimetres for the bundled data).

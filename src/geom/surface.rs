@@ -39,11 +39,112 @@ impl TriSurface {
         s.value()
     }
 
+    /// How the triangles meet along their edges: the surface is closed and
+    /// consistently oriented exactly when every edge is in two triangles that
+    /// traverse it in opposite directions.
+    pub fn edge_report(&self) -> EdgeReport {
+        let mut directed: Vec<(u32, u32)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .collect();
+        directed.sort_unstable();
+        let mut undirected: Vec<(u32, u32)> = directed
+            .iter()
+            .map(|&(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        undirected.sort_unstable();
+        let mut rep = EdgeReport::default();
+        for run in undirected.chunk_by(|a, b| a == b) {
+            rep.edges += 1;
+            match run.len() {
+                1 => rep.boundary += 1,
+                2 => {}
+                _ => rep.non_manifold += 1,
+            }
+        }
+        rep.misoriented = directed
+            .chunk_by(|a, b| a == b)
+            .filter(|r| r.len() > 1)
+            .count();
+        rep.degenerate = self
+            .triangles
+            .iter()
+            .filter(|t| t[0] == t[1] || t[1] == t[2] || t[0] == t[2])
+            .count();
+        rep
+    }
+
     /// Appends another surface.
     pub fn append(&mut self, o: &TriSurface) {
         let base = self.positions.len() as u32;
         self.positions.extend_from_slice(&o.positions);
         self.triangles
             .extend(o.triangles.iter().map(|t| t.map(|v| v + base)));
+    }
+}
+
+/// Edge figures of a [`TriSurface`] (see [`TriSurface::edge_report`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct EdgeReport {
+    /// Distinct edges.
+    pub edges: usize,
+    /// Edges in one triangle only (holes).
+    pub boundary: usize,
+    /// Edges in more than two triangles.
+    pub non_manifold: usize,
+    /// Directed edges traversed by more than one triangle (flipped neighbours).
+    pub misoriented: usize,
+    /// Triangles with a repeated vertex.
+    pub degenerate: usize,
+}
+
+impl EdgeReport {
+    /// Closed, manifold and consistently oriented.
+    pub fn is_closed(&self) -> bool {
+        self.boundary == 0
+            && self.non_manifold == 0
+            && self.misoriented == 0
+            && self.degenerate == 0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tetra() -> TriSurface {
+        TriSurface {
+            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            triangles: vec![[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]],
+        }
+    }
+
+    #[test]
+    fn a_closed_tetrahedron_has_six_shared_edges() {
+        let r = tetra().edge_report();
+        assert_eq!(
+            r,
+            EdgeReport {
+                edges: 6,
+                ..Default::default()
+            }
+        );
+        assert!(r.is_closed());
+        assert!((tetra().volume() - 1.0 / 6.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn holes_and_flipped_triangles_are_counted() {
+        let mut open = tetra();
+        open.triangles.pop();
+        let r = open.edge_report();
+        assert_eq!((r.boundary, r.misoriented), (3, 0));
+        assert!(!r.is_closed());
+        let mut flipped = tetra();
+        flipped.triangles[0] = [1, 3, 2];
+        let r = flipped.edge_report();
+        assert_eq!((r.boundary, r.misoriented), (0, 3));
+        assert!(!r.is_closed());
     }
 }

@@ -489,6 +489,11 @@ fn surface_format_of(path: &Path) -> Result<SurfaceFormat, IoError> {
     })
 }
 
+/// Whether `path` names a triangle-surface file (by extension).
+pub fn is_surface_file(path: &Path) -> bool {
+    surface_format_of(path).is_ok()
+}
+
 /// Parses surface bytes; `base` is the folder for relative glTF buffer URIs.
 pub fn parse_surface(
     format: SurfaceFormat,
