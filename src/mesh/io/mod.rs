@@ -10,7 +10,7 @@
 //! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | one physical group per (material, code), named `material=<id> code=<bits>` (2.2 and 4.1); else the physical tag, else the elementary |
 //! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | first attribute; codes as a second one (marked by a comment) |
 //! | `.mesh` | ASCII Medit | ASCII | tet reference; with codes one reference per (material, code), explained in `# resect-group` comments |
-//! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells | 4.2 ASCII or binary | `material`, `code` cell arrays |
+//! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells, dataset field data | 4.2 ASCII or binary | materials as for `.vtu`; `code` (`int`, or `long` past 31 bits) |
 //! | `.vtu` | inline `ascii` and base64 `binary`, appended raw and base64; zlib, LZ4, LZMA | both | materials from `material`, `gmsh:physical`, `CellEntityIds`, `medit:ref` or `tetgen:ref`; `code` Int64 |
 //! | `.stl` | ASCII and binary (by size) | binary (default) and ASCII | — |
 //! | `.obj` | `v`/`f`, polygons, negative indices | yes | — |
@@ -397,7 +397,8 @@ pub fn read_tet_mesh(path: &Path) -> Result<(TetMesh, LoadReport), IoError> {
 }
 
 /// Reads a tet mesh and the per-tet region codes if the file stores them
-/// (`.msh` 4.1 code groups, `.vtk`/`.vtu` `code` cell arrays).
+/// (`.msh` group names, Medit `# resect-group` comments, the TetGen code
+/// attribute, `.vtk`/`.vtu` `code` cell arrays).
 pub fn read_tet_mesh_with_cells(
     path: &Path,
 ) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {
