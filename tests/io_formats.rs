@@ -150,6 +150,8 @@ fn msh_group_names_spell_codes_as_the_report_does() {
         let raw = tet_mesh_from_bytes(TetFormat::Msh, &bytes).unwrap();
         assert_eq!(raw.codes.as_deref(), Some(&codes[..]), "{msh:?}");
         assert_eq!(raw.materials, mesh.materials, "{msh:?}");
+        // Two operations, though no tet is inside the second.
+        assert_eq!(raw.code_ops, 2, "{msh:?}");
     }
 }
 

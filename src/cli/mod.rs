@@ -357,8 +357,17 @@ pub fn load_mesh(path: &Path) -> Result<TetMesh> {
 
 /// Loads a mesh file in file order with its region codes, if it has them.
 pub fn load_mesh_cells(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>)> {
+    let (m, codes, _) = load_mesh_codes(path)?;
+    Ok((m, codes))
+}
+
+/// [`load_mesh_cells`], with the number of operations the file's code strings
+/// have (0 when it does not say).
+fn load_mesh_codes(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>, usize)> {
     let t = Instant::now();
-    let (m, rep, codes) = io::read_tet_mesh_with_cells(path)?;
+    let raw = io::read_tet_mesh_raw(path)?;
+    let ops = raw.code_ops;
+    let (m, rep, codes) = io::assemble(raw, path)?;
     if rep.flipped > 0 {
         tracing::info!(
             "{}: flipped {} negatively oriented tets",
@@ -373,7 +382,7 @@ pub fn load_mesh_cells(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>)> {
         m.tets.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    Ok((m, codes))
+    Ok((m, codes, ops))
 }
 
 /// The built-in phantom's mesh.
@@ -462,10 +471,10 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         MeshCmd::Info { file, json } => {
-            let (mesh, codes) = load_mesh_cells(&file)?;
+            let (mesh, codes, ops) = load_mesh_codes(&file)?;
             let mut info = mesh_info(&mesh);
             if let Some(c) = &codes {
-                info["regions"] = region_info(&mesh, c);
+                info["regions"] = region_info(&mesh, c, ops);
             }
             if json {
                 say!("{}", serde_json::to_string_pretty(&info)?);
@@ -531,10 +540,11 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             encoding,
         } => {
             let options = encoding.options(&output)?;
-            let (mesh, codes) = load_mesh_cells(&input)?;
+            let (mesh, codes, ops) = load_mesh_codes(&input)?;
             let cells = io::CellData {
                 code: codes.as_deref(),
-                ..Default::default()
+                ops,
+                legend: None,
             };
             io::write_tet_mesh_with(&output, &mesh, cells, &options)?;
             match &codes {
@@ -546,15 +556,16 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
     }
 }
 
-/// Tets and volume per region code (strings as the report spells them, as long
-/// as the largest code needs).
-fn region_info(mesh: &TetMesh, codes: &[u64]) -> serde_json::Value {
-    let ops = codes
+/// Tets and volume per region code (strings as the report spells them: `ops`
+/// characters when the file says, else as many as the largest code needs).
+fn region_info(mesh: &TetMesh, codes: &[u64], ops: usize) -> serde_json::Value {
+    let needed = codes
         .iter()
         .map(|c| 64 - c.leading_zeros() as usize)
         .max()
         .unwrap_or(1)
         .max(1);
+    let ops = if ops > 0 { ops } else { needed };
     let mut by_code: std::collections::BTreeMap<u64, (usize, f64)> = Default::default();
     for (t, &c) in codes.iter().enumerate() {
         let e = by_code.entry(c).or_default();

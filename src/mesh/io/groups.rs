@@ -17,6 +17,8 @@ pub(crate) struct GroupName {
     pub material: Option<u32>,
     /// Region code.
     pub code: Option<u64>,
+    /// Characters of the code's string (operations), 0 without a code.
+    pub width: usize,
 }
 
 /// Parses the names resect writes: `material=<id>` and `code=<bits>` tokens
@@ -31,6 +33,7 @@ pub(crate) fn parse_group_name(name: &str) -> GroupName {
         if let Some(bits) = only.strip_prefix("code=") {
             let reversed: String = bits.chars().rev().collect();
             g.code = parse_code_bits(&reversed);
+            g.width = if g.code.is_some() { bits.len() } else { 0 };
             return g;
         }
     }
@@ -43,6 +46,7 @@ pub(crate) fn parse_group_name(name: &str) -> GroupName {
             g.material = v.parse().ok();
         } else if let Some(v) = t.strip_prefix("code=") {
             g.code = parse_code_bits(v);
+            g.width = if g.code.is_some() { v.len() } else { 0 };
         }
     }
     g

@@ -65,6 +65,7 @@ fn apply_groups(raw: &mut RawTetMesh, refs: &[u32], groups: &HashMap<i64, GroupN
         }
     }
     raw.codes = has_code.then_some(codes);
+    raw.code_ops = groups.values().map(|g| g.width).max().unwrap_or(0);
 }
 
 pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {

@@ -154,6 +154,9 @@ pub struct RawTetMesh {
     pub materials: Vec<u32>,
     /// Region code per tet, when the file stores one.
     pub codes: Option<Vec<u64>>,
+    /// Operations behind the codes when the file says (the length of the code
+    /// strings in `.msh` group names and Medit comments), else 0.
+    pub code_ops: usize,
     /// Elements that are not tets (points, lines, triangles) and were skipped.
     pub ignored_elements: usize,
     /// The cell array the materials came from (`.vtk`/`.vtu`).

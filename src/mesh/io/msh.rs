@@ -453,6 +453,7 @@ pub(crate) fn read(data: &[u8], progress: &Progress) -> PResult<RawTetMesh> {
         tets: e.tets,
         materials: e.mats,
         codes: st.has_code.then_some(e.codes),
+        code_ops: st.groups.values().map(|g| g.width).max().unwrap_or(0),
         ignored_elements: st.ignored,
         ..Default::default()
     })
