@@ -51,7 +51,10 @@ fn same_mesh(a: &TetMesh, b: &TetMesh, what: &str) {
 
 fn tet_round_trip(format: TetFormat, opts: TetWriteOptions, with_codes: bool, what: &str) {
     let (mesh, codes) = test_mesh();
-    let cells = CellData { code: Some(&codes) };
+    let cells = CellData {
+        code: Some(&codes),
+        ..Default::default()
+    };
     let bytes = tet_mesh_to_bytes(format, &mesh, cells, &opts).unwrap();
     let raw = tet_mesh_from_bytes(format, &bytes).unwrap_or_else(|e| panic!("{what}: {e}"));
     let (back, rep, c) = assemble(raw, Path::new(what)).unwrap();
@@ -86,7 +89,7 @@ fn msh22_ascii_round_trip() {
         msh: MshFormat::Ascii22,
         ..Default::default()
     };
-    tet_round_trip(TetFormat::Msh, o, false, "msh 2.2 ascii");
+    tet_round_trip(TetFormat::Msh, o, true, "msh 2.2 ascii");
 }
 
 #[test]
@@ -95,12 +98,148 @@ fn msh22_binary_round_trip() {
         msh: MshFormat::Binary22,
         ..Default::default()
     };
-    tet_round_trip(TetFormat::Msh, o, false, "msh 2.2 binary");
+    tet_round_trip(TetFormat::Msh, o, true, "msh 2.2 binary");
+}
+
+/// Physical names of a written `.msh` ("tag name" per line).
+fn physical_names(bytes: &[u8]) -> Vec<String> {
+    let text = String::from_utf8_lossy(bytes);
+    let start = text
+        .find("$PhysicalNames\n")
+        .expect("a $PhysicalNames section")
+        + 15;
+    let end = text.find("$EndPhysicalNames").expect("its end");
+    text[start..end]
+        .lines()
+        .skip(1)
+        .map(str::to_string)
+        .collect()
 }
 
 #[test]
-fn medit_round_trip() {
-    tet_round_trip(TetFormat::Medit, TetWriteOptions::default(), false, "medit");
+fn msh_group_names_spell_codes_as_the_report_does() {
+    // Two operations: code 1 is "inside op 0 only", which the report prints "10".
+    let mut mesh = box_mesh([1, 1, 1], [0.0; 3], [1.0; 3]);
+    let n = mesh.tets.len();
+    for (t, m) in mesh.materials.iter_mut().enumerate() {
+        *m = if t < n / 2 { 1 } else { 2 };
+    }
+    let codes: Vec<u64> = (0..n as u64).map(|t| t % 2).collect();
+    for msh in [MshFormat::Ascii41, MshFormat::Ascii22] {
+        let o = TetWriteOptions {
+            msh,
+            ..Default::default()
+        };
+        let cells = CellData {
+            code: Some(&codes),
+            ops: 2,
+            legend: None,
+        };
+        let bytes = tet_mesh_to_bytes(TetFormat::Msh, &mesh, cells, &o).unwrap();
+        // One group per (material, code), each tag once.
+        assert_eq!(
+            physical_names(&bytes),
+            [
+                "3 1 \"material=1 code=00\"",
+                "3 2 \"material=1 code=10\"",
+                "3 3 \"material=2 code=00\"",
+                "3 4 \"material=2 code=10\""
+            ],
+            "{msh:?}"
+        );
+        let raw = tet_mesh_from_bytes(TetFormat::Msh, &bytes).unwrap();
+        assert_eq!(raw.codes.as_deref(), Some(&codes[..]), "{msh:?}");
+        assert_eq!(raw.materials, mesh.materials, "{msh:?}");
+        // Two operations, though no tet is inside the second.
+        assert_eq!(raw.code_ops, 2, "{msh:?}");
+    }
+}
+
+#[test]
+fn msh_without_codes_names_materials_and_avoids_tag_zero() {
+    let mut mesh = box_mesh([1, 1, 1], [0.0; 3], [1.0; 3]);
+    for (t, m) in mesh.materials.iter_mut().enumerate() {
+        *m = [0, 3][t % 2];
+    }
+    let bytes = tet_mesh_to_bytes(
+        TetFormat::Msh,
+        &mesh,
+        CellData::default(),
+        &TetWriteOptions::default(),
+    )
+    .unwrap();
+    // Material 3 keeps its tag (what other readers take as the material); Gmsh
+    // drops physical tag 0, so material 0 gets the next free tag and its name.
+    assert_eq!(
+        physical_names(&bytes),
+        ["3 4 \"material=0\"", "3 3 \"material=3\""]
+    );
+    let raw = tet_mesh_from_bytes(TetFormat::Msh, &bytes).unwrap();
+    assert_eq!(raw.materials, mesh.materials);
+    assert!(raw.codes.is_none());
+}
+
+#[test]
+fn msh_from_resect_before_0_2_reads_its_code_groups_msb_first() {
+    // The old layout: material and code in separate groups, bits MSB first.
+    let text = std::fs::read_to_string(fixture("tet/two_tets_41.msh"))
+        .unwrap()
+        .replace("\"tumour\"", "\"code=10\"");
+    let raw = tet_mesh_from_bytes(TetFormat::Msh, text.as_bytes()).unwrap();
+    // Entity 1 has groups 1 ("liver", material 1); entity 2 has group 2, now the
+    // old-style code group 0b10 = 2, its material falls back to the entity tag.
+    assert_eq!(raw.materials, [1, 2]);
+    assert_eq!(raw.codes.as_deref(), Some(&[0, 2][..]));
+}
+
+#[test]
+fn duplicate_tets_are_refused_on_load() {
+    // A Gmsh 2.2 file listing the tet once per physical tag, as Gmsh writes an
+    // element that two physical groups contain.
+    let text =
+        "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n\
+                $EndNodes\n$Elements\n2\n1 4 2 1 1 1 2 3 4\n2 4 2 7 1 1 2 3 4\n$EndElements\n";
+    let d = tmp_dir("dup");
+    let p = d.join("dup.msh");
+    std::fs::write(&p, text).unwrap();
+    let e = read_tet_mesh(&p).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            io::IoError::DuplicateTets {
+                count: 1,
+                first: (0, 1),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("dup.msh"), "{e}");
+    // validate's path still loads it, to report the problem.
+    let raw = read_tet_mesh_raw(&p).unwrap();
+    assert!(io::assemble_unchecked(raw, &p).is_ok());
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn medit_round_trip_with_codes() {
+    tet_round_trip(TetFormat::Medit, TetWriteOptions::default(), true, "medit");
+}
+
+#[test]
+fn medit_without_codes_keeps_materials_as_references() {
+    let (mesh, _) = test_mesh();
+    let bytes = tet_mesh_to_bytes(
+        TetFormat::Medit,
+        &mesh,
+        CellData::default(),
+        &TetWriteOptions::default(),
+    )
+    .unwrap();
+    assert!(!String::from_utf8_lossy(&bytes).contains("resect-group"));
+    let raw = tet_mesh_from_bytes(TetFormat::Medit, &bytes).unwrap();
+    assert_eq!(raw.materials, mesh.materials);
+    assert!(raw.codes.is_none());
 }
 
 #[test]
@@ -142,12 +281,32 @@ fn vtu_binary_round_trip_with_codes() {
 }
 
 #[test]
-fn tetgen_round_trip() {
-    let (mesh, _) = test_mesh();
-    let (node, ele) = tetgen::to_bytes(&mesh);
+fn vtu_zlib_round_trip_with_codes() {
+    let o = TetWriteOptions {
+        vtu_compress: true,
+        ..Default::default()
+    };
+    tet_round_trip(TetFormat::Vtu, o, true, "vtu zlib");
+}
+
+#[test]
+fn tetgen_round_trip_with_codes() {
+    let (mesh, codes) = test_mesh();
+    let cells = CellData {
+        code: Some(&codes),
+        ..Default::default()
+    };
+    let (node, ele) = tetgen::to_bytes(&mesh, cells);
     let raw = tetgen::from_bytes(&node, &ele).unwrap();
-    let (back, _, _) = assemble(raw, Path::new("tetgen")).unwrap();
+    let (back, _, c) = assemble(raw, Path::new("tetgen")).unwrap();
     same_mesh(&mesh, &back, "tetgen");
+    assert_eq!(c.as_deref(), Some(&codes[..]), "tetgen codes");
+    // Without codes: one attribute, no code comment, none read back.
+    let (node, ele) = tetgen::to_bytes(&mesh, CellData::default());
+    assert!(ele.starts_with(format!("{} 4 1\n", mesh.tets.len()).as_bytes()));
+    let raw = tetgen::from_bytes(&node, &ele).unwrap();
+    assert!(raw.codes.is_none());
+    assert_eq!(raw.materials, mesh.materials);
 }
 
 #[test]
@@ -156,12 +315,18 @@ fn file_round_trip_by_extension() {
     let d = tmp_dir("ext");
     for name in ["m.msh", "m.vtk", "m.vtu", "m.mesh", "m.node"] {
         let p = d.join(name);
-        write_tet_mesh(&p, &mesh, CellData { code: Some(&codes) }).unwrap();
+        write_tet_mesh(
+            &p,
+            &mesh,
+            CellData {
+                code: Some(&codes),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let (back, _, c) = read_tet_mesh_with_cells(&p).unwrap_or_else(|e| panic!("{e}"));
         same_mesh(&mesh, &back, name);
-        if matches!(name, "m.msh" | "m.vtk" | "m.vtu") {
-            assert_eq!(c.as_deref(), Some(&codes[..]), "{name}");
-        }
+        assert_eq!(c.as_deref(), Some(&codes[..]), "{name}");
     }
     // The .ele path reads the same pair.
     let (back, _) = read_tet_mesh(&d.join("m.ele")).unwrap();
@@ -195,6 +360,7 @@ fn code_length_mismatch_is_an_error() {
         &mesh,
         CellData {
             code: Some(&codes[1..]),
+            ..Default::default()
         },
         &TetWriteOptions::default(),
     )
@@ -437,4 +603,119 @@ CELL_DATA 2\nFIELD FieldData 2\nmaterial 1 2 int\n3 4\ncode 1 2 vtktypeint64\n7 
     assert_eq!(raw.tets, vec![[0, 1, 2, 3], [1, 2, 3, 4]]);
     assert_eq!(raw.materials, vec![3, 4]);
     assert_eq!(raw.codes, Some(vec![7, 8]));
+}
+
+/// A file under `tests/fixtures/io/peers/` (made by tools/make_format_fixtures.py
+/// with the real Gmsh, meshio and VTK), read raw.
+fn peer(name: &str) -> io::RawTetMesh {
+    read_tet_mesh_raw(&fixture(&format!("peers/{name}"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Same points (bit for bit, except in ASCII files written by VTK and Gmsh,
+/// which print 11 and 16 significant digits: `text` allows 1e-10 of the size),
+/// and the same tets with the same materials and codes; `any_order` when the
+/// writer renumbers elements (Gmsh groups them by entity).
+fn same_raw(a: &io::RawTetMesh, b: &io::RawTetMesh, text: bool, any_order: bool, what: &str) {
+    assert_eq!(a.positions.len(), b.positions.len(), "{what}: points");
+    let tol = if text { 1e-10 } else { 0.0 };
+    for (i, (p, q)) in a.positions.iter().zip(&b.positions).enumerate() {
+        assert!(
+            p.iter()
+                .zip(q)
+                .all(|(x, y)| (x - y).abs() <= tol * x.abs().max(1.0)),
+            "{what}: point {i} {p:?} != {q:?}"
+        );
+    }
+    if any_order {
+        assert_eq!(cells_sorted(a), cells_sorted(b), "{what}: cells");
+        return;
+    }
+    assert_eq!(a.tets, b.tets, "{what}: tets");
+    assert_eq!(a.materials, b.materials, "{what}: materials");
+    assert_eq!(a.codes, b.codes, "{what}: codes");
+}
+
+/// (tet, material, code) of every cell, sorted.
+fn cells_sorted(m: &io::RawTetMesh) -> Vec<([u64; 4], u32, Option<u64>)> {
+    let mut v: Vec<_> = (0..m.tets.len())
+        .map(|t| (m.tets[t], m.materials[t], m.codes.as_ref().map(|c| c[t])))
+        .collect();
+    v.sort_unstable();
+    v
+}
+
+#[test]
+fn vtu_and_vtk_files_from_vtk_and_meshio_read_as_the_file_they_were_made_from() {
+    let reference = peer("ref.vtu");
+    assert_eq!(reference.tets.len(), 666);
+    assert_eq!(reference.material_array.as_deref(), Some("material"));
+    let codes = reference.codes.as_deref().expect("ref.vtu has codes");
+    assert_eq!(codes.iter().max(), Some(&3), "two operations, four regions");
+    for name in [
+        "vtk_appended_raw.vtu",
+        "vtk_appended_base64.vtu",
+        "vtk_appended_zlib.vtu",
+        "vtk_appended_lz4.vtu",
+        "vtk_appended_base64_lzma.vtu",
+        "vtk_inline_zlib.vtu",
+        "vtk_field_ascii.vtk",
+        "vtk_field_binary.vtk",
+        "meshio_zlib.vtu",
+        "meshio_lzma.vtu",
+        "meshio_none.vtu",
+        "meshio_binary.vtk",
+    ] {
+        let raw = peer(name);
+        same_raw(&reference, &raw, name.contains("ascii"), false, name);
+        assert_eq!(raw.material_array.as_deref(), Some("material"), "{name}");
+    }
+}
+
+#[test]
+fn gmsh_resaves_of_a_partitioned_msh_keep_each_tet_once_with_its_region() {
+    let reference = peer("ref.vtu");
+    for name in ["gmsh_22.msh", "gmsh_22_binary.msh", "gmsh_41_binary.msh"] {
+        let raw = peer(name);
+        same_raw(&reference, &raw, !name.contains("binary"), true, name);
+        // Each tet once: assemble (which refuses duplicates) accepts it.
+        assemble(raw, Path::new(name)).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn materials_named_as_meshio_and_gmsh_name_them_are_read() {
+    let boxes = peer("boxes.msh");
+    let mut counts = std::collections::BTreeMap::new();
+    for &m in &boxes.materials {
+        *counts.entry(m).or_insert(0) += 1;
+    }
+    assert_eq!(counts.len(), 2, "two boxes, two materials: {counts:?}");
+    // meshio's gmsh:physical, with the boundary triangles first (mixed cells).
+    let mixed = peer("meshio_mixed_gmsh_physical.vtu");
+    assert_eq!(mixed.material_array.as_deref(), Some("gmsh:physical"));
+    assert!(mixed.ignored_elements > 0, "triangles are skipped");
+    assert_eq!(mixed.tets, boxes.tets);
+    assert_eq!(mixed.materials, boxes.materials);
+    // Gmsh's own .vtk: CellEntityIds (each box's volume tag is its physical tag).
+    let g = peer("gmsh_boxes.vtk");
+    assert_eq!(g.material_array.as_deref(), Some("CellEntityIds"));
+    assert_eq!(g.tets.len(), boxes.tets.len());
+    assert_eq!(g.materials, boxes.materials);
+}
+
+#[test]
+fn unused_cell_arrays_are_listed_and_the_best_material_array_wins() {
+    let text = std::fs::read_to_string(fixture("tet/two_tets.vtu")).unwrap();
+    // Add meshio-style arrays beside resect's own "material".
+    let extra = "<DataArray type=\"Int32\" Name=\"gmsh:physical\" format=\"ascii\">7 8</DataArray>\n\
+                 <DataArray type=\"Float64\" Name=\"quality\" format=\"ascii\">0.5 0.25</DataArray>\n";
+    let at = text.find("</CellData>").expect("the fixture has cell data");
+    let text = format!("{}{extra}{}", &text[..at], &text[at..]);
+    let raw = tet_mesh_from_bytes(TetFormat::Vtu, text.as_bytes()).unwrap();
+    let plain = read_tet_mesh_raw(&fixture("tet/two_tets.vtu")).unwrap();
+    assert_eq!(raw.material_array.as_deref(), Some("material"));
+    assert_eq!(raw.materials, plain.materials);
+    let mut ignored = raw.ignored_cell_arrays.clone();
+    ignored.sort();
+    assert_eq!(ignored, ["gmsh:physical", "quality"]);
 }

@@ -98,7 +98,10 @@ fn check_poses(data: &[u8], what: &str) {
 fn make_seeds() -> Vec<Seed> {
     let m = box_mesh([1, 1, 2], [0.25, 0.5, 0.75], [1.0, 2.0, 3.0]);
     let codes: Vec<u64> = (0..m.tets.len() as u64).collect();
-    let cells = CellData { code: Some(&codes) };
+    let cells = CellData {
+        code: Some(&codes),
+        ..Default::default()
+    };
     let w = |f: TetFormat, o: TetWriteOptions| tet_mesh_to_bytes(f, &m, cells, &o).unwrap();
     let o = TetWriteOptions::default();
     let s = TriSurface {
@@ -111,7 +114,7 @@ fn make_seeds() -> Vec<Seed> {
         triangles: vec![[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]],
     };
     let sw = |f: SurfaceFormat| surface_to_bytes(f, &s).unwrap();
-    let (node, ele) = tetgen::to_bytes(&m);
+    let (node, ele) = tetgen::to_bytes(&m, cells);
     vec![
         (
             Kind::Tet(TetFormat::Msh),
@@ -181,6 +184,57 @@ fn make_seeds() -> Vec<Seed> {
                 },
             ),
             "vtu binary",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            w(
+                TetFormat::Vtu,
+                TetWriteOptions {
+                    vtu_compress: true,
+                    ..o
+                },
+            ),
+            "vtu zlib",
+        ),
+        (
+            Kind::Tet(TetFormat::Medit),
+            w(TetFormat::Medit, o),
+            "medit groups",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_raw.vtu"),
+            "vtu appended raw (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_zlib.vtu"),
+            "vtu appended zlib (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_lz4.vtu"),
+            "vtu appended lz4 (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/vtk_appended_base64_lzma.vtu"),
+            "vtu appended base64 lzma (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtu),
+            fixture("peers/meshio_zlib.vtu"),
+            "vtu inline zlib (meshio)",
+        ),
+        (
+            Kind::Tet(TetFormat::Vtk),
+            fixture("peers/vtk_field_binary.vtk"),
+            "vtk binary with field data (VTK)",
+        ),
+        (
+            Kind::Tet(TetFormat::Msh),
+            fixture("peers/gmsh_22_binary.msh"),
+            "msh22 binary (Gmsh)",
         ),
         (Kind::TetGenNode, node, "tetgen node"),
         (Kind::TetGenEle, ele, "tetgen ele"),

@@ -71,17 +71,19 @@ enum Cmd {
 
 #[derive(Subcommand, Debug)]
 enum MeshCmd {
-    /// Print counts, bounding box, volume, boundary area and quality figures.
+    /// Print counts, bounding box, volume, boundary area and quality figures (for a
+    /// surface: counts, area, enclosed volume, closedness).
     Info {
-        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu).
+        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu) or surface (.stl, .obj, .ply, .gltf, .glb).
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
-    /// Check that the mesh is a conforming complex of positive tets; exit 1 if not.
+    /// Check that the mesh is a conforming complex of positive tets (a surface: closed
+    /// and consistently oriented); exit 1 if not.
     Validate {
-        /// Mesh file.
+        /// Mesh or surface file.
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -99,12 +101,14 @@ enum MeshCmd {
         #[arg(long)]
         vessels: Option<PathBuf>,
     },
-    /// Convert a mesh between formats (by extension).
+    /// Convert a mesh between formats (by extension), keeping materials and region codes.
     Convert {
-        /// Input mesh.
+        /// Input mesh (.msh, .node/.ele, .mesh, .vtk, .vtu) or surface (.stl, .obj, .ply, .gltf, .glb).
         input: PathBuf,
-        /// Output mesh.
+        /// Output mesh or surface.
         output: PathBuf,
+        #[command(flatten)]
+        encoding: OutputArgs,
     },
 }
 
@@ -119,9 +123,12 @@ struct PartitionArgs {
     /// axis from A to B).
     #[arg(long = "op", required = true)]
     ops: Vec<String>,
-    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh).
+    /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node); a .vtu
+    /// also carries a legend (regions, volumes, operations, tolerances) as field data.
     #[arg(long)]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    encoding: OutputArgs,
     /// Write the JSON report here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -131,6 +138,62 @@ struct PartitionArgs {
     /// Node-snapping fraction of the edge length (0 disables snapping).
     #[arg(long)]
     snap: Option<f64>,
+}
+
+/// How mesh output is encoded (the format follows the extension).
+#[derive(Args, Debug, Clone, Copy, Default)]
+struct OutputArgs {
+    /// Binary output: Gmsh binary .msh, big-endian binary .vtk, base64 .vtu.
+    #[arg(long)]
+    binary: bool,
+    /// zlib-compressed binary .vtu (the only format here with compression).
+    #[arg(long)]
+    compress: bool,
+    /// Gmsh 2.2 instead of 4.1, for older pipelines (.msh only).
+    #[arg(long)]
+    msh22: bool,
+}
+
+impl OutputArgs {
+    /// The write options for `out`, or why these flags do not apply to its format.
+    fn options(self, out: &Path) -> Result<io::TetWriteOptions> {
+        let ext = out
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        let refuse = |flag: &str, why: &str| -> Result<io::TetWriteOptions> {
+            bail!("{flag} does not apply to {}: {why}", out.display())
+        };
+        if self.compress && ext != "vtu" {
+            return refuse("--compress", "only .vtu output is compressed");
+        }
+        if self.msh22 && ext != "msh" {
+            return refuse("--msh22", "it selects the Gmsh .msh version");
+        }
+        if self.binary && matches!(ext.as_str(), "mesh" | "node" | "ele") {
+            return refuse(
+                "--binary",
+                "Medit .mesh and TetGen .node/.ele are written as text",
+            );
+        }
+        let msh = match (self.msh22, self.binary) {
+            (false, false) => io::MshFormat::Ascii41,
+            (false, true) => io::MshFormat::Binary41,
+            (true, false) => io::MshFormat::Ascii22,
+            (true, true) => io::MshFormat::Binary22,
+        };
+        Ok(io::TetWriteOptions {
+            msh,
+            vtk_binary: self.binary,
+            vtu_binary: self.binary || self.compress,
+            vtu_compress: self.compress,
+        })
+    }
+
+    fn any(self) -> bool {
+        self.binary || self.compress || self.msh22
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -278,18 +341,40 @@ pub fn parse_size(option: &str, s: &str) -> Result<(u32, u32)> {
 }
 
 /// Loads a mesh file, logging what was repaired, and reorders large meshes.
+/// Region codes in the file are not carried into a new partition: it says so.
 pub fn load_mesh(path: &Path) -> Result<TetMesh> {
+    let (mut m, codes) = load_mesh_cells(path)?;
+    if codes.is_some() {
+        tracing::warn!(
+            "{}: the file's region codes are ignored; the operations given here start from the whole mesh",
+            path.display()
+        );
+    }
+    if m.tets.len() >= mesh::order::AUTO_REORDER_TETS {
+        mesh::order::reorder(&mut m);
+    }
+    Ok(m)
+}
+
+/// Loads a mesh file in file order with its region codes, if it has them.
+pub fn load_mesh_cells(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>)> {
+    let (m, codes, _) = load_mesh_codes(path)?;
+    Ok((m, codes))
+}
+
+/// [`load_mesh_cells`], with the number of operations the file's code strings
+/// have (0 when it does not say).
+fn load_mesh_codes(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>, usize)> {
     let t = Instant::now();
-    let (mut m, rep) = io::read_tet_mesh(path)?;
+    let raw = io::read_tet_mesh_raw(path)?;
+    let ops = raw.code_ops;
+    let (m, rep, codes) = io::assemble(raw, path)?;
     if rep.flipped > 0 {
         tracing::info!(
             "{}: flipped {} negatively oriented tets",
             path.display(),
             rep.flipped
         );
-    }
-    if m.tets.len() >= mesh::order::AUTO_REORDER_TETS {
-        mesh::order::reorder(&mut m);
     }
     tracing::info!(
         "{}: {} vertices, {} tets in {:.0} ms",
@@ -298,7 +383,7 @@ pub fn load_mesh(path: &Path) -> Result<TetMesh> {
         m.tets.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    Ok(m)
+    Ok((m, codes, ops))
 }
 
 /// The built-in phantom's mesh.
@@ -322,9 +407,76 @@ pub fn phantom_mesh(tets: usize) -> Result<TetMesh> {
 
 fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
     match m {
+        MeshCmd::Info { file, json } if io::is_surface_file(&file) => {
+            let info = surface_info(&io::read_surface(&file)?);
+            if json {
+                say!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print_surface_info(&file, &info);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        MeshCmd::Validate { file, json } if io::is_surface_file(&file) => {
+            let info = surface_info(&io::read_surface(&file)?);
+            let closed = info["closed"].as_bool() == Some(true);
+            if json {
+                say!("{}", serde_json::to_string_pretty(&info)?);
+            } else if closed {
+                say!(
+                    "{}: valid — closed, consistently oriented surface of {} triangles enclosing {:.6}",
+                    file.display(),
+                    info["triangles"],
+                    info["enclosed_volume"].as_f64().unwrap_or(0.0)
+                );
+            } else {
+                let e = &info["edges"];
+                say!(
+                    "{}: INVALID (not a closed, consistently oriented surface)",
+                    file.display()
+                );
+                say!(
+                    "  - {} boundary edge(s), {} non-manifold edge(s), {} misoriented edge(s), {} degenerate triangle(s)",
+                    e["boundary"], e["non_manifold"], e["misoriented"], e["degenerate"]
+                );
+            }
+            Ok(if closed {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        MeshCmd::Convert {
+            input,
+            output,
+            encoding,
+        } if io::is_surface_file(&input) || io::is_surface_file(&output) => {
+            if !(io::is_surface_file(&input) && io::is_surface_file(&output)) {
+                bail!(
+                    "{} → {}: a surface converts to a surface ({}) and a tet mesh to a tet mesh ({})",
+                    input.display(),
+                    output.display(),
+                    io::SURFACE_EXTENSIONS,
+                    io::TET_EXTENSIONS
+                );
+            }
+            if encoding.any() {
+                bail!("--binary, --compress and --msh22 apply to tet meshes; a surface's encoding follows its extension");
+            }
+            let surface = io::read_surface(&input)?;
+            io::write_surface(&output, &surface)?;
+            say!(
+                "wrote {} ({} triangles)",
+                output.display(),
+                surface.triangles.len()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         MeshCmd::Info { file, json } => {
-            let mesh = load_mesh(&file)?;
-            let info = mesh_info(&mesh);
+            let (mesh, codes, ops) = load_mesh_codes(&file)?;
+            let mut info = mesh_info(&mesh);
+            if let Some(c) = &codes {
+                info["regions"] = region_info(&mesh, c, ops);
+            }
             if json {
                 say!("{}", serde_json::to_string_pretty(&info)?);
             } else {
@@ -333,7 +485,8 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         MeshCmd::Validate { file, json } => {
-            let (mesh, _) = io::read_tet_mesh(&file)?;
+            // Unchecked: duplicate tets are one of the problems validate reports.
+            let (mesh, _, _) = io::assemble_unchecked(io::read_tet_mesh_raw(&file)?, &file)?;
             let rep = mesh::validate::validate(&mesh);
             if json {
                 say!("{}", serde_json::to_string_pretty(&rep)?);
@@ -382,13 +535,101 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        MeshCmd::Convert { input, output } => {
-            let (mesh, _) = io::read_tet_mesh(&input)?;
-            io::write_tet_mesh(&output, &mesh, io::CellData::default())?;
-            say!("wrote {}", output.display());
+        MeshCmd::Convert {
+            input,
+            output,
+            encoding,
+        } => {
+            let options = encoding.options(&output)?;
+            let (mesh, codes, ops) = load_mesh_codes(&input)?;
+            let cells = io::CellData {
+                code: codes.as_deref(),
+                ops,
+                legend: None,
+            };
+            io::write_tet_mesh_with(&output, &mesh, cells, &options)?;
+            match &codes {
+                Some(_) => say!("wrote {} (with region codes)", output.display()),
+                None => say!("wrote {}", output.display()),
+            }
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// Tets and volume per region code (strings as the report spells them: `ops`
+/// characters when the file says, else as many as the largest code needs).
+fn region_info(mesh: &TetMesh, codes: &[u64], ops: usize) -> serde_json::Value {
+    let needed = codes
+        .iter()
+        .map(|c| 64 - c.leading_zeros() as usize)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let ops = if ops > 0 { ops } else { needed };
+    let mut by_code: std::collections::BTreeMap<u64, (usize, f64)> = Default::default();
+    for (t, &c) in codes.iter().enumerate() {
+        let e = by_code.entry(c).or_default();
+        e.0 += 1;
+        e.1 += mesh.tet_volume(t);
+    }
+    by_code
+        .into_iter()
+        .map(|(c, (tets, volume))| {
+            serde_json::json!({
+                "code": partition::region::code_string(c, ops),
+                "tets": tets,
+                "volume": volume,
+            })
+        })
+        .collect()
+}
+
+/// Figures of a triangle surface for `mesh info` / `mesh validate`.
+fn surface_info(s: &resect::geom::TriSurface) -> serde_json::Value {
+    let bb = s.bounds();
+    let edges = s.edge_report();
+    serde_json::json!({
+        "vertices": s.positions.len(),
+        "triangles": s.triangles.len(),
+        "bounds": {"min": bb.min, "max": bb.max, "diagonal": bb.diagonal()},
+        "area": s.area(),
+        "enclosed_volume": s.volume(),
+        "closed": edges.is_closed(),
+        "edges": edges,
+    })
+}
+
+fn print_surface_info(file: &Path, v: &serde_json::Value) {
+    say!("{} (triangle surface)", file.display());
+    say!("  vertices            {}", v["vertices"]);
+    say!("  triangles           {}", v["triangles"]);
+    say!("  bounds min          {}", v["bounds"]["min"]);
+    say!("  bounds max          {}", v["bounds"]["max"]);
+    say!(
+        "  area                {:.3}",
+        v["area"].as_f64().unwrap_or(0.0)
+    );
+    let closed = v["closed"].as_bool() == Some(true);
+    say!(
+        "  enclosed volume     {:.3}{}",
+        v["enclosed_volume"].as_f64().unwrap_or(0.0),
+        if closed {
+            ""
+        } else {
+            " (not closed: only indicative)"
+        }
+    );
+    let e = &v["edges"];
+    say!(
+        "  closed              {} ({} edges: {} boundary, {} non-manifold, {} misoriented; {} degenerate triangles)",
+        if closed { "yes" } else { "no" },
+        e["edges"],
+        e["boundary"],
+        e["non_manifold"],
+        e["misoriented"],
+        e["degenerate"]
+    );
 }
 
 /// Figures printed by `resect mesh info`.
@@ -427,6 +668,17 @@ fn print_info(file: &Path, v: &serde_json::Value) {
         v["boundary_area"].as_f64().unwrap_or(0.0)
     );
     say!("  materials (id, tets) {}", v["materials"]);
+    if let Some(regions) = v["regions"].as_array() {
+        say!("  regions (code from the file: tets, volume)");
+        for r in regions {
+            say!(
+                "    region {}: {} tets, {:.3} mL",
+                r["code"].as_str().unwrap_or(""),
+                r["tets"],
+                r["volume"].as_f64().unwrap_or(0.0) / 1000.0
+            );
+        }
+    }
     let q = &v["quality"];
     say!(
         "  dihedral angles     {:.3}° … {:.3}°",
@@ -460,9 +712,44 @@ fn print_info(file: &Path, v: &serde_json::Value) {
     );
 }
 
+/// The legend a partitioned .vtu carries: regions as the report lists them, the
+/// operations in their --op form and the tolerances.
+fn legend(
+    stats: &[partition::region::RegionStats],
+    tools: &[Tool],
+    tol: &Tolerances,
+) -> io::Legend {
+    let tolerances = serde_json::to_value(tol)
+        .ok()
+        .and_then(|v| v.as_object().cloned())
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|(k, v)| Some((k, v.as_f64()?)))
+        .collect();
+    io::Legend {
+        regions: stats
+            .iter()
+            .map(|r| io::RegionLegend {
+                code: r.code,
+                tets: r.tets,
+                volume: r.volume,
+            })
+            .collect(),
+        ops: tools.iter().map(Tool::cli_string).collect(),
+        tolerances,
+    }
+}
+
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
     let tools = Tool::parse_all(&a.ops)?;
+    let write_options = match &a.out {
+        Some(out) => a.encoding.options(out)?,
+        None if a.encoding.any() => {
+            bail!("--binary, --compress and --msh22 shape --out; give --out FILE")
+        }
+        None => io::TetWriteOptions::default(),
+    };
     let t0 = Instant::now();
     let mesh = match &a.mesh {
         Some(p) => load_mesh(p)?,
@@ -526,7 +813,8 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         ("load".to_string(), load_ms),
         ("extract_all".to_string(), extract_ms),
     ];
-    for r in partition::region::region_stats(&part) {
+    let stats = partition::region::region_stats(&part);
+    for r in &stats {
         say!(
             "region {}: {} tets, {:.3} mL",
             partition::region::code_string(r.code, part.ops.len()),
@@ -540,13 +828,13 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     );
     if let Some(out) = &a.out {
         let t = Instant::now();
-        io::write_tet_mesh(
-            out,
-            &part.mesh,
-            io::CellData {
-                code: Some(&part.codes),
-            },
-        )?;
+        let legend = legend(&stats, &tools, &tol);
+        let cells = io::CellData {
+            code: Some(&part.codes),
+            ops: part.ops.len(),
+            legend: Some(&legend),
+        };
+        io::write_tet_mesh_with(out, &part.mesh, cells, &write_options)?;
         timings.push(("write".into(), t.elapsed().as_secs_f64() * 1e3));
         say!("wrote {}", out.display());
     }

@@ -7,11 +7,11 @@
 //!
 //! | format | read | write | materials / codes |
 //! |---|---|---|---|
-//! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | physical tag (else elementary); codes as 4.1 `code=<bits>` groups |
-//! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | region attribute |
-//! | `.mesh` | ASCII Medit | ASCII | tet reference |
-//! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells | 4.2 ASCII or binary | `material`, `code` cell arrays |
-//! | `.vtu` | inline `ascii` and base64 `binary` | both | `material` Int32, `code` Int64 |
+//! | `.msh` | 2.2 and 4.1, ASCII and binary | 4.1 ASCII (default) and binary, 2.2 ASCII and binary | one physical group per (material, code), named `material=<id> code=<bits>` (2.2 and 4.1); else the physical tag, else the elementary |
+//! | `.node`/`.ele` | 0- or 1-based, attributes, markers | 1-based | first attribute; codes as a second one (marked by a comment) |
+//! | `.mesh` | ASCII Medit | ASCII | tet reference; with codes one reference per (material, code), explained in `# resect-group` comments |
+//! | `.vtk` | legacy ASCII and big-endian binary, classic and 5.x cells, dataset field data | 4.2 ASCII or binary | materials as for `.vtu`; `code` (`int`, or `long` past 31 bits) |
+//! | `.vtu` | inline `ascii` and base64 `binary`, appended raw and base64; zlib, LZ4, LZMA | both | materials from `material`, `gmsh:physical`, `CellEntityIds`, `medit:ref` or `tetgen:ref`; `code` Int64 |
 //! | `.stl` | ASCII and binary (by size) | binary (default) and ASCII | — |
 //! | `.obj` | `v`/`f`, polygons, negative indices | yes | — |
 //! | `.ply` | ASCII, binary LE/BE | binary LE (default) and ASCII | — |
@@ -24,6 +24,8 @@
 
 pub(crate) mod common;
 pub mod gltf;
+mod groups;
+mod legend;
 pub mod medit;
 pub mod msh;
 pub mod obj;
@@ -32,10 +34,12 @@ pub mod stl;
 pub mod tetgen;
 pub mod vtk;
 pub mod vtu;
+mod vtu_blocks;
 
 use crate::geom::{TriSurface, P3};
 use crate::mesh::{LoadReport, MeshError, TetMesh};
 use common::PErr;
+pub use legend::{Legend, RegionLegend};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -95,6 +99,20 @@ pub enum IoError {
         /// Why.
         msg: String,
     },
+    /// Several tets use the same four vertices: a mesh loaded this way would count
+    /// their volume twice.
+    #[error("{}: {count} tet(s) repeat another tet's four vertices (first: tets {} and {} in file order); \
+             expected each tet once. A Gmsh 2.2 file whose elements carry several physical tags lists every \
+             element once per tag: resave it with one physical group per element, or run `resect mesh validate` \
+             for the full check", path.display(), first.0, first.1)]
+    DuplicateTets {
+        /// File.
+        path: PathBuf,
+        /// How many tets repeat an earlier one.
+        count: usize,
+        /// The first repeated pair (0-based tet indices in file order).
+        first: (u32, u32),
+    },
     /// The parsed arrays do not form a valid mesh.
     #[error("{}: {source}", path.display())]
     Mesh {
@@ -110,6 +128,11 @@ pub enum IoError {
 pub struct CellData<'a> {
     /// Region location code per tet (bit k = side of operation k).
     pub code: Option<&'a [u64]>,
+    /// Operations behind the codes, i.e. the length of their report strings
+    /// (0: as many characters as the largest code needs).
+    pub ops: usize,
+    /// What the codes mean, written into `.vtu` field data.
+    pub legend: Option<&'a Legend>,
 }
 
 /// Tet-mesh extensions this build reads.
@@ -131,8 +154,15 @@ pub struct RawTetMesh {
     pub materials: Vec<u32>,
     /// Region code per tet, when the file stores one.
     pub codes: Option<Vec<u64>>,
+    /// Operations behind the codes when the file says (the length of the code
+    /// strings in `.msh` group names and Medit comments), else 0.
+    pub code_ops: usize,
     /// Elements that are not tets (points, lines, triangles) and were skipped.
     pub ignored_elements: usize,
+    /// The cell array the materials came from (`.vtk`/`.vtu`).
+    pub material_array: Option<String>,
+    /// Cell arrays of the file that were not used.
+    pub ignored_cell_arrays: Vec<String>,
 }
 
 /// Gmsh `.msh` variants the writer can produce.
@@ -144,9 +174,9 @@ pub enum MshFormat {
     Ascii41,
     /// 4.1 binary little-endian (fastest to load).
     Binary41,
-    /// Legacy 2.2 ASCII (codes are not stored).
+    /// Legacy 2.2 ASCII.
     Ascii22,
-    /// Legacy 2.2 binary (codes are not stored).
+    /// Legacy 2.2 binary.
     Binary22,
 }
 
@@ -175,6 +205,8 @@ pub struct TetWriteOptions {
     pub vtk_binary: bool,
     /// Base64 `binary` inline data in `.vtu` instead of ASCII.
     pub vtu_binary: bool,
+    /// zlib-compressed binary `.vtu` (implies `vtu_binary`).
+    pub vtu_compress: bool,
 }
 
 /// Triangle-surface file formats (read detects ASCII/binary itself).
@@ -285,8 +317,28 @@ pub fn read_tet_mesh_raw(path: &Path) -> Result<RawTetMesh, IoError> {
     parse_tet_mesh(format, &data, path)
 }
 
-/// Assembles a raw mesh, attaching the file name to mesh errors.
+/// Assembles a raw mesh, attaching the file name to mesh errors. Refuses a mesh
+/// with duplicate tets ([`IoError::DuplicateTets`]): every command that loads a
+/// mesh goes through here, and `mesh validate` (which reports them) uses
+/// [`assemble_unchecked`].
 pub fn assemble(
+    raw: RawTetMesh,
+    path: &Path,
+) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {
+    let (mesh, report, codes) = assemble_unchecked(raw, path)?;
+    let dups = crate::mesh::validate::duplicate_tets(&mesh.tets);
+    if let Some(&first) = dups.first() {
+        return Err(IoError::DuplicateTets {
+            path: path.to_path_buf(),
+            count: dups.len(),
+            first,
+        });
+    }
+    Ok((mesh, report, codes))
+}
+
+/// [`assemble`] without the duplicate-tet check.
+pub fn assemble_unchecked(
     raw: RawTetMesh,
     path: &Path,
 ) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {
@@ -295,6 +347,17 @@ pub fn assemble(
             "{}: skipped {} non-tet element(s)",
             path.display(),
             raw.ignored_elements
+        );
+    }
+    if let Some(name) = &raw.material_array {
+        tracing::info!("{}: materials from cell array {name:?}", path.display());
+    }
+    if !raw.ignored_cell_arrays.is_empty() {
+        tracing::warn!(
+            "{}: ignored cell data {:?} (resect reads materials from one of {:?} and codes from \"code\")",
+            path.display(),
+            raw.ignored_cell_arrays,
+            vtk::MATERIAL_ARRAYS
         );
     }
     if let Some(c) = &raw.codes {
@@ -337,7 +400,8 @@ pub fn read_tet_mesh(path: &Path) -> Result<(TetMesh, LoadReport), IoError> {
 }
 
 /// Reads a tet mesh and the per-tet region codes if the file stores them
-/// (`.msh` 4.1 code groups, `.vtk`/`.vtu` `code` cell arrays).
+/// (`.msh` group names, Medit `# resect-group` comments, the TetGen code
+/// attribute, `.vtk`/`.vtu` `code` cell arrays).
 pub fn read_tet_mesh_with_cells(
     path: &Path,
 ) -> Result<(TetMesh, LoadReport, Option<Vec<u64>>), IoError> {
@@ -381,9 +445,14 @@ pub fn tet_mesh_to_bytes(
     check_cells(path, mesh, cells)?;
     match format {
         TetFormat::Msh => msh::write(mesh, cells, options.msh),
-        TetFormat::Medit => Ok(medit::write(mesh)),
+        TetFormat::Medit => Ok(medit::write(mesh, cells)),
         TetFormat::Vtk => Ok(vtk::write(mesh, cells, options.vtk_binary)),
-        TetFormat::Vtu => Ok(vtu::write(mesh, cells, options.vtu_binary)),
+        TetFormat::Vtu => Ok(vtu::write(
+            mesh,
+            cells,
+            options.vtu_binary,
+            options.vtu_compress,
+        )),
         TetFormat::TetGen => Err("TetGen meshes are two files; use tetgen::to_bytes".into()),
     }
     .map_err(unsupported(path))
@@ -400,7 +469,7 @@ pub fn write_tet_mesh_with(
     let format = tet_format_of(path)?;
     check_cells(path, mesh, cells)?;
     if format == TetFormat::TetGen {
-        let (node, ele) = tetgen::to_bytes(mesh);
+        let (node, ele) = tetgen::to_bytes(mesh, cells);
         write_bytes(&path.with_extension("node"), &node)?;
         return write_bytes(&path.with_extension("ele"), &ele);
     }
@@ -422,6 +491,11 @@ fn surface_format_of(path: &Path) -> Result<SurfaceFormat, IoError> {
             })
         }
     })
+}
+
+/// Whether `path` names a triangle-surface file (by extension).
+pub fn is_surface_file(path: &Path) -> bool {
+    surface_format_of(path).is_ok()
 }
 
 /// Parses surface bytes; `base` is the folder for relative glTF buffer URIs.

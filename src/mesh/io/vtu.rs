@@ -1,15 +1,16 @@
-//! VTK XML `.vtu` unstructured grids with inline `ascii` or base64 `binary`
-//! data arrays (uncompressed; `appended` data and compressors are rejected with a
-//! clear message). Cell arrays `material` and `code` become materials and codes.
+//! VTK XML `.vtu` unstructured grids: inline `ascii` or base64 `binary` arrays and
+//! `appended` data (raw or base64), uncompressed or compressed with zlib, LZ4 or
+//! LZMA (see [`vtu_blocks`]). Cell arrays give materials (the first of
+//! [`super::vtk::MATERIAL_ARRAYS`] present) and codes (`code`).
 //!
 //! The XML subset parsed here is what VTK writes: elements, quoted attributes,
 //! text, comments and processing instructions.
 
 use super::common::{
-    base64_decode, base64_encode, guard_count, perr, require_utf8, show, Cursor, Endian, Lexer,
-    PErr, PResult,
+    base64_encode, perr, require_utf8, show, Cursor, Endian, Lexer, PErr, PResult,
 };
-use super::vtk::{decode, type_info, Locs, Nums};
+use super::vtk::{decode, type_info, CellPick, Locs, Nums};
+use super::vtu_blocks::{self, Appended, Compressor, Layout};
 use super::{CellData, Location, RawTetMesh};
 use crate::mesh::TetMesh;
 use std::fmt::Write as _;
@@ -134,8 +135,8 @@ fn tags(s: &str) -> PResult<Vec<Tag<'_>>> {
 
 struct Ctx<'a> {
     data: &'a [u8],
-    endian: Endian,
-    header64: bool,
+    layout: Layout,
+    appended: Option<Appended<'a>>,
 }
 
 fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Nums, Locs)> {
@@ -189,41 +190,121 @@ fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Num
             Ok((nums, Locs::Lines(lines)))
         }
         "binary" => {
-            let bytes = base64_decode(text).map_err(|m| PErr { at, msg: format!("{what}: {m}") })?;
-            let mut c = Cursor::new(&bytes, 0, cx.endian);
-            let len = if cx.header64 { c.u64("the block size")? } else { c.u32("the block size")? as u64 };
-            let n = guard_count(count, info.0 as u64, c.remaining(), at, what)?;
-            if len < (n * info.0) as u64 {
-                return perr(
-                    at,
-                    format!("{what}: the binary block holds {len} bytes, expected {} for {n} values", n * info.0),
-                );
-            }
-            let mut ints = Vec::new();
-            let mut floats = Vec::new();
-            for _ in 0..n {
-                match decode(&mut c, info, what).map_err(|e| PErr { at, msg: e.msg })? {
-                    Ok(i) if !info.1 => ints.push(i),
-                    Ok(i) => floats.push(i as f64),
-                    Err(f) => {
-                        if !f.is_finite() {
-                            return perr(at, format!("{what}: found {f}, expected a finite number"));
-                        }
-                        floats.push(f)
-                    }
-                }
-            }
-            Ok((if info.1 { Nums::F(floats) } else { Nums::I(ints) }, Locs::Same(at)))
+            let bytes = vtu_blocks::inline(text, cx.layout, at, what)?;
+            binary_values(&bytes, cx.layout.endian, info, count, at, what)
+        }
+        "appended" => {
+            let app = cx.appended.as_ref().ok_or_else(|| PErr {
+                at,
+                msg: format!("DataArray {what} is appended, but the file has no <AppendedData>"),
+            })?;
+            let offset = t.attr("offset").unwrap_or("");
+            let offset = offset.trim().parse::<u64>().map_err(|_| PErr {
+                at,
+                msg: format!("DataArray {what} has offset {offset:?}; expected a byte offset into <AppendedData>"),
+            })?;
+            let bytes = vtu_blocks::appended(app, offset, cx.layout, at, what)?;
+            binary_values(&bytes, cx.layout.endian, info, count, at, what)
         }
         other => perr(
             at,
-            format!("DataArray {what} has format {other:?}; expected \"ascii\" or \"binary\" (appended data is not supported)"),
+            format!("DataArray {what} has format {other:?}; expected \"ascii\", \"binary\" or \"appended\""),
         ),
     }
 }
 
+/// `count` values of type `info` from decoded bytes.
+fn binary_values(
+    bytes: &[u8],
+    endian: Endian,
+    info: (usize, bool, bool),
+    count: u64,
+    at: Location,
+    what: &str,
+) -> PResult<(Nums, Locs)> {
+    let need = count.saturating_mul(info.0 as u64);
+    if (bytes.len() as u64) < need {
+        return perr(
+            at,
+            format!(
+                "{what}: the binary block holds {} bytes, expected {need} for {count} values",
+                bytes.len()
+            ),
+        );
+    }
+    let mut c = Cursor::new(bytes, 0, endian);
+    let n = count as usize;
+    let mut ints = Vec::with_capacity(if info.1 { 0 } else { n });
+    let mut floats = Vec::with_capacity(if info.1 { n } else { 0 });
+    for _ in 0..n {
+        match decode(&mut c, info, what).map_err(|e| PErr { at, msg: e.msg })? {
+            Ok(i) if !info.1 => ints.push(i),
+            Ok(i) => floats.push(i as f64),
+            Err(f) => {
+                if !f.is_finite() {
+                    return perr(at, format!("{what}: found {f}, expected a finite number"));
+                }
+                floats.push(f)
+            }
+        }
+    }
+    Ok((
+        if info.1 {
+            Nums::F(floats)
+        } else {
+            Nums::I(ints)
+        },
+        Locs::Same(at),
+    ))
+}
+
+/// Splits off `<AppendedData>` (which may be raw binary) from the XML before it.
+fn split_appended(data: &[u8]) -> PResult<(&[u8], Option<Appended<'_>>)> {
+    const TAG: &[u8] = b"<AppendedData";
+    let Some(pos) = data.windows(TAG.len()).position(|w| w == TAG) else {
+        return Ok((data, None));
+    };
+    let line = 1 + data[..pos].iter().filter(|&&b| b == b'\n').count();
+    let at = Location::Line(line);
+    let head_end = data[pos..]
+        .iter()
+        .position(|&b| b == b'>')
+        .map(|e| pos + e)
+        .ok_or_else(|| PErr {
+            at,
+            msg: "unterminated <AppendedData> tag; the file is truncated".into(),
+        })?;
+    let head = String::from_utf8_lossy(&data[pos..head_end]);
+    let base64 = if head.contains("encoding=\"raw\"") || head.contains("encoding='raw'") {
+        false
+    } else if head.contains("encoding=\"base64\"") || head.contains("encoding='base64'") {
+        true
+    } else {
+        return perr(
+            at,
+            format!(
+                "found {head}>, expected <AppendedData encoding=\"raw\"> or encoding=\"base64\""
+            ),
+        );
+    };
+    let marker = data[head_end..]
+        .iter()
+        .position(|&b| b == b'_')
+        .map(|m| head_end + m)
+        .ok_or_else(|| PErr {
+            at,
+            msg: "<AppendedData> has no '_' before its data; expected \"_\" then the data".into(),
+        })?;
+    let app = Appended {
+        bytes: &data[marker + 1..],
+        base64,
+    };
+    Ok((&data[..pos], Some(app)))
+}
+
 pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
-    let s = require_utf8(data)?;
+    let (xml, appended) = split_appended(data)?;
+    let s = require_utf8(xml)?;
     if s.trim().is_empty() {
         return perr(
             Location::Line(1),
@@ -257,11 +338,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             );
         }
     }
-    if let Some(c) = root.attr("compressor") {
-        if !c.is_empty() {
-            return perr(rat, format!("compressed data ({c}) is not supported; expected uncompressed ascii or binary arrays"));
-        }
-    }
+    let compressor = Compressor::parse(root.attr("compressor").unwrap_or(""), rat)?;
     let endian = match root.attr("byte_order").unwrap_or("LittleEndian") {
         "LittleEndian" => Endian::Little,
         "BigEndian" => Endian::Big,
@@ -283,9 +360,13 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
         }
     };
     let cx = Ctx {
-        data,
-        endian,
-        header64,
+        data: xml,
+        layout: Layout {
+            endian,
+            header64,
+            compressor,
+        },
+        appended,
     };
     let pieces: Vec<&Tag<'_>> = tags
         .iter()
@@ -315,19 +396,12 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     let mut conn = None;
     let mut offsets = None;
     let mut types = None;
-    let mut material = None;
-    let mut code = None;
+    let mut pick = CellPick::default();
     for t in &tags {
         match (t.name, t.closing) {
             ("Points" | "Cells" | "CellData" | "PointData", false) => section = t.name,
             ("Points" | "Cells" | "CellData" | "PointData", true) => section = "",
-            ("AppendedData", false) => {
-                return perr(
-                    Location::Line(t.line),
-                    "appended data is not supported; expected inline ascii or binary arrays",
-                )
-            }
-            ("DataArray", false) if !t.self_closing => {
+            ("DataArray", false) if !t.self_closing || t.attr("format") == Some("appended") => {
                 let name = t.attr("Name").unwrap_or("");
                 match (section, name) {
                     ("Points", _) => {
@@ -348,10 +422,19 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                     ("Cells", "connectivity") => conn = Some(t),
                     ("Cells", "offsets") => offsets = Some(data_array(&cx, t, nc, "cell offsets")?),
                     ("Cells", "types") => types = Some(data_array(&cx, t, nc, "cell types")?),
-                    ("CellData", "material") => {
-                        material = Some(data_array(&cx, t, nc, "material")?)
+                    ("CellData", name) if pick.wants(name) => {
+                        let at = Location::Line(t.line);
+                        let comps = t.attr("NumberOfComponents").unwrap_or("1");
+                        let comps = comps.trim().parse::<u64>().map_err(|_| PErr {
+                            at,
+                            msg: format!(
+                                "found NumberOfComponents={comps:?} in {name:?}, expected a count"
+                            ),
+                        })?;
+                        let arr = data_array(&cx, t, nc.saturating_mul(comps), name)?;
+                        pick.offer(name, comps, arr, at)?;
                     }
-                    ("CellData", "code") => code = Some(data_array(&cx, t, nc, "code")?),
+                    ("CellData", name) => pick.ignore(name),
                     _ => {}
                 }
             }
@@ -443,139 +526,189 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             ),
         );
     }
-    raw.materials = match &material {
-        None => vec![0; kept.len()],
-        Some((m, loc)) => {
-            let mut out = Vec::with_capacity(kept.len());
-            for &c in &kept {
-                let v = m.int(c).unwrap_or(-1);
-                out.push(u32::try_from(v).or_else(|_| {
-                    perr(
-                        loc.at(c),
-                        format!("found material {v} for cell {c}, expected a whole number ≥ 0"),
-                    )
-                })?);
-            }
-            out
-        }
-    };
-    if let Some((cd, loc)) = &code {
-        let mut out = Vec::with_capacity(kept.len());
-        for &c in &kept {
-            out.push(cd.int(c).ok_or_else(|| PErr {
-                at: loc.at(c),
-                msg: format!("found a non-integer code for cell {c}"),
-            })? as u64);
-        }
-        raw.codes = Some(out);
-    }
+    pick.apply(&mut raw, &kept, nc as usize)?;
     Ok(raw)
 }
 
-fn array_open(s: &mut String, ty: &str, name: &str, comps: usize, binary: bool) {
+/// How the writer encodes arrays.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Enc {
+    Ascii,
+    /// Base64 of a UInt64 byte count and the bytes.
+    Base64,
+    /// Base64 of a zlib block header, then base64 of the compressed blocks.
+    Zlib,
+}
+
+/// Uncompressed bytes per zlib block (VTK's readers take any size).
+const BLOCK: usize = 1 << 20;
+
+/// One `<DataArray>`: `bytes` (little-endian values) for the binary encodings,
+/// `text` (one value or tuple per line) for ASCII; only the one used is built.
+fn put_array(
+    s: &mut String,
+    (ty, name, comps): (&str, &str, usize),
+    enc: Enc,
+    bytes: impl FnOnce() -> Vec<u8>,
+    text: impl FnOnce(&mut String),
+) {
+    let format = if enc == Enc::Ascii { "ascii" } else { "binary" };
     let _ = writeln!(
         s,
-        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"{}\">",
-        if binary { "binary" } else { "ascii" }
+        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"{format}\">"
     );
+    match enc {
+        Enc::Ascii => text(s),
+        Enc::Base64 => {
+            let data = bytes();
+            let mut b = Vec::with_capacity(data.len() + 8);
+            b.extend_from_slice(&(data.len() as u64).to_le_bytes());
+            b.extend_from_slice(&data);
+            s.push_str(&base64_encode(&b));
+            s.push('\n');
+        }
+        Enc::Zlib => {
+            let data = bytes();
+            let blocks: Vec<Vec<u8>> = data.chunks(BLOCK).map(zlib).collect();
+            let last = data.len() % BLOCK;
+            let mut h: Vec<u64> = vec![
+                blocks.len() as u64,
+                BLOCK.min(data.len()) as u64,
+                last as u64,
+            ];
+            h.extend(blocks.iter().map(|b| b.len() as u64));
+            let hb: Vec<u8> = h.iter().flat_map(|v| v.to_le_bytes()).collect();
+            s.push_str(&base64_encode(&hb));
+            s.push_str(&base64_encode(&blocks.concat()));
+            s.push('\n');
+        }
+    }
+    s.push_str("        </DataArray>\n");
 }
 
-fn block(s: &mut String, bytes: Vec<u8>) {
-    let mut b = Vec::with_capacity(bytes.len() + 8);
-    b.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-    b.extend_from_slice(&bytes);
-    s.push_str(&base64_encode(&b));
-    s.push('\n');
+fn zlib(data: &[u8]) -> Vec<u8> {
+    use std::io::Write as _;
+    let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+    // Writing to a Vec cannot fail.
+    let _ = e.write_all(data);
+    e.finish().unwrap_or_default()
 }
 
-/// Encodes a mesh as `.vtu` (little-endian, UInt64 headers).
-pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8> {
+/// Values one per line.
+fn lines<T: std::fmt::Display>(s: &mut String, v: impl Iterator<Item = T>) {
+    for x in v {
+        let _ = writeln!(s, "{x}");
+    }
+}
+
+/// Encodes a mesh as `.vtu` (little-endian, UInt64 headers): ASCII, base64
+/// `binary`, or base64 zlib-compressed (`compress`, which implies binary).
+pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool, compress: bool) -> Vec<u8> {
+    let enc = match (binary, compress) {
+        (_, true) => Enc::Zlib,
+        (true, false) => Enc::Base64,
+        (false, false) => Enc::Ascii,
+    };
     let n = mesh.positions.len();
     let m = mesh.tets.len();
     let mut s = String::with_capacity(64 * n + 64 * m + 1024);
+    let compressor = if compress {
+        " compressor=\"vtkZLibDataCompressor\""
+    } else {
+        ""
+    };
     let _ = write!(
         s,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <UnstructuredGrid>\n    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <Points>\n"
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\"{compressor}>\n  <UnstructuredGrid>\n"
     );
-    array_open(&mut s, "Float64", "Points", 3, binary);
-    if binary {
-        block(
-            &mut s,
+    if let Some(l) = cells.legend {
+        super::legend::write(&mut s, l, cells);
+    }
+    let _ = write!(
+        s,
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{m}\">\n      <Points>\n"
+    );
+    let le = |v: &f64| v.to_le_bytes();
+    put_array(
+        &mut s,
+        ("Float64", "Points", 3),
+        enc,
+        || {
             mesh.positions
                 .iter()
-                .flat_map(|p| p.iter().flat_map(|v| v.to_le_bytes()))
-                .collect(),
-        );
-    } else {
-        for p in &mesh.positions {
-            let _ = writeln!(s, "{} {} {}", p[0], p[1], p[2]);
-        }
-    }
-    s.push_str("        </DataArray>\n      </Points>\n      <Cells>\n");
-    array_open(&mut s, "Int64", "connectivity", 1, binary);
-    if binary {
-        block(
-            &mut s,
+                .flat_map(|p| p.iter().flat_map(le))
+                .collect()
+        },
+        |s| {
+            lines(
+                s,
+                mesh.positions
+                    .iter()
+                    .map(|p| format!("{} {} {}", p[0], p[1], p[2])),
+            )
+        },
+    );
+    s.push_str("      </Points>\n      <Cells>\n");
+    put_array(
+        &mut s,
+        ("Int64", "connectivity", 1),
+        enc,
+        || {
             mesh.tets
                 .iter()
-                .flat_map(|t| t.iter().flat_map(|&v| (v as i64).to_le_bytes()))
-                .collect(),
-        );
+                .flat_map(|t| t.iter().flat_map(|&v| i64::from(v).to_le_bytes()))
+                .collect()
+        },
+        |s| {
+            lines(
+                s,
+                mesh.tets
+                    .iter()
+                    .map(|t| format!("{} {} {} {}", t[0], t[1], t[2], t[3])),
+            )
+        },
+    );
+    put_array(
+        &mut s,
+        ("Int64", "offsets", 1),
+        enc,
+        || (1..=m as i64).flat_map(|i| (4 * i).to_le_bytes()).collect(),
+        |s| lines(s, (1..=m).map(|i| 4 * i)),
+    );
+    put_array(
+        &mut s,
+        ("UInt8", "types", 1),
+        enc,
+        || vec![10u8; m],
+        |s| lines(s, (0..m).map(|_| 10)),
+    );
+    // Colour by region when there are regions.
+    let scalars = if cells.code.is_some() {
+        "code"
     } else {
-        for t in &mesh.tets {
-            let _ = writeln!(s, "{} {} {} {}", t[0], t[1], t[2], t[3]);
-        }
-    }
-    s.push_str("        </DataArray>\n");
-    array_open(&mut s, "Int64", "offsets", 1, binary);
-    if binary {
-        block(
-            &mut s,
-            (1..=m as i64).flat_map(|i| (4 * i).to_le_bytes()).collect(),
-        );
-    } else {
-        for i in 1..=m {
-            let _ = writeln!(s, "{}", 4 * i);
-        }
-    }
-    s.push_str("        </DataArray>\n");
-    array_open(&mut s, "UInt8", "types", 1, binary);
-    if binary {
-        block(&mut s, vec![10u8; m]);
-    } else {
-        for _ in 0..m {
-            s.push_str("10\n");
-        }
-    }
-    s.push_str("        </DataArray>\n      </Cells>\n      <CellData Scalars=\"material\">\n");
-    array_open(&mut s, "Int32", "material", 1, binary);
-    if binary {
-        block(
-            &mut s,
+        "material"
+    };
+    let _ = writeln!(s, "      </Cells>\n      <CellData Scalars=\"{scalars}\">");
+    put_array(
+        &mut s,
+        ("Int32", "material", 1),
+        enc,
+        || {
             mesh.materials
                 .iter()
                 .flat_map(|&v| (v as i32).to_le_bytes())
-                .collect(),
-        );
-    } else {
-        for &v in &mesh.materials {
-            let _ = writeln!(s, "{}", v as i32);
-        }
-    }
-    s.push_str("        </DataArray>\n");
+                .collect()
+        },
+        |s| lines(s, mesh.materials.iter().map(|&v| v as i32)),
+    );
     if let Some(c) = cells.code {
-        array_open(&mut s, "Int64", "code", 1, binary);
-        if binary {
-            block(
-                &mut s,
-                c.iter().flat_map(|&v| (v as i64).to_le_bytes()).collect(),
-            );
-        } else {
-            for &v in c {
-                let _ = writeln!(s, "{}", v as i64);
-            }
-        }
-        s.push_str("        </DataArray>\n");
+        put_array(
+            &mut s,
+            ("Int64", "code", 1),
+            enc,
+            || c.iter().flat_map(|&v| (v as i64).to_le_bytes()).collect(),
+            |s| lines(s, c.iter().map(|&v| v as i64)),
+        );
     }
     s.push_str("      </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
     s.into_bytes()
