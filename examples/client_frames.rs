@@ -9,7 +9,7 @@ use resect::interact::panel::Command;
 use resect::interact::InputFrame;
 use resect::mesh::phantom::{generate, PhantomParams};
 use resect::partition::{Partition, Tool};
-use resect::plan::{Plan, PlanOp, Visibility};
+use resect::plan::{Plan, Visibility};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -33,16 +33,8 @@ fn main() {
         "plane:36,5,8,0,0.2,1",
         "sphere:33.5,4.8,7.7,30",
     ];
-    let plan = Plan {
-        ops: ops
-            .iter()
-            .map(|s| PlanOp {
-                tool: Tool::parse(s).unwrap(),
-                strategy: None,
-            })
-            .collect(),
-        ..Plan::default()
-    };
+    let plan = Plan::from_tools(ops.iter().map(|s| Tool::parse(s).unwrap()).collect())
+        .expect("three operations fit in a plan");
     let mut c = Client::with_plan(base, plan, ClientOptions::default());
     let mut t = 0.0;
     let mut frame = |c: &mut Client| {

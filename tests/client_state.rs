@@ -597,3 +597,58 @@ fn recentre_moves_the_organ_before_the_head_and_keeps_the_plan_and_the_tool_on_i
     let to_tool = (centre_mesh - eye).normalize();
     assert!(ahead.dot(to_tool) > 0.99, "{ahead} {to_tool}");
 }
+
+/// The panel's Save writes the plan with its undo steps; Open brings the saved plan
+/// back as one undo step; every command in between is in the journal, so reopening
+/// without a save restores it. Without a plan file both are refused and say why.
+#[test]
+fn save_and_open_keep_the_plan_and_every_change_is_journaled() {
+    use resect::plan::file::{MeshRef, PlanDoc, PlanHeader};
+    use resect::plan::journal::{self, Autosave};
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("client_state-save");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("p.plan.json");
+    let base = phantom(5000);
+    let mut client = client_with(5000, Plan::default(), None);
+    client.command(Command::SavePlan, None);
+    assert!(
+        client
+            .job_status()
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("no plan file"),
+        "{:?}",
+        client.job_status()
+    );
+    let doc = PlanDoc {
+        header: PlanHeader::new(MeshRef::of("phantom:5000", &base.mesh), Default::default()),
+        history: client.history().clone(),
+        journal_seq: 0,
+    };
+    client.set_autosave(Autosave::start(&path, &doc, false).unwrap());
+    client.command(Command::AddTool(ToolKind::Sphere), None);
+    client.command(Command::Partition, None);
+    client.command(Command::SavePlan, None);
+    let saved = client.plan().clone();
+    assert_eq!(saved.ops.len(), 1);
+    client.command(Command::AddTool(ToolKind::Sphere), None);
+    client.command(Command::Partition, None);
+    assert_eq!(client.plan().ops.len(), 2);
+    // Not saved, but journaled: reopening restores both changes.
+    let o = journal::open(&path, false).unwrap();
+    assert_eq!((o.restored, o.doc.history.plan()), (2, client.plan()));
+    client.command(Command::OpenPlan, None);
+    assert_eq!(client.plan(), &saved);
+    client.command(Command::Undo, None);
+    assert_eq!(
+        client.plan().ops.len(),
+        2,
+        "Undo gives the unsaved plan back"
+    );
+    // The saved file has the undo steps that led to it.
+    let mut h = resect::plan::file::read(&path).unwrap().history;
+    assert!(h.undo() && h.undo());
+    assert!(h.plan().ops.is_empty() && h.plan().pending.is_none());
+}

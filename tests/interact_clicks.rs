@@ -39,6 +39,8 @@ fn command_of(name: &str) -> Option<Command> {
         "strategy.trunk" => Some(Command::SetStrategy(None)),
         "strategy.new" => Some(Command::NewStrategy),
         "recentre" => Some(Command::Recentre),
+        "plan.save" => Some(Command::SavePlan),
+        "plan.open" => Some(Command::OpenPlan),
         "redo" | "edit_last" => None,
         other => panic!("the test does not know widget {other}"),
     }

@@ -73,6 +73,9 @@ fn command_of(name: &str) -> Option<Command> {
     match name {
         "partition" => Some(Command::Partition),
         "discard" => Some(Command::DiscardTool),
+        // Refused without a plan file, but the click gives the command.
+        "plan.save" => Some(Command::SavePlan),
+        "plan.open" => Some(Command::OpenPlan),
         _ => None,
     }
 }
@@ -135,8 +138,8 @@ fn every_button_lies_inside_the_docked_panel_and_a_click_at_its_centre_presses_i
     }
     assert_eq!(
         pressed,
-        ToolKind::ALL.len() + 2,
-        "every tool, Partition, Discard"
+        ToolKind::ALL.len() + 4,
+        "every tool, Partition, Discard, Save, Open"
     );
     // A click beside the panel goes to the pen, not to the panel.
     emu.mouse_moved(x1 + 20.0, y0 + 20.0);

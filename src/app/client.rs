@@ -23,6 +23,7 @@ use crate::interact::{
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
+use crate::plan::journal::Autosave;
 use crate::plan::{volumes, History, Plan, ViewRegion, Visibility, Volumes};
 use crate::view::{Camera, DrawMode, PanelQuad, PanelUi, RegionStyle, Scene, SurfaceMesh};
 
@@ -34,6 +35,9 @@ pub const GHOST_ALPHA: f32 = 0.3;
 const DEVICE_COLOR: [f32; 4] = [0.35, 0.37, 0.42, 1.0];
 /// Gizmo colour while the pen hovers or holds the tool.
 const HOVER_COLOR: [f32; 4] = [1.0, 0.75, 0.35, 0.5];
+
+/// Why Save and Open are refused without a plan file.
+const NO_PLAN_FILE: &str = "no plan file: start with --plan FILE or --save-plan FILE";
 
 /// Options of a client.
 #[derive(Clone, Debug, Default)]
@@ -113,15 +117,62 @@ pub struct Client {
     pub preview_ms: Vec<f64>,
     /// What the client did, one line per command or job event (for reports and logs).
     pub log: Vec<String>,
+    /// The plan document every completed change is journaled to.
+    autosave: Option<Autosave>,
 }
 
 impl Client {
     /// A client over the unpartitioned mesh `base` whose plan starts as `plan` (its
     /// operations are partitioned by the first frame's request).
     pub fn with_plan(base: Partition, plan: Plan, options: ClientOptions) -> Client {
+        Client::with_history(base, History::new(plan), options)
+    }
+
+    /// A client whose plan starts as `history` (a plan file's, with its undo and
+    /// redo steps).
+    pub fn with_history(base: Partition, history: History, options: ClientOptions) -> Client {
         let mut c = Client::new(base, options);
-        c.history = History::new(plan);
+        c.history = history;
         c
+    }
+
+    /// Journals every completed change from now on to `autosave`'s plan (see
+    /// [`crate::plan::journal`]); [`Client::save_plan`] saves it.
+    pub fn set_autosave(&mut self, autosave: Autosave) {
+        self.autosave = Some(autosave);
+    }
+
+    /// Saves the plan with its undo and redo steps over the plan file atomically
+    /// and empties its journal; returns the file. An error when no plan file is set
+    /// or the file system refuses (the plan in memory is unchanged either way).
+    pub fn save_plan(&mut self) -> Result<std::path::PathBuf, String> {
+        let a = self.autosave.as_mut().ok_or(NO_PLAN_FILE)?;
+        a.save(&self.history).map_err(|e| e.to_string())?;
+        let path = a.path().to_path_buf();
+        self.log
+            .push(format!("saved the plan to {}", path.display()));
+        Ok(path)
+    }
+
+    /// Journals the history when it changed (a drag counts once it ends). A failed
+    /// write goes to the panel and the log; the plan in memory is kept.
+    fn autosave_change(&mut self) {
+        let Some(a) = self.autosave.as_mut() else {
+            return;
+        };
+        match a.record(&self.history) {
+            Ok(Some(seq)) => tracing::info!(
+                "autosaved change {seq} to {}",
+                crate::plan::journal::journal_path(a.path()).display()
+            ),
+            Ok(None) => {}
+            Err(e) => {
+                let msg = format!("autosave failed: {e}");
+                tracing::warn!("{msg}");
+                self.log.push(msg.clone());
+                self.job.error = Some(msg);
+            }
+        }
     }
 
     /// Adds a surface inside the organ drawn every frame (vessels, for instance): each
@@ -175,6 +226,7 @@ impl Client {
             warned_pose: false,
             preview_ms: Vec::new(),
             log: Vec::new(),
+            autosave: None,
         }
     }
 
@@ -265,6 +317,7 @@ impl Client {
                 self.job.error = Some(e);
             }
         }
+        self.autosave_change();
     }
 
     fn apply_command(&mut self, c: &Command, pen_tip_mesh: Option<[f64; 3]>) -> Result<(), String> {
@@ -324,7 +377,30 @@ impl Client {
                 self.world_from_mesh = self.world_from_mesh.in_front_of(&head, c);
                 Ok(())
             }
+            Command::SavePlan => self.save_plan().map(|_| ()),
+            Command::OpenPlan => self.open_saved_plan(),
         }
+    }
+
+    /// The plan as last saved to the plan file becomes the current one, as one undo
+    /// step; refused when there is no plan file, it does not read, or it was made on
+    /// another mesh.
+    fn open_saved_plan(&mut self) -> Result<(), String> {
+        let a = self.autosave.as_ref().ok_or(NO_PLAN_FILE)?;
+        let path = a.path().to_path_buf();
+        let saved = crate::plan::file::read(&path).map_err(|e| e.to_string())?;
+        let mesh = &a.header().mesh;
+        saved
+            .check_mesh(&path, &mesh.path, &mesh.hash, false)
+            .map_err(|e| e.to_string())?;
+        let plan = saved.history.plan().clone();
+        self.history.edit(|p| {
+            *p = plan;
+            Ok::<_, String>(())
+        })?;
+        self.log
+            .push(format!("opened the plan saved in {}", path.display()));
+        Ok(())
     }
 
     /// A new tool of `kind` at the pen's tip when it is within the organ's box, else
@@ -541,6 +617,8 @@ impl Client {
             self.command(c.clone(), None);
         }
         self.sync_jobs(input.t);
+        // A drag that ended or a failed job's correction.
+        self.autosave_change();
         // What is drawn is the plan after this frame's commands.
         let regions = self.regions();
         let place = match window_rect {

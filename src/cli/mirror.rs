@@ -15,9 +15,10 @@ use resect::interact::panel::Command;
 use resect::interact::pose_file::{Header, PoseWriter, Sample};
 use resect::interact::{InputFrame, ToolKind};
 use resect::partition::region::RegionSet;
-use resect::plan::{Plan, Visibility};
+use resect::plan::{History, Plan, Visibility};
 use resect::render::{self, DesktopWindow, Renderer};
 
+use super::plan_args;
 use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
 
 /// Arguments of `resect mirror`.
@@ -32,6 +33,9 @@ pub struct MirrorArgs {
     /// the `plan` and `view` of a replay's report).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// The plan to start from and to autosave to (--save-plan defaults to --plan).
+    #[command(flatten)]
+    pub plan: super::plan_args::PlanArgs,
 }
 
 /// Arguments of `resect record`.
@@ -230,7 +234,29 @@ impl Mirror {
     }
 }
 
+/// The scene to load when a plan names its mesh and the command line does not.
+fn scene_for_plan(scene: &SceneArgs, loaded: Option<&plan_args::Loaded>) -> Result<SceneArgs> {
+    let mut scene = scene.clone();
+    if let (None, Some(l)) = (&scene.mesh, loaded) {
+        match l.mesh_spec().strip_prefix("phantom:") {
+            Some(n) => {
+                scene.phantom_tets = n.parse().with_context(|| {
+                    format!("the plan's mesh '{}': expected phantom:N", l.mesh_spec())
+                })?
+            }
+            None => scene.mesh = Some(PathBuf::from(l.mesh_spec())),
+        }
+    }
+    Ok(scene)
+}
+
 fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
+    plan_args::refuse_scene_options(&a.plan, &a.scene.ops, &a.scene.hide, &a.scene.ghost)?;
+    let loaded = a.plan.open()?;
+    let a = MirrorArgs {
+        scene: scene_for_plan(&a.scene, loaded.as_ref())?,
+        ..a
+    };
     let [hide, ghost] = visibility_patterns(&a.scene);
     let ops = a.scene.ops.len();
     let initial = InitialView {
@@ -242,19 +268,32 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     let plan = Plan::from_tools(resect::partition::Tool::parse_all(&a.scene.ops)?)?;
     let (base, vessels) = load_scene_base(&a.scene)?;
     let mesh_spec = match &a.scene.mesh {
-        Some(p) => p.display().to_string(),
+        Some(p) => plan_args::mesh_spec_of_path(p),
         None => format!("phantom:{}", a.scene.phantom_tets),
     };
-    let mut client = Client::with_plan(base, plan, ClientOptions::default());
+    if let Some(l) = &loaded {
+        l.check_mesh(&mesh_spec, &base.mesh, a.plan.force)?;
+    }
+    let info = plan_args::MeshInfo::of(&mesh_spec, &base.mesh);
+    let history = loaded
+        .as_ref()
+        .map_or_else(|| History::new(plan), |l| l.opened.doc.history.clone());
+    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
+    plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {
         client.add_surface(v, resect::app::scene::VESSEL_COLOR);
     }
     let writer = match &record {
         Some(p) => {
-            let mut h = Header::new(
-                Some(mesh_spec),
-                Some("recorded in the desktop mirror".into()),
-            );
+            let note = match &a.plan.plan {
+                Some(p) => format!(
+                    "recorded in the desktop mirror, starting from the plan {} (replay with --plan)",
+                    p.display()
+                ),
+                None => "recorded in the desktop mirror".into(),
+            };
+            let mut h = Header::new(Some(mesh_spec), Some(note));
             h.ops = a.scene.ops.clone();
             Some(PoseWriter::create(p, &h)?)
         }
@@ -287,6 +326,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     let ran = run_frames(&mut client, &mut m, &mut |_, _| {});
     let stats = m.window.close(&mut m.renderer);
     ran?;
+    plan_args::save_at_end(&mut client, target.is_some())?;
     if let Some(e) = m.error.take() {
         return Err(e).context("writing the pose file");
     }

@@ -11,6 +11,7 @@ mod bench;
 mod bench_xr;
 #[cfg(feature = "gpu")]
 mod mirror;
+mod plan_args;
 mod progress;
 #[cfg(feature = "gpu")]
 mod render;
@@ -24,6 +25,7 @@ use clap::{Args, Parser, Subcommand};
 use resect::geom::Tolerances;
 use resect::mesh::{self, io, phantom, TetMesh};
 use resect::partition::{self, region::RegionSet, Partition, Tool};
+use resect::plan::History;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -115,9 +117,12 @@ struct PartitionArgs {
     /// plane:PX,PY,PZ,NX,NY,NZ (inside is the side opposite the normal),
     /// sphere:CX,CY,CZ,R, ellipsoid:CX,CY,CZ,RX,RY,RZ[,QX,QY,QZ,QW] (rotation
     /// quaternion x,y,z,w; default identity), cylinder:AX,AY,AZ,BX,BY,BZ,R (capped,
-    /// axis from A to B).
-    #[arg(long = "op", required = true)]
+    /// axis from A to B). With --plan, added after the plan's operations, in its
+    /// active strategy.
+    #[arg(long = "op", required_unless_present = "plan")]
     ops: Vec<String>,
+    #[command(flatten)]
+    plan: plan_args::PlanArgs,
     /// Output mesh with per-tet region codes (.vtu, .vtk, .msh).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -459,14 +464,61 @@ fn print_info(file: &Path, v: &serde_json::Value) {
     );
 }
 
+/// The mesh `partition` works on and how a plan names it: the argument, else the
+/// plan's own mesh, else the phantom.
+fn partition_mesh(
+    a: &PartitionArgs,
+    plan: Option<&plan_args::Loaded>,
+) -> Result<(String, TetMesh)> {
+    if let Some(p) = &a.mesh {
+        return Ok((plan_args::mesh_spec_of_path(p), load_mesh(p)?));
+    }
+    let spec = plan.map_or(format!("phantom:{}", a.phantom_tets), |l| {
+        l.mesh_spec().to_string()
+    });
+    let mesh = match spec.strip_prefix("phantom:") {
+        Some(n) => phantom_mesh(n.parse().with_context(|| {
+            format!("the plan's mesh '{spec}': expected phantom:N with N a tet count")
+        })?)?,
+        None => load_mesh(Path::new(&spec))?,
+    };
+    Ok((spec, mesh))
+}
+
+/// The plan `partition` applies: the opened plan's (or an empty one) with `tools`
+/// added in its active strategy.
+fn partition_history(plan: Option<&plan_args::Loaded>, tools: Vec<Tool>) -> Result<History> {
+    let mut history = plan.map_or_else(History::default, |l| l.opened.doc.history.clone());
+    for tool in tools {
+        history.edit(|p| {
+            p.pending = Some(tool);
+            p.commit_pending()
+        })?;
+    }
+    Ok(history)
+}
+
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
-    let tools = Tool::parse_all(&a.ops)?;
+    let extra = Tool::parse_all(&a.ops)?;
+    let loaded = a.plan.open()?;
+    let history = partition_history(loaded.as_ref(), extra)?;
+    let tools = history.plan().tools();
     let t0 = Instant::now();
-    let mesh = match &a.mesh {
-        Some(p) => load_mesh(p)?,
-        None => phantom_mesh(a.phantom_tets)?,
-    };
+    let (spec, mesh) = partition_mesh(&a, loaded.as_ref())?;
+    if let Some(l) = &loaded {
+        l.check_mesh(&spec, &mesh, a.plan.force)?;
+    }
+    let plan_doc = a.plan.save_plan.as_ref().map(|p| {
+        (
+            p,
+            plan_args::document(
+                loaded.as_ref(),
+                &plan_args::MeshInfo::of(&spec, &mesh),
+                history,
+            ),
+        )
+    });
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     let mut tol = Tolerances::default();
     if let Some(s) = a.snap {
@@ -537,6 +589,12 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         "interface of all regions: {} triangles",
         iface.triangles.len()
     );
+    let hash = resect::plan::hash::partition_hash(&part);
+    say!("partition hash {hash}");
+    if let Some((path, doc)) = &plan_doc {
+        resect::plan::journal::write_new(path, doc)?;
+        say!("wrote the plan {}", path.display());
+    }
     if let Some(out) = &a.out {
         let t = Instant::now();
         io::write_tet_mesh(
@@ -550,7 +608,8 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         say!("wrote {}", out.display());
     }
     if let Some(r) = &a.report {
-        let rep = partition::report::build(&part, input, &timings);
+        let mut rep = partition::report::build(&part, input, &timings);
+        rep["partition_hash"] = hash.clone().into();
         std::fs::write(r, serde_json::to_string_pretty(&rep)?)
             .with_context(|| r.display().to_string())?;
         say!("wrote {}", r.display());

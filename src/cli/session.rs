@@ -39,6 +39,10 @@ pub struct ReplayArgs {
     /// GPU to use (substring of its name).
     #[arg(long)]
     pub gpu: Option<String>,
+    /// --plan starts the session from a plan instead of the header's operations;
+    /// --save-plan journals every change and writes the plan the replay ended with.
+    #[command(flatten)]
+    pub plan: super::plan_args::PlanArgs,
 }
 
 /// `resect dev synth-sessions`.
@@ -83,12 +87,22 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     resect::app::replay::frame_count(file.duration(), a.fps)
         .map_err(anyhow::Error::msg)
         .with_context(|| a.session.display().to_string())?;
+    let loaded = a.plan.open()?;
     let spec = a
         .mesh
         .clone()
         .or_else(|| file.header.mesh.clone())
+        .or_else(|| loaded.as_ref().map(|l| l.mesh_spec().to_string()))
         .unwrap_or_else(|| "phantom:100000".into());
     let base = base_partition(&spec)?;
+    if let Some(l) = &loaded {
+        l.check_mesh(&spec, &base.mesh, a.plan.force)?;
+    }
+    let info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
+    let history = loaded.as_ref().map_or_else(
+        || resect::plan::History::new(plan),
+        |l| l.opened.doc.history.clone(),
+    );
     let input = (
         base.mesh.positions.len(),
         base.mesh.tets.len(),
@@ -108,7 +122,9 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         r.check_offscreen_size(size.0, size.1)
             .with_context(|| format!("--size {}", a.size))?;
     }
-    let mut client = Client::with_plan(base, plan, ClientOptions::default());
+    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let target = a.plan.save_plan.as_deref();
+    super::plan_args::start_autosave_opt(&mut client, target, loaded.as_ref(), &info)?;
     let mut source = PoseFileSource::new(file);
     let opts = ReplayOptions {
         fps: a.fps,
@@ -121,6 +137,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         super::progress::Progress::new(0, &format!("replaying {}", a.session.display()), true);
     let outcome = replay(&mut client, &mut source, renderer.as_mut(), &opts)?;
     drop(spinner);
+    super::plan_args::save_at_end(&mut client, target.is_some())?;
     let wall = t.elapsed().as_secs_f64();
     if let Some(r) = &renderer {
         let v = r.validation_report();

@@ -47,11 +47,15 @@ pub struct XrArgs {
     /// Where report.json goes (the replay's schema).
     #[arg(long, default_value = "out/xr")]
     pub out: PathBuf,
+    /// The plan to start from and to autosave to (--save-plan defaults to --plan).
+    #[command(flatten)]
+    pub plan: super::plan_args::PlanArgs,
 }
 
 /// The plan, the view patterns and the client, checked before anything is loaded
 /// where possible.
 fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
+    super::plan_args::refuse_scene_options(&a.plan, &a.ops, &a.hide, &a.ghost)?;
     let tools = resect::partition::Tool::parse_all(&a.ops)?;
     let ops = tools.len();
     let patterns = |option, values| Patterns { option, values };
@@ -62,14 +66,34 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
         a.every > 0,
         "--every 0: expected at least 1 (every N-th frame)"
     );
-    let spec = a.mesh.clone().unwrap_or_else(|| "phantom:100000".into());
+    let loaded = a.plan.open()?;
+    let spec = a
+        .mesh
+        .clone()
+        .or_else(|| loaded.as_ref().map(|l| l.mesh_spec().to_string()))
+        .unwrap_or_else(|| "phantom:100000".into());
     let base = base_partition(&spec)?;
+    if let Some(l) = &loaded {
+        l.check_mesh(&spec, &base.mesh, a.plan.force)?;
+    }
+    let info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
     let input = (
         base.mesh.positions.len(),
         base.mesh.tets.len(),
         base.original_volume,
     );
-    let mut client = Client::with_plan(base, plan, ClientOptions::default());
+    let history = loaded.as_ref().map_or_else(
+        || resect::plan::History::new(plan),
+        |l| l.opened.doc.history.clone(),
+    );
+    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let target = a.plan.save_plan.as_ref().or(a.plan.plan.as_ref());
+    super::plan_args::start_autosave_opt(
+        &mut client,
+        target.map(|p| p.as_path()),
+        loaded.as_ref(),
+        &info,
+    )?;
     if !(a.hide.is_empty() && a.ghost.is_empty()) {
         // The patterns name regions of the first partition: wait for it.
         while !client.poll_settled() {
@@ -101,6 +125,10 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
     };
     let start = std::time::Instant::now();
     let outcome = resect::xr::run(&mut client, &opts)?;
+    super::plan_args::save_at_end(
+        &mut client,
+        a.plan.plan.is_some() || a.plan.save_plan.is_some(),
+    )?;
     let wall = start.elapsed().as_secs_f64();
     say!(
         "{}: {} frames ({} focused, {} drawn), profile {}; {}",

@@ -48,4 +48,9 @@ pub enum Command {
     /// Move the organ (with its tools) in front of where the user now stands and
     /// looks; the plan does not change.
     Recentre,
+    /// Save the plan (with its undo and redo steps) to the session's plan file.
+    SavePlan,
+    /// Replace the plan with the one last saved to the session's plan file, as one
+    /// undo step (Undo gives back the plan as it was before).
+    OpenPlan,
 }

@@ -379,15 +379,34 @@ fn contents(
     if m.regions.len() > MAX_ROWS {
         ui.label(format!("… and {} more regions", m.regions.len() - MAX_ROWS));
     }
-    // Last, so that nothing above moves (recorded sessions click by position).
-    button(
-        ui,
-        "recentre",
-        egui::Button::new("Recentre the organ"),
-        Command::Recentre,
-        commands,
-        layout,
-    );
+    // Last, so that nothing above moves (recorded sessions click by position);
+    // Save and Open came after Recentre, to its right, so it stays where it was.
+    ui.horizontal(|ui| {
+        button(
+            ui,
+            "recentre",
+            egui::Button::new("Recentre the organ"),
+            Command::Recentre,
+            commands,
+            layout,
+        );
+        button(
+            ui,
+            "plan.save",
+            egui::Button::new("Save"),
+            Command::SavePlan,
+            commands,
+            layout,
+        );
+        button(
+            ui,
+            "plan.open",
+            egui::Button::new("Open"),
+            Command::OpenPlan,
+            commands,
+            layout,
+        );
+    });
 }
 
 #[cfg(test)]
@@ -450,6 +469,8 @@ mod tests {
             run(&mut d, k as f64 * 0.02, &[], &m);
         }
         assert_eq!(click(&mut d, 1.0, "recentre", &m), vec![Command::Recentre]);
+        assert_eq!(click(&mut d, 2.0, "plan.save", &m), vec![Command::SavePlan]);
+        assert_eq!(click(&mut d, 3.0, "plan.open", &m), vec![Command::OpenPlan]);
         let (w, h) = (PANEL_PIXELS.0 as f32, PANEL_PIXELS.1 as f32);
         for (name, r) in d.widget_rects() {
             assert!(

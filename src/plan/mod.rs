@@ -12,6 +12,10 @@
 //! remnant.
 #![forbid(unsafe_code)]
 
+pub mod file;
+pub mod hash;
+pub mod journal;
+
 use serde::{Deserialize, Serialize};
 
 use crate::geom::KahanSum;
@@ -35,6 +39,10 @@ pub enum Visibility {
 /// One operation of the plan.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanOp {
+    /// Stable id: given once when the operation enters the plan and never reused in
+    /// it, so regions can be named by operations rather than by bit positions (which
+    /// shift when an earlier operation is removed).
+    pub id: u64,
     /// The cutting tool.
     pub tool: Tool,
     /// The strategy it belongs to (`None`: the common trunk).
@@ -72,6 +80,8 @@ pub struct Plan {
     pub visibility: Vec<VisibilityEntry>,
     /// The tool being placed (not yet partitioned).
     pub pending: Option<Tool>,
+    /// The id the next operation gets (greater than every id in `ops`).
+    pub next_op_id: u64,
 }
 
 /// A plan change that is refused, with why.
@@ -96,14 +106,18 @@ impl Plan {
         if tools.len() > MAX_OPS {
             return Err(PlanError::Full);
         }
+        let next_op_id = tools.len() as u64;
         Ok(Plan {
             ops: tools
                 .into_iter()
-                .map(|tool| PlanOp {
+                .zip(0..)
+                .map(|(tool, id)| PlanOp {
+                    id,
                     tool,
                     strategy: None,
                 })
                 .collect(),
+            next_op_id,
             ..Plan::default()
         })
     }
@@ -168,6 +182,66 @@ impl Plan {
             .collect()
     }
 
+    /// A region's stable id in the view of `strategy`: for each operation active
+    /// there, in order, `o` + its id + `+` (inside) or `-` (outside); `*` when no
+    /// operation is active (the whole organ). It survives the removal of other
+    /// operations, unlike the key's bit positions. See [`Plan::key_of_region_id`].
+    pub fn region_id(&self, strategy: Option<usize>, key: u64) -> String {
+        let mask = self.mask_for(strategy);
+        let id: String = self
+            .ops
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| mask >> k & 1 == 1)
+            .map(|(k, o)| format!("o{}{}", o.id, if key >> k & 1 == 1 { '+' } else { '-' }))
+            .collect();
+        if id.is_empty() {
+            "*".into()
+        } else {
+            id
+        }
+    }
+
+    /// The view key of the region `id` ([`Plan::region_id`]) in the view of
+    /// `strategy`; an error says what is wrong with it (an operation that is not in
+    /// the plan or not active in that view, one left out, a malformed id).
+    pub fn key_of_region_id(&self, strategy: Option<usize>, id: &str) -> Result<u64, String> {
+        let mask = self.mask_for(strategy);
+        let mut key = 0u64;
+        let mut named = 0u64;
+        if id != "*" {
+            for part in id.split_inclusive(['+', '-']) {
+                let (num, side) = part.split_at(part.len() - 1);
+                let op: u64 = num
+                    .strip_prefix('o')
+                    .filter(|_| side == "+" || side == "-")
+                    .and_then(|n| n.parse().ok())
+                    .ok_or_else(|| {
+                        format!("region id '{id}': expected o<ID>+ or o<ID>- parts, found '{part}'")
+                    })?;
+                let k = self.ops.iter().position(|o| o.id == op).ok_or_else(|| {
+                    format!("region id '{id}': the plan has no operation with id {op}")
+                })?;
+                if mask >> k & 1 == 0 || named >> k & 1 == 1 {
+                    return Err(format!(
+                        "region id '{id}': operation {op} is not active in this view or named twice"
+                    ));
+                }
+                named |= 1 << k;
+                if side == "+" {
+                    key |= 1 << k;
+                }
+            }
+        }
+        if named != mask {
+            return Err(format!(
+                "region id '{id}': it must name every operation active in the view ({})",
+                self.region_id(strategy, 0).replace('-', "±")
+            ));
+        }
+        Ok(key)
+    }
+
     /// Moves the pending tool into the plan as the next operation, in the active
     /// strategy.
     pub fn commit_pending(&mut self) -> Result<(), PlanError> {
@@ -177,7 +251,9 @@ impl Plan {
         let tool = self.pending.take().ok_or(PlanError::NoPendingTool)?;
         let bit = 1u64 << self.ops.len();
         let strategy = self.active;
-        self.ops.push(PlanOp { tool, strategy });
+        let id = self.next_op_id;
+        self.next_op_id += 1;
+        self.ops.push(PlanOp { id, tool, strategy });
         // A region split by the new operation keeps its look on both sides, in every
         // view where the operation is active.
         let inherited: Vec<VisibilityEntry> = self
@@ -352,6 +428,11 @@ pub fn volumes(regions: &[ViewRegion]) -> Volumes {
     }
 }
 
+/// Undo steps kept; older ones are dropped. A step is a [`Plan`] (tools and
+/// visibility, never mesh data), at most [`MAX_OPS`] operations of a few hundred
+/// bytes: 50 steps stay well under 2 MB whatever the mesh size, 1M tets included.
+pub const MAX_UNDO_STEPS: usize = 50;
+
 /// The plan with undo and redo. Every change goes through [`History::edit`] (one
 /// undo step) or, for a drag, [`History::begin_drag`], then
 /// [`History::current_mut`] for each motion, then [`History::end_drag`].
@@ -379,6 +460,44 @@ impl History {
         &self.current
     }
 
+    /// A history with these undo and redo steps (oldest first; the last redo step is
+    /// the next Redo), as [`History::steps`] gives them. Undo steps beyond
+    /// [`MAX_UNDO_STEPS`] are dropped, oldest first.
+    pub fn from_steps(current: Plan, mut undo: Vec<Plan>, redo: Vec<Plan>) -> History {
+        let extra = undo.len().saturating_sub(MAX_UNDO_STEPS);
+        undo.drain(..extra);
+        History {
+            current,
+            undo,
+            redo,
+            drag_redo: None,
+        }
+    }
+
+    /// The current plan, the undo steps and the redo steps, as a settled history
+    /// has them: during a drag, the state before it (the drag's own step is not
+    /// complete yet).
+    pub fn steps(&self) -> (&Plan, &[Plan], &[Plan]) {
+        match &self.drag_redo {
+            Some(redo) => {
+                let (before, undo) = self
+                    .undo
+                    .split_last()
+                    .expect("an open drag has pushed its undo step");
+                (before, undo, redo)
+            }
+            None => (&self.current, &self.undo, &self.redo),
+        }
+    }
+
+    /// Pushes an undo step, dropping the oldest beyond [`MAX_UNDO_STEPS`].
+    fn push_undo(&mut self, plan: Plan) {
+        self.undo.push(plan);
+        if self.undo.len() > MAX_UNDO_STEPS {
+            self.undo.remove(0);
+        }
+    }
+
     /// Applies `f` as one undoable step (nothing is recorded when it changes nothing
     /// or fails; a failed change leaves the plan as it was).
     pub fn edit<T, E>(&mut self, f: impl FnOnce(&mut Plan) -> Result<T, E>) -> Result<T, E> {
@@ -386,7 +505,8 @@ impl History {
         let mut next = self.current.clone();
         let r = f(&mut next)?;
         if next != self.current {
-            self.undo.push(std::mem::replace(&mut self.current, next));
+            let before = std::mem::replace(&mut self.current, next);
+            self.push_undo(before);
             self.redo.clear();
         }
         Ok(r)
@@ -409,7 +529,7 @@ impl History {
     /// set aside until [`History::end_drag`].
     pub fn begin_drag(&mut self) {
         self.end_drag();
-        self.undo.push(self.current.clone());
+        self.push_undo(self.current.clone());
         self.drag_redo = Some(std::mem::take(&mut self.redo));
     }
 
@@ -453,7 +573,8 @@ impl History {
         self.end_drag();
         match self.redo.pop() {
             Some(p) => {
-                self.undo.push(std::mem::replace(&mut self.current, p));
+                let before = std::mem::replace(&mut self.current, p);
+                self.push_undo(before);
                 true
             }
             None => false,
@@ -477,7 +598,7 @@ impl History {
     /// being placed reachable by Undo.
     pub fn insert_undo_step(&mut self, plan: Plan) {
         self.end_drag();
-        self.undo.push(plan);
+        self.push_undo(plan);
     }
 }
 

@@ -1,0 +1,176 @@
+//! The plan-file options every command that holds a plan takes: `--plan FILE` to
+//! start from a plan (with what its journal restored), `--save-plan FILE` to write
+//! one, `--force` to use a plan on another mesh or past a damaged journal.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use clap::Args;
+
+use resect::mesh::TetMesh;
+use resect::plan::file::{Anatomy, MeshRef, PlanDoc, PlanHeader};
+use resect::plan::journal::{self, Opened};
+use resect::plan::History;
+
+/// `--plan`, `--save-plan`, `--force`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PlanArgs {
+    /// Start from this plan file (docs/plan-format.md), with the changes its journal
+    /// (FILE.journal) holds since its last save. Without a mesh argument, the plan's
+    /// own mesh is used.
+    #[arg(long)]
+    pub plan: Option<PathBuf>,
+    /// Write the plan to this file. Sessions (replay, mirror, record, xr) journal
+    /// every change beside it (FILE.journal, fsync'ed) and save it at the end; the
+    /// mirror, record and xr default to the --plan file.
+    #[arg(long)]
+    pub save_plan: Option<PathBuf>,
+    /// Use a plan made on another mesh (content hash mismatch), or continue from the
+    /// last good state of a damaged journal (which is kept as FILE.journal.damaged).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The opened plan file and its path.
+pub struct Loaded {
+    /// Where it was read.
+    pub path: PathBuf,
+    /// What was read.
+    pub opened: Opened,
+}
+
+impl PlanArgs {
+    /// Opens `--plan` when given, printing what reopening found (restored changes).
+    pub fn open(&self) -> Result<Option<Loaded>> {
+        let Some(path) = &self.plan else {
+            return Ok(None);
+        };
+        let opened = journal::open(path, self.force)?;
+        for n in &opened.notes {
+            say!("{n}");
+        }
+        Ok(Some(Loaded {
+            path: path.clone(),
+            opened,
+        }))
+    }
+}
+
+impl Loaded {
+    /// The mesh the plan was made on (`phantom:N` or a path).
+    pub fn mesh_spec(&self) -> &str {
+        &self.opened.doc.header.mesh.path
+    }
+
+    /// Refuses the plan when `mesh` (read from `spec`) is not the one it was made
+    /// on, unless `force`.
+    pub fn check_mesh(&self, spec: &str, mesh: &TetMesh, force: bool) -> Result<()> {
+        let hash = resect::plan::hash::mesh_hash(mesh);
+        self.opened.doc.check_mesh(&self.path, spec, &hash, force)?;
+        Ok(())
+    }
+}
+
+/// A mesh path as plans record it: absolute, so the plan opens from any folder.
+pub fn mesh_spec_of_path(p: &Path) -> String {
+    std::path::absolute(p)
+        .unwrap_or_else(|_| p.to_path_buf())
+        .display()
+        .to_string()
+}
+
+/// What a new plan document records of its mesh (taken before the mesh moves into
+/// a partition).
+pub struct MeshInfo {
+    mesh: MeshRef,
+    anatomy: Anatomy,
+}
+
+impl MeshInfo {
+    /// The reference to `mesh` read from `spec`, and its tumour materials.
+    pub fn of(spec: &str, mesh: &TetMesh) -> MeshInfo {
+        MeshInfo {
+            mesh: MeshRef::of(spec, mesh),
+            anatomy: Anatomy::from_materials(mesh),
+        }
+    }
+}
+
+/// The document to write: the opened plan's header (its id, notes and anatomy)
+/// with the mesh used now, or a new one; and `history`.
+pub fn document(loaded: Option<&Loaded>, info: &MeshInfo, history: History) -> PlanDoc {
+    let header = match loaded {
+        Some(l) => PlanHeader {
+            mesh: info.mesh.clone(),
+            ..l.opened.doc.header.clone()
+        },
+        None => PlanHeader::new(info.mesh.clone(), info.anatomy.clone()),
+    };
+    PlanDoc {
+        header,
+        history,
+        journal_seq: loaded.map_or(0, |l| l.opened.doc.journal_seq),
+    }
+}
+
+/// Starts journaling `client`'s changes to `target` (saved first with the
+/// client's current history).
+#[cfg(feature = "gpu")]
+pub fn start_autosave_opt(
+    client: &mut resect::app::client::Client,
+    target: Option<&Path>,
+    loaded: Option<&Loaded>,
+    info: &MeshInfo,
+) -> Result<()> {
+    match target {
+        Some(t) => start_autosave(client, t, loaded, info),
+        None => Ok(()),
+    }
+}
+
+/// Saves the client's plan when it autosaves, saying where.
+#[cfg(feature = "gpu")]
+pub fn save_at_end(client: &mut resect::app::client::Client, autosaving: bool) -> Result<()> {
+    if autosaving {
+        let path = client.save_plan().map_err(anyhow::Error::msg)?;
+        say!("saved the plan to {}", path.display());
+    }
+    Ok(())
+}
+
+/// Refuses `--op`, `--hide` and `--ghost` next to `--plan` in a session (the plan
+/// holds the operations and what is shown).
+pub fn refuse_scene_options(
+    plan: &PlanArgs,
+    ops: &[String],
+    hide: &[String],
+    ghost: &[String],
+) -> Result<()> {
+    anyhow::ensure!(
+        plan.plan.is_none() || (ops.is_empty() && hide.is_empty() && ghost.is_empty()),
+        "--plan holds the operations and what is shown: give --op, --hide and --ghost without it (resect partition --plan takes --op)"
+    );
+    Ok(())
+}
+
+/// Starts journaling `client`'s changes to `target` (saved first with the
+/// client's current history).
+#[cfg(feature = "gpu")]
+pub fn start_autosave(
+    client: &mut resect::app::client::Client,
+    target: &Path,
+    loaded: Option<&Loaded>,
+    info: &MeshInfo,
+) -> Result<()> {
+    let doc = document(loaded, info, client.history().clone());
+    // A damaged journal is the opened file's own; a new target has none of ours.
+    let damaged = loaded.is_some_and(|l| l.opened.damaged && l.path == target);
+    let a = journal::Autosave::start(target, &doc, damaged)?;
+    say!(
+        "autosaving the plan to {} (every change journaled to {})",
+        target.display(),
+        journal::journal_path(target).display()
+    );
+    client.set_autosave(a);
+    Ok(())
+}
