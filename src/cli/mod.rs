@@ -15,6 +15,7 @@ mod plan_args;
 mod progress;
 #[cfg(feature = "gpu")]
 mod render;
+mod report;
 #[cfg(feature = "gpu")]
 mod session;
 #[cfg(feature = "gpu")]
@@ -48,6 +49,9 @@ enum Cmd {
     Mesh(MeshCmd),
     /// Partition a mesh with one or more tools and write the regions and a report.
     Partition(PartitionArgs),
+    /// The clinical figures of a plan, per strategy: volumes, tumour left (R0),
+    /// safety margins, cut-surface area.
+    Report(report::ReportArgs),
     /// Measure partition and extraction speed on phantoms and real liver meshes.
     Bench(bench::BenchArgs),
     /// Render a still image of the partitioned organ (headless, Vulkan).
@@ -229,6 +233,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
     match cmd {
         Cmd::Mesh(m) => mesh_cmd(m),
         Cmd::Partition(a) => partition_cmd(a),
+        Cmd::Report(a) => report::report_cmd(a),
         Cmd::Bench(b) => bench::run(b),
         #[cfg(feature = "gpu")]
         Cmd::Render(a) => render::render_cmd(a),
@@ -476,13 +481,18 @@ fn partition_mesh(
     let spec = plan.map_or(format!("phantom:{}", a.phantom_tets), |l| {
         l.mesh_spec().to_string()
     });
-    let mesh = match spec.strip_prefix("phantom:") {
+    let mesh = spec_mesh(&spec)?;
+    Ok((spec, mesh))
+}
+
+/// The mesh a plan names: `phantom:N` or a file.
+fn spec_mesh(spec: &str) -> Result<TetMesh> {
+    match spec.strip_prefix("phantom:") {
         Some(n) => phantom_mesh(n.parse().with_context(|| {
             format!("the plan's mesh '{spec}': expected phantom:N with N a tet count")
-        })?)?,
-        None => load_mesh(Path::new(&spec))?,
-    };
-    Ok((spec, mesh))
+        })?),
+        None => load_mesh(Path::new(spec)),
+    }
 }
 
 /// The plan `partition` applies: the opened plan's (or an empty one) with `tools`

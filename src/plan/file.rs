@@ -170,6 +170,24 @@ pub enum AnatomyRef {
     },
 }
 
+impl AnatomyRef {
+    /// The material id, for a reference to mesh material.
+    pub fn material(&self) -> Option<u32> {
+        match self {
+            AnatomyRef::Material { material } => Some(*material),
+            AnatomyRef::File { .. } => None,
+        }
+    }
+
+    /// Short description for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            AnatomyRef::Material { material } => format!("material {material}"),
+            AnatomyRef::File { path, .. } => format!("surface file {path}"),
+        }
+    }
+}
+
 /// Tumours and vessels the plan refers to.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

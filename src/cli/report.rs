@@ -1,0 +1,120 @@
+//! `resect report PLAN`: partitions the plan's mesh with its operations and prints
+//! the clinical figures of every strategy side by side (JSON with `--json`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::Args;
+
+use resect::geom::Tolerances;
+use resect::partition::Partition;
+use resect::plan::file::Anatomy;
+use resect::plan::report::{figures, ViewFigures};
+
+use super::plan_args::{mesh_spec_of_path, PlanArgs};
+
+/// Arguments of `resect report`.
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The plan file (with its journal's changes).
+    pub plan: PathBuf,
+    /// The mesh; default: the one the plan names.
+    pub mesh: Option<PathBuf>,
+    /// Use the plan on a mesh whose content hash differs, or past a damaged journal.
+    #[arg(long)]
+    pub force: bool,
+    /// Also write the figures as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// The tumour materials the plan names (all the mesh's when it names none); tumour
+/// surface files are listed as not measured.
+fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
+    let named = if anatomy.tumours.is_empty() {
+        Anatomy::from_materials(mesh).tumours
+    } else {
+        anatomy.tumours.clone()
+    };
+    named
+        .iter()
+        .filter_map(|t| {
+            let m = t.material();
+            if m.is_none() {
+                tracing::warn!(
+                    "tumour {}: not measured (only mesh materials are, so far)",
+                    t.describe()
+                );
+            }
+            m
+        })
+        .collect()
+}
+
+/// `resect report`.
+pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
+    let args = PlanArgs {
+        plan: Some(a.plan.clone()),
+        save_plan: None,
+        force: a.force,
+    };
+    let loaded = args.open()?.expect("--plan was given");
+    let spec = match &a.mesh {
+        Some(p) => mesh_spec_of_path(p),
+        None => loaded.mesh_spec().to_string(),
+    };
+    let mesh = super::spec_mesh(&spec)?;
+    loaded.check_mesh(&spec, &mesh, a.force)?;
+    let tumours = tumour_materials(&loaded.opened.doc.header.anatomy, &mesh);
+    let plan = loaded.opened.doc.history.plan();
+    let mut part = Partition::new(mesh, Tolerances::default())?;
+    for (k, tool) in plan.tools().iter().enumerate() {
+        part.apply(tool)
+            .with_context(|| format!("operation {k} ({})", tool.describe()))?;
+    }
+    let views = figures(&part, plan, &tumours);
+    print_table(&views);
+    if let Some(j) = &a.json {
+        std::fs::write(j, serde_json::to_string_pretty(&views)?)
+            .with_context(|| j.display().to_string())?;
+        say!("wrote {}", j.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_table(views: &[ViewFigures]) {
+    let row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
+        let cells: Vec<String> = views.iter().map(|v| format!("{:>28}", cell(v))).collect();
+        say!("{label:<26}{}", cells.join(""));
+    };
+    row("", &|v| v.name.clone());
+    row("resected (mL)", &|v| format!("{:.2}", v.resected_ml));
+    row("remnant (mL)", &|v| format!("{:.2}", v.remnant_ml));
+    row("remnant share (%)", &|v| {
+        format!("{:.1}", v.remnant_percent)
+    });
+    row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
+    let Some(first) = views.first() else { return };
+    for (k, t) in first.tumours.iter().enumerate() {
+        let label = format!("tumour {} left (mL)", t.material);
+        row(&label, &|v| {
+            let t = &v.tumours[k];
+            format!(
+                "{:.3}{}",
+                t.in_remnant_ml,
+                if t.r0 { " (R0)" } else { " (not R0)" }
+            )
+        });
+        let label = format!("tumour {} margin (mm)", t.material);
+        row(
+            &label,
+            &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {
+                (Some(m), Some([p, _])) => {
+                    format!("{m:.2} at {:.0},{:.0},{:.0}", p[0], p[1], p[2])
+                }
+                _ => "no cut".into(),
+            },
+        );
+    }
+}

@@ -1,0 +1,222 @@
+//! Clinical figures on constructed cases with known answers: a box organ of
+//! 20 × 20 × 40 mm with a cube or sphere tumour (material 2) and plane cuts whose
+//! resected side is hidden. Volumes, tumour left in the remnant, R0, the smallest
+//! margin with where it is, and the cut area follow from the geometry by hand.
+
+use resect::geom::Tolerances;
+use resect::mesh::grid::box_mesh;
+use resect::mesh::TetMesh;
+use resect::partition::{Partition, Tool};
+use resect::plan::report::{figures, ViewFigures};
+use resect::plan::{Plan, Visibility};
+
+/// The box organ, `n` cells along x and y (twice along z), with material 2 on the
+/// tets for which `tumour(centroid, corners)` holds.
+fn organ(n: usize, tumour: impl Fn(&[[f64; 3]; 4]) -> bool) -> TetMesh {
+    let mut m = box_mesh([n, n, 2 * n], [0.0; 3], [20.0, 20.0, 40.0]);
+    for t in 0..m.tets.len() {
+        let corners = m.tets[t].map(|v| m.positions[v as usize]);
+        if tumour(&corners) {
+            m.materials[t] = 2;
+        }
+    }
+    m
+}
+
+/// The cube [6, 14]³ (grid-aligned on a 2 mm grid).
+fn cube_tumour(n: usize) -> TetMesh {
+    organ(n, |c| {
+        let centroid: Vec<f64> = (0..3)
+            .map(|k| c.iter().map(|p| p[k]).sum::<f64>() / 4.0)
+            .collect();
+        centroid.iter().all(|&x| (6.0..=14.0).contains(&x))
+    })
+}
+
+/// The figures of the trunk view after one plane, its inside (bit 1) hidden.
+fn cut(mesh: TetMesh, plane: Tool) -> ViewFigures {
+    let mut part = Partition::new(mesh, Tolerances::default()).unwrap();
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let mut views = figures(&part, &plan, &[2]);
+    assert_eq!(views.len(), 1, "the trunk only");
+    views.remove(0)
+}
+
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+        "{what}: {a} against {b}"
+    );
+}
+
+#[test]
+fn a_parallel_cut_above_a_cube_tumour() {
+    // Plane z = 21 (through the middle of a cell layer): the resected part is
+    // z < 21, the tumour's top face is at z = 14.
+    let v = cut(
+        cube_tumour(10),
+        Tool::Plane {
+            point: [0.0, 0.0, 21.0],
+            normal: [0.0, 0.0, 1.0],
+        },
+    );
+    close(v.resected_ml, 20.0 * 20.0 * 21.0 / 1000.0, "resected");
+    close(v.remnant_ml, 20.0 * 20.0 * 19.0 / 1000.0, "remnant");
+    close(v.remnant_percent, 100.0 * 19.0 / 40.0, "remnant share");
+    close(v.cut_area_cm2, 4.0, "cut area");
+    let t = &v.tumours[0];
+    close(t.volume_ml, 0.512, "tumour volume");
+    assert!(t.r0 && t.in_remnant_ml == 0.0, "{t:?}");
+    close(t.margin_mm.unwrap(), 7.0, "margin");
+    let [on_tumour, on_cut] = t.margin_at.unwrap();
+    close(on_tumour[2], 14.0, "the margin starts on the tumour's top");
+    close(on_cut[2], 21.0, "and ends on the cut");
+    assert!((6.0..=14.0).contains(&on_tumour[0]) && (6.0..=14.0).contains(&on_tumour[1]));
+}
+
+#[test]
+fn a_tilted_cut_is_closest_to_the_cubes_top_edge() {
+    // Plane y/2 + z = 30: the resected part lies below it; its area over the
+    // 20 × 20 footprint is 400 · √(1 + 1/4) mm², and the cube's nearest points are
+    // on its edge y = z = 14, at (30 − 7 − 14) / √1.25 mm.
+    let v = cut(
+        cube_tumour(10),
+        Tool::Plane {
+            point: [0.0, 0.0, 30.0],
+            normal: [0.0, 0.5, 1.0],
+        },
+    );
+    close(
+        v.resected_ml,
+        10.0,
+        "resected: 20 · ∫(30 − y/2) dy over [0, 20]",
+    );
+    close(v.remnant_percent, 37.5, "remnant share");
+    close(v.cut_area_cm2, 4.0 * 1.25f64.sqrt(), "cut area");
+    let t = &v.tumours[0];
+    assert!(t.r0);
+    close(t.margin_mm.unwrap(), 9.0 / 1.25f64.sqrt(), "margin");
+    let [p, _] = t.margin_at.unwrap();
+    close(p[1], 14.0, "on the top edge: y");
+    close(p[2], 14.0, "on the top edge: z");
+}
+
+#[test]
+fn a_cut_through_the_tumour_leaves_part_of_it_and_no_margin() {
+    let v = cut(
+        cube_tumour(10),
+        Tool::Plane {
+            point: [0.0, 0.0, 11.0],
+            normal: [0.0, 0.0, 1.0],
+        },
+    );
+    let t = &v.tumours[0];
+    close(
+        t.in_remnant_ml,
+        8.0 * 8.0 * 3.0 / 1000.0,
+        "tumour above z = 11",
+    );
+    assert!(!t.r0);
+    assert_eq!(t.margin_mm, Some(0.0));
+}
+
+#[test]
+fn a_sphere_tumour_at_a_known_distance_from_a_plane() {
+    // Ball of radius 5 about (10, 10, 10), meshed as the tets inside it, 1 mm grid;
+    // the plane z = 21.5 is 11.5 from the centre, so the margin is 6.5 mm from the
+    // ball, and a little more from its tets (within a cell's size).
+    let mesh = organ(20, |c| {
+        c.iter()
+            .all(|p| resect::geom::dist(*p, [10.0, 10.0, 10.0]) <= 5.0)
+    });
+    let v = cut(
+        mesh,
+        Tool::Plane {
+            point: [0.0, 0.0, 21.5],
+            normal: [0.0, 0.0, 1.0],
+        },
+    );
+    let t = &v.tumours[0];
+    assert!(t.r0);
+    let m = t.margin_mm.unwrap();
+    assert!((6.5..=7.5).contains(&m), "margin {m}");
+    let [p, q] = t.margin_at.unwrap();
+    assert!(
+        resect::geom::dist([p[0], p[1], 0.0], [10.0, 10.0, 0.0]) <= 2.0,
+        "closest below the top of the ball: {p:?}"
+    );
+    close(q[2], 21.5, "on the cut");
+    close(v.cut_area_cm2, 4.0, "cut area");
+    // The ball's volume, to a cell's worth of voxels.
+    let ball = 4.0 / 3.0 * std::f64::consts::PI * 125.0 / 1000.0;
+    assert!(
+        t.volume_ml > 0.6 * ball && t.volume_ml < ball,
+        "{}",
+        t.volume_ml
+    );
+}
+
+/// `resect report PLAN --json` gives the library's figures for the plan's own mesh.
+#[test]
+fn the_command_line_reports_the_plans_figures() {
+    use resect::mesh::phantom::{generate, PhantomParams};
+    use resect::plan::file::{self, Anatomy, MeshRef, PlanDoc, PlanHeader};
+    let mesh = generate(&PhantomParams { target_tets: 8000 }).unwrap().mesh;
+    let tools = vec![
+        Tool::Plane {
+            point: [0.0, 0.0, 0.0],
+            normal: [1.0, 0.0, 0.2],
+        },
+        Tool::Sphere {
+            center: [30.0, 0.0, 0.0],
+            radius: 25.0,
+        },
+    ];
+    let mut plan = Plan::from_tools(tools.clone()).unwrap();
+    plan.set_visibility(0b01, Visibility::Hidden);
+    plan.new_strategy();
+    plan.set_visibility(0b11, Visibility::Hidden);
+    let mut part = Partition::new(mesh.clone(), Tolerances::default()).unwrap();
+    for t in &tools {
+        part.apply(t).unwrap();
+    }
+    let tumours: Vec<u32> = Anatomy::from_materials(&mesh)
+        .tumours
+        .iter()
+        .filter_map(|t| t.material())
+        .collect();
+    assert_eq!(tumours, vec![2, 3], "the phantom's two tumours");
+    let want = serde_json::to_value(figures(&part, &plan, &tumours)).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let doc = PlanDoc {
+        header: PlanHeader::new(
+            MeshRef::of("phantom:8000", &mesh),
+            Anatomy::from_materials(&mesh),
+        ),
+        history: resect::plan::History::new(plan),
+        journal_seq: 0,
+    };
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_resect"))
+        .args(["report", "p.json", "--json", "r.json"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("Strategy 1") && text.contains("tumour 3 margin"),
+        "{text}"
+    );
+    let got: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    assert_eq!(got, want);
+    assert!(got[0]["resected_ml"].as_f64().unwrap() > 0.0);
+}
