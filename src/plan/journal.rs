@@ -182,8 +182,22 @@ pub struct Autosave {
     seq: u64,
     /// Bytes of the journal that hold complete lines.
     len: u64,
-    /// The history as last written (compact JSON of its steps).
-    last: String,
+    /// The history's steps as last written (compared each frame: cheaper than
+    /// serialising them).
+    last: Steps,
+}
+
+/// A history's current plan, undo steps and redo steps.
+type Steps = (super::Plan, Vec<super::Plan>, Vec<super::Plan>);
+
+fn steps_of(history: &History) -> Steps {
+    let (plan, undo, redo) = history.steps();
+    (plan.clone(), undo.to_vec(), redo.to_vec())
+}
+
+fn same_steps(history: &History, last: &Steps) -> bool {
+    let (plan, undo, redo) = history.steps();
+    (plan, undo, redo) == (&last.0, last.1.as_slice(), last.2.as_slice())
 }
 
 impl Autosave {
@@ -226,7 +240,7 @@ impl Autosave {
             header: doc.header.clone(),
             seq: doc.journal_seq,
             len: 0,
-            last: steps_json(&doc.history),
+            last: steps_of(&doc.history),
         })
     }
 
@@ -249,10 +263,10 @@ impl Autosave {
     /// (an open drag counts as the state before it); returns the change's number,
     /// once it is on disk.
     pub fn record(&mut self, history: &History) -> Result<Option<u64>, PlanFileError> {
-        let steps = steps_json(history);
-        if steps == self.last {
+        if same_steps(history, &self.last) {
             return Ok(None);
         }
+        let steps = steps_json(history);
         let seq = self.seq + 1;
         let json = format!(
             "{{\"doc\":{},\"seq\":{seq},\"steps\":{steps}}}",
@@ -272,7 +286,7 @@ impl Autosave {
         appended.map_err(|e| PlanFileError::io(&jpath, e))?;
         self.len += line.len() as u64;
         self.seq = seq;
-        self.last = steps;
+        self.last = steps_of(history);
         Ok(Some(seq))
     }
 
