@@ -87,10 +87,16 @@ pub struct MeshInfo {
 }
 
 impl MeshInfo {
-    /// The reference to `mesh` read from `spec`, and its tumour materials.
+    /// The reference to `mesh` read from `spec` (`phantom:N`, or a path, recorded
+    /// absolute), and its tumour materials.
     pub fn of(spec: &str, mesh: &TetMesh) -> MeshInfo {
+        let spec = if spec.starts_with("phantom:") {
+            spec.to_string()
+        } else {
+            mesh_spec_of_path(Path::new(spec))
+        };
         MeshInfo {
-            mesh: MeshRef::of(spec, mesh),
+            mesh: MeshRef::of(&spec, mesh),
             anatomy: Anatomy::from_materials(mesh),
         }
     }
