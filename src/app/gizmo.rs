@@ -286,6 +286,31 @@ pub fn grid_gizmo(positions: &[Vec3], triangles: &[[u32; 3]]) -> SurfaceMesh {
     }
 }
 
+/// A control-point marker: a closed octahedron of half-diagonal `r` around `c`.
+pub fn point_marker(c: Vec3, r: f32) -> SurfaceMesh {
+    let d = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z];
+    // Faces (+x|-x, +y|-y, +z|-z), counter-clockwise seen from outside.
+    let mut indices = Vec::with_capacity(24);
+    for (x, y, z) in [
+        (0u32, 2u32, 4u32),
+        (2, 1, 4),
+        (1, 3, 4),
+        (3, 0, 4),
+        (2, 0, 5),
+        (1, 2, 5),
+        (3, 1, 5),
+        (0, 3, 5),
+    ] {
+        indices.extend([x, y, z]);
+    }
+    SurfaceMesh {
+        positions: d.iter().map(|&v| (c + v * r).into()).collect(),
+        normals: vec![],
+        indices,
+        tri_region: vec![],
+    }
+}
+
 /// A regular `nx` × `ny` grid of quads (two triangles each) spanning `origin` to
 /// `origin + u + v`, counter-clockwise seen from the side `u × v` points to: the
 /// starting shape of a deformable grid tool, for [`grid_gizmo`].

@@ -104,9 +104,11 @@ pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
         Tool::Plane { point, normal } => {
             super::gizmo::clipped_plane_gizmo(v(*point), v(*normal), v(bb.min), v(bb.max))
         }
-        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
-            tool_gizmo(tool, &bb)
-        }
+        Tool::Sphere { .. }
+        | Tool::Ellipsoid { .. }
+        | Tool::Cylinder { .. }
+        | Tool::Surface(_)
+        | Tool::Grid(_) => tool_gizmo(tool, &bb),
     };
     p.ops.iter().map(|op| gizmo(&op.tool)).collect()
 }
@@ -129,7 +131,29 @@ pub fn tool_gizmo(tool: &Tool, bounds: &crate::geom::Aabb) -> SurfaceMesh {
             ellipsoid_gizmo(v(*center), v(*radii), glam::Quat::from_xyzw(x, y, z, w))
         }
         Tool::Cylinder { a, b, radius } => cylinder_gizmo(v(*a), v(*b), *radius as f32),
+        Tool::Surface(_) => surface_tool_gizmo(tool),
+        Tool::Grid(g) => {
+            // The smooth sheet and a marker on every control point.
+            let mut m = surface_tool_gizmo(tool);
+            let cell = (g.width.min(g.height) / (g.n - 1) as f64) as f32;
+            for &p in g.points.iter() {
+                m.append(&super::gizmo::point_marker(v(p), cell * 0.15));
+            }
+            m
+        }
     }
+}
+
+/// A surface or grid tool's triangles, smoothly shaded.
+fn surface_tool_gizmo(tool: &Tool) -> SurfaceMesh {
+    let s = tool.surface().expect("a surface or grid tool");
+    let pts: Vec<glam::Vec3> = s
+        .surface
+        .positions
+        .iter()
+        .map(|p| glam::Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32))
+        .collect();
+    super::gizmo::grid_gizmo(&pts, &s.surface.triangles)
 }
 
 /// The region index of each leaf code present in the partition (ids for the

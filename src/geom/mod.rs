@@ -6,6 +6,7 @@
 #![forbid(unsafe_code)]
 
 pub mod aabb;
+pub mod bvh;
 pub mod distance;
 pub mod predicates;
 pub mod ray;

@@ -124,6 +124,98 @@ pub fn collinear(a: P3, b: P3, c_: P3) -> bool {
         && orient2_axes(a, b, c_, 0, 2) == Sign::Zero
 }
 
+/// Where a segment meets a triangle, decided exactly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SegmentHit {
+    /// They do not meet (or the segment lies in the triangle's plane).
+    Miss,
+    /// The segment passes through the triangle's interior, from the side
+    /// `from` of its plane (the sign of [`orient`] of the triangle with the
+    /// segment's start: positive on the normal side) to the other.
+    Face {
+        /// Side of the segment's start.
+        from: Sign,
+    },
+    /// Through the interior of edge `k` (corners `k`, `k + 1 mod 3`).
+    Edge {
+        /// The edge's first corner.
+        k: u8,
+        /// Side of the segment's start.
+        from: Sign,
+    },
+    /// Through corner `k`.
+    Corner {
+        /// The corner.
+        k: u8,
+        /// Side of the segment's start.
+        from: Sign,
+    },
+    /// An end of the segment lies on the closed triangle (`0`: the start).
+    End(u8),
+}
+
+/// How the closed segment `p q` meets the closed triangle `a b c`, by exact
+/// predicates only: its ends' sides of the triangle's plane, then the sides of
+/// the line `p q` from the triangle's edges (all the same: through the
+/// interior; one zero: through an edge; two zero: through a corner).
+pub fn segment_triangle(p: P3, q: P3, t: [P3; 3]) -> SegmentHit {
+    let [a, b, c_] = t;
+    let sp = orient(a, b, c_, p);
+    let sq = orient(a, b, c_, q);
+    if sp == Sign::Zero && sq == Sign::Zero {
+        return SegmentHit::Miss;
+    }
+    if sp == Sign::Zero || sq == Sign::Zero {
+        let (end, x) = if sp == Sign::Zero { (0, p) } else { (1, q) };
+        return if point_in_triangle_on_plane(x, t) {
+            SegmentHit::End(end)
+        } else {
+            SegmentHit::Miss
+        };
+    }
+    if sp == sq {
+        return SegmentHit::Miss;
+    }
+    let e = [orient(p, q, a, b), orient(p, q, b, c_), orient(p, q, c_, a)];
+    let pos = e.contains(&Sign::Positive);
+    let neg = e.contains(&Sign::Negative);
+    if pos && neg {
+        return SegmentHit::Miss;
+    }
+    let z = |k: usize| e[k] == Sign::Zero;
+    match (z(0), z(1), z(2)) {
+        (false, false, false) => SegmentHit::Face { from: sp },
+        (true, false, false) => SegmentHit::Edge { k: 0, from: sp },
+        (false, true, false) => SegmentHit::Edge { k: 1, from: sp },
+        (false, false, true) => SegmentHit::Edge { k: 2, from: sp },
+        // Edges k and k + 1 meet at corner k + 1.
+        (true, true, false) => SegmentHit::Corner { k: 1, from: sp },
+        (false, true, true) => SegmentHit::Corner { k: 2, from: sp },
+        (true, false, true) => SegmentHit::Corner { k: 0, from: sp },
+        // All three zero: a degenerate (collinear) triangle.
+        (true, true, true) => SegmentHit::Miss,
+    }
+}
+
+/// Whether `x`, which lies in the plane of triangle `t`, lies in the closed
+/// triangle: exact 2D orientations on the projection that keeps the triangle
+/// largest (any projection that does not flatten it gives the same answer).
+pub fn point_in_triangle_on_plane(x: P3, t: [P3; 3]) -> bool {
+    let n = super::cross(super::sub(t[1], t[0]), super::sub(t[2], t[0]));
+    let drop = (0..3)
+        .max_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
+        .expect("three axes");
+    let (i, j) = ((drop + 1) % 3, (drop + 2) % 3);
+    let s = [
+        orient2_axes(t[0], t[1], x, i, j),
+        orient2_axes(t[1], t[2], x, i, j),
+        orient2_axes(t[2], t[0], x, i, j),
+    ];
+    let pos = s.contains(&Sign::Positive);
+    let neg = s.contains(&Sign::Negative);
+    !(pos && neg) && (orient2_axes(t[0], t[1], t[2], i, j) != Sign::Zero)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,5 +256,52 @@ mod tests {
     fn collinearity() {
         assert!(collinear([0.0; 3], [1.0, 1.0, 1.0], [3.0, 3.0, 3.0]));
         assert!(!collinear([0.0; 3], [1.0, 1.0, 1.0], [3.0, 3.0, 3.5]));
+    }
+
+    #[test]
+    fn segments_meet_triangles_at_the_element_they_hit() {
+        let t = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]];
+        let up = |x: f64, y: f64| ([x, y, -1.0], [x, y, 1.0]);
+        let (p, q) = up(0.5, 0.5);
+        assert_eq!(
+            segment_triangle(p, q, t),
+            SegmentHit::Face {
+                from: Sign::Negative
+            }
+        );
+        let (p, q) = up(1.0, 0.0);
+        assert_eq!(
+            segment_triangle(p, q, t),
+            SegmentHit::Edge {
+                k: 0,
+                from: Sign::Negative
+            }
+        );
+        let (p, q) = up(1.0, 1.0);
+        assert!(matches!(
+            segment_triangle(p, q, t),
+            SegmentHit::Edge { k: 1, .. }
+        ));
+        for (x, y, k) in [(0.0, 0.0, 0u8), (2.0, 0.0, 1), (0.0, 2.0, 2)] {
+            let (p, q) = up(x, y);
+            assert_eq!(
+                segment_triangle(q, p, t),
+                SegmentHit::Corner {
+                    k,
+                    from: Sign::Positive
+                },
+                "corner {k}"
+            );
+        }
+        let (p, q) = up(1.5, 1.5);
+        assert_eq!(segment_triangle(p, q, t), SegmentHit::Miss);
+        assert_eq!(
+            segment_triangle([0.5, 0.5, 0.0], [0.5, 0.5, 1.0], t),
+            SegmentHit::End(0)
+        );
+        assert_eq!(
+            segment_triangle([0.5, 0.5, 1.0], [0.5, 0.5, 2.0], t),
+            SegmentHit::Miss
+        );
     }
 }

@@ -75,6 +75,85 @@ impl TriSurface {
         rep
     }
 
+    /// A geodesic sphere: the icosahedron with each face split into
+    /// `frequency²` triangles, vertices pushed onto the sphere of `radius`
+    /// around `center` (`20 · frequency²` triangles; 10 gives 2,000). Closed
+    /// and outward; shared vertices are computed once (keyed by the
+    /// icosahedron corners and integer weights), so no seam is left.
+    pub fn geodesic_sphere(center: P3, radius: f64, frequency: u32) -> TriSurface {
+        let f = frequency.max(1);
+        let t = (1.0 + 5f64.sqrt()) / 2.0;
+        let ico: [P3; 12] = [
+            [-1.0, t, 0.0],
+            [1.0, t, 0.0],
+            [-1.0, -t, 0.0],
+            [1.0, -t, 0.0],
+            [0.0, -1.0, t],
+            [0.0, 1.0, t],
+            [0.0, -1.0, -t],
+            [0.0, 1.0, -t],
+            [t, 0.0, -1.0],
+            [t, 0.0, 1.0],
+            [-t, 0.0, -1.0],
+            [-t, 0.0, 1.0],
+        ];
+        const FACES: [[usize; 3]; 20] = [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ];
+        let mut s = TriSurface::default();
+        let mut ids: std::collections::BTreeMap<Vec<(usize, u32)>, u32> = Default::default();
+        let mut vertex = |w: [(usize, u32); 3]| -> u32 {
+            let mut key: Vec<(usize, u32)> = w.into_iter().filter(|x| x.1 > 0).collect();
+            key.sort_unstable();
+            if let Some(&i) = ids.get(&key) {
+                return i;
+            }
+            let mut p = [0.0; 3];
+            for &(v, k) in &key {
+                p = super::add(p, super::scale(ico[v], k as f64 / f as f64));
+            }
+            let p = super::scale(p, radius / super::norm(p));
+            let i = s.positions.len() as u32;
+            s.positions.push(super::add(center, p));
+            ids.insert(key, i);
+            i
+        };
+        for [a, b, c] in FACES {
+            // Point (i, j) of the face: weights (f − i − j, i, j) on (a, b, c).
+            let mut at = |i: u32, j: u32| vertex([(a, f - i - j), (b, i), (c, j)]);
+            for i in 0..f {
+                for j in 0..f - i {
+                    let (p, q, r) = (at(i, j), at(i + 1, j), at(i, j + 1));
+                    s.triangles.push([p, q, r]);
+                    if i + j + 1 < f {
+                        let u = at(i + 1, j + 1);
+                        s.triangles.push([q, u, r]);
+                    }
+                }
+            }
+        }
+        s
+    }
+
     /// Appends another surface.
     pub fn append(&mut self, o: &TriSurface) {
         let base = self.positions.len() as u32;
@@ -146,5 +225,15 @@ mod tests {
         let r = flipped.edge_report();
         assert_eq!((r.boundary, r.misoriented), (0, 3));
         assert!(!r.is_closed());
+    }
+    #[test]
+    fn a_geodesic_sphere_is_closed_outward_and_round() {
+        let s = TriSurface::geodesic_sphere([1.0, 2.0, 3.0], 10.0, 10);
+        assert_eq!(s.triangles.len(), 2000);
+        assert_eq!(s.positions.len(), 1002);
+        assert!(s.edge_report().is_closed());
+        let v = s.volume();
+        let ball = 4.0 / 3.0 * std::f64::consts::PI * 1000.0;
+        assert!(v > 0.98 * ball && v < ball, "{v} vs {ball}");
     }
 }

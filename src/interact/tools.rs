@@ -5,7 +5,7 @@ use glam::{DQuat, DVec3, Quat, Vec3};
 
 use super::pose::Pose;
 use crate::geom::Aabb;
-use crate::partition::tool::Tool;
+use crate::partition::tool::{GridTool, Placement, Tool};
 
 /// Hover distance: the pen's tip within this many mesh units (mm) of a tool's
 /// surface, or inside a closed tool, hovers it.
@@ -94,7 +94,28 @@ pub fn tool_frame(t: &Tool) -> (DVec3, DQuat) {
                 DQuat::from_rotation_arc(DVec3::Z, (b - a).normalize_or(DVec3::Z)),
             )
         }
+        Tool::Surface(t) => (
+            dv(t.placement.translation),
+            DQuat::from_array(t.placement.rotation).normalize(),
+        ),
+        Tool::Grid(g) => (
+            dv(g.center),
+            DQuat::from_rotation_arc(DVec3::Z, dv(g.normal).normalize_or(DVec3::Z)),
+        ),
     }
+}
+
+/// A grid moved rigidly by `new_from_old` (origin `o` and rotation `r` of the
+/// old frame mapped onto those of the new one).
+fn grid_moved(g: &GridTool, old: (DVec3, DQuat), new: (DVec3, DQuat)) -> GridTool {
+    let turn = new.1 * old.1.inverse();
+    let map = |p: [f64; 3]| (new.0 + turn * (dv(p) - old.0)).to_array();
+    let normal = (turn * dv(g.normal)).to_array();
+    let moved = GridTool::flat(map(g.center), normal, g.width, g.height, g.n);
+    if g.is_flat() {
+        return moved;
+    }
+    moved.with_points(g.points.iter().map(|&p| map(p)).collect())
 }
 
 /// The tool moved to the frame `(origin, rotation)`, its size unchanged.
@@ -123,6 +144,12 @@ pub fn with_frame(t: &Tool, origin: DVec3, rotation: DQuat) -> Tool {
                 radius: *radius,
             }
         }
+        Tool::Surface(st) => Tool::Surface(st.with_placement(Placement {
+            translation: o,
+            rotation: rotation.normalize().to_array(),
+            scale: st.placement.scale,
+        })),
+        Tool::Grid(g) => Tool::Grid(grid_moved(g, tool_frame(t), (origin, rotation))),
     }
 }
 
@@ -150,6 +177,26 @@ pub fn scaled(t: &Tool, s: f64) -> Tool {
                 b: (c + (b - c) * s).to_array(),
                 radius: radius * s,
             }
+        }
+        Tool::Surface(st) => {
+            // About the placed surface's centre: the translation moves with it.
+            let c = dv(st.prepared().bounds().center());
+            let tr = c + (dv(st.placement.translation) - c) * s;
+            Tool::Surface(st.with_placement(Placement {
+                translation: tr.to_array(),
+                scale: st.placement.scale * s,
+                ..st.placement
+            }))
+        }
+        Tool::Grid(g) => {
+            let c = dv(g.center);
+            let flat = GridTool::flat(g.center, g.normal, g.width * s, g.height * s, g.n);
+            let pts = g
+                .points
+                .iter()
+                .map(|&p| (c + (dv(p) - c) * s).to_array())
+                .collect();
+            Tool::Grid(flat.with_points(pts))
         }
         Tool::Plane { .. } => t.clone(),
     }
@@ -201,6 +248,15 @@ pub fn extent(t: &Tool) -> Option<(f64, f64)> {
             let half = (dv(*b) - dv(*a)).length() * 0.5;
             Some((radius.min(half), radius.max(half)))
         }
+        Tool::Surface(_) => {
+            let e = t.surface().expect("a surface tool").bounds().extent();
+            let e = e.map(|x| 0.5 * x);
+            Some((
+                e.iter().copied().fold(f64::INFINITY, f64::min),
+                e.iter().copied().fold(0.0, f64::max),
+            ))
+        }
+        Tool::Grid(g) => Some((0.5 * g.width.min(g.height), 0.5 * g.width.max(g.height))),
     }
 }
 
@@ -214,6 +270,11 @@ pub fn hovers(tool: &Tool, tip: [f64; 3]) -> bool {
         }
         Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
             tool.shape().is_some_and(|s| s.value(tip) < HOVER_MM)
+        }
+        Tool::Surface(_) | Tool::Grid(_) => {
+            let s = tool.surface().expect("a surface or grid tool");
+            s.distance(tip) < HOVER_MM
+                || (s.closed && s.side(tip) == crate::geom::predicates::Sign::Negative)
         }
     }
 }
@@ -239,6 +300,12 @@ pub fn segment_meets(tool: &Tool, a: DVec3, b: DVec3, organ_box: &Aabb) -> bool 
             .shape()
             .and_then(|s| s.inside_interval(a.to_array(), b.to_array()))
             .is_some_and(|(t0, t1)| t1 >= 0.0 && t0 <= 1.0),
+        Tool::Surface(_) | Tool::Grid(_) => {
+            let s = tool.surface().expect("a surface or grid tool");
+            let (a, b) = (a.to_array(), b.to_array());
+            !s.hits(a, b, None).is_empty()
+                || (s.closed && s.side(a) == crate::geom::predicates::Sign::Negative)
+        }
     }
 }
 

@@ -436,17 +436,8 @@ fn preview_loop(rx: Receiver<PreviewRequest>, tx: Sender<Reply>) {
 pub fn preview_volume(p: &Partition, tool: &Tool, tet_volumes: &[f64]) -> (f64, f64) {
     use rayon::prelude::*;
     let positions = p.mesh.positions.par_iter();
-    let inside: Vec<bool> = match tool {
-        Tool::Plane { point, normal } => positions
-            .map(|&x| crate::geom::dot(crate::geom::sub(x, *point), *normal) < 0.0)
-            .collect(),
-        Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
-            let shape = tool
-                .shape()
-                .expect("a sphere, ellipsoid or cylinder is a shape");
-            positions.map(|&x| shape.value(x) < 0.0).collect()
-        }
-    };
+    let test = tool.inside_test();
+    let inside: Vec<bool> = positions.map(|&x| test(x)).collect();
     let parts: Vec<(KahanSum, KahanSum)> = crate::mesh::chunk_ranges(p.mesh.tets.len())
         .collect::<Vec<_>>()
         .into_par_iter()

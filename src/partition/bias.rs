@@ -21,7 +21,7 @@
 //! number of threads.
 
 use super::steps::{Children, Cut};
-use super::{Shape, TetMesh};
+use super::TetMesh;
 use crate::geom::{add, cross, norm, scale, sub, KahanSum, P3};
 use crate::mesh::TET_FACES;
 use rayon::prelude::*;
@@ -53,15 +53,18 @@ struct Gap {
     facets: usize,
 }
 
+/// A tool's signed value (inside < 0; the signed distance near the boundary).
+pub(super) type Field<'a> = &'a (dyn Fn(P3) -> f64 + Sync);
+
 impl Gap {
-    fn add(&mut self, pts: [P3; 3], shape: &dyn Shape, probe: (&dyn Shape, f64)) {
+    fn add(&mut self, pts: [P3; 3], value: Field, probe: (Field, f64)) {
         let [a, b, c] = pts;
         let area = 0.5 * norm(cross(sub(b, a), sub(c, a)));
         let mid = |p: P3, q: P3| scale(add(p, q), 0.5);
-        let mean = (shape.value(mid(a, b)) + shape.value(mid(b, c)) + shape.value(mid(c, a))) / 3.0;
+        let mean = (value(mid(a, b)) + value(mid(b, c)) + value(mid(c, a))) / 3.0;
         let centre = scale(add(add(a, b), c), 1.0 / 3.0);
         let (grown, d) = probe;
-        let moved = (shape.value(centre) - grown.value(centre)) / d;
+        let moved = (value(centre) - grown(centre)) / d;
         self.signed += area * mean;
         self.moved += area * moved;
         self.area += area;
@@ -71,13 +74,7 @@ impl Gap {
 
 /// The shell of the planned cut: the faces of inside children, and of untouched
 /// inside tets, whose three vertices all lie on the tool.
-fn gap(
-    mesh: &TetMesh,
-    cut: &Cut,
-    kids: &Children,
-    shape: &dyn Shape,
-    probe: (&dyn Shape, f64),
-) -> Gap {
+fn gap(mesh: &TetMesh, cut: &Cut, kids: &Children, value: Field, probe: (Field, f64)) -> Gap {
     let base_v = mesh.positions.len() as u32;
     let on = |v: u32| v >= base_v || cut.signs[v as usize] == 0;
     let point = |v: u32| {
@@ -92,7 +89,7 @@ fn gap(
         for l in TET_FACES {
             let f = l.map(|i| tet[i]);
             if f.iter().all(|&v| on(v)) {
-                g.add(f.map(point), shape, probe);
+                g.add(f.map(point), value, probe);
             }
         }
         g
@@ -148,19 +145,18 @@ fn merge(a: Gap, b: Gap) -> Gap {
     }
 }
 
-/// The offset that closes the shell of the cut planned on `shape`, or `None`
-/// when there is nothing to correct (no facet, or no facet that an offset moves).
-/// `scale` is the shape's size (its deviation scale), for the probe offset.
+/// The offset that closes the shell of a planned cut, for a tool with signed
+/// value `value` and the value `probe.0` of the tool grown by `probe.1`, or
+/// `None` when there is nothing to correct (no facet, or no facet that an
+/// offset moves).
 pub(super) fn correction(
     mesh: &TetMesh,
     cut: &Cut,
     kids: &Children,
-    shape: &dyn Shape,
-    size: f64,
+    value: Field,
+    probe: (Field, f64),
 ) -> Option<BiasCorrection> {
-    let d = 1e-3 * size;
-    let grown = shape.offset(d);
-    let g = gap(mesh, cut, kids, shape, (&*grown, d));
+    let g = gap(mesh, cut, kids, value, probe);
     // (`moved` is NaN-safe here: a NaN fails the comparison and is refused.)
     let movable = g.moved.abs() > 1e-9 * g.area;
     if g.facets == 0 || !movable {

@@ -8,7 +8,7 @@
 //! convex shapes a bucket holds at most two.) Refinement reads it to split an
 //! edge between two consecutive crossings.
 
-use super::shape::Shape;
+use super::shape::Crossings;
 use crate::geom::P3;
 use rayon::prelude::*;
 
@@ -29,11 +29,14 @@ pub struct EdgeCrossings {
 impl EdgeCrossings {
     /// The crossings of each edge in `edges` (each `(low, high)` with
     /// `low < high`, sorted and without repeats) with `shape`'s boundary.
-    pub fn build(edges: Vec<(u32, u32)>, positions: &[P3], shape: &dyn Shape) -> EdgeCrossings {
+    pub fn build(
+        edges: Vec<(u32, u32)>,
+        positions: &[P3],
+        crossings: &(dyn Fn(P3, P3) -> Crossings + Sync),
+    ) -> EdgeCrossings {
         debug_assert!(edges.windows(2).all(|w| w[0] < w[1]) && edges.iter().all(|e| e.0 < e.1));
-        let one =
-            |&(a, b): &(u32, u32)| shape.crossings(positions[a as usize], positions[b as usize]);
-        let per: Vec<super::shape::Crossings> = if edges.len() < SMALL {
+        let one = |&(a, b): &(u32, u32)| crossings(positions[a as usize], positions[b as usize]);
+        let per: Vec<Crossings> = if edges.len() < SMALL {
             edges.iter().map(one).collect()
         } else {
             edges.par_iter().map(one).collect()
@@ -87,7 +90,7 @@ impl EdgeCrossings {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::partition::shape::Sphere;
+    use crate::partition::shape::{Shape, Sphere};
 
     #[test]
     fn buckets_hold_every_crossing_sorted_from_the_lower_id_vertex() {
@@ -104,7 +107,9 @@ mod tests {
             center: [0.0; 3],
             radius: 1.0,
         };
-        let tab = EdgeCrossings::build(vec![(0, 2), (0, 4), (1, 3), (3, 4)], &pos, &s);
+        let tab = EdgeCrossings::build(vec![(0, 2), (0, 4), (1, 3), (3, 4)], &pos, &|a, b| {
+            s.crossings(a, b)
+        });
         assert_eq!(tab.len(), 4);
         // Both ends outside, no crossing.
         assert_eq!(tab.get(2, 0), Some(&[][..]));
@@ -119,7 +124,7 @@ mod tests {
         assert_eq!(tab.get(1, 2), None);
         // An edge through the sphere: two crossings, sorted from its low end.
         let pos2 = [[3.0, 0.1, 0.0], [-3.0, 0.1, 0.0]];
-        let tab2 = EdgeCrossings::build(vec![(0, 1)], &pos2, &s);
+        let tab2 = EdgeCrossings::build(vec![(0, 1)], &pos2, &|a, b| s.crossings(a, b));
         let c = tab2.get(1, 0).unwrap();
         assert_eq!(c.len(), 2);
         assert!(c[0] < c[1]);

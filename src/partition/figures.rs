@@ -121,6 +121,7 @@ pub(super) fn figures(p: &mut Partition, cut: &Cut, c: &Committed) -> OpStats {
         },
         refine: RefineStats::default(),
         bias: None,
+        surface: None,
         timings_ms: Vec::new(),
     }
 }

@@ -22,6 +22,8 @@ pub mod region;
 pub mod report;
 pub mod shape;
 mod steps;
+pub mod surface;
+pub mod surface_tool;
 pub mod tool;
 mod undo;
 
@@ -106,6 +108,76 @@ impl Step {
     ];
 }
 
+/// A tool whose cut can be planned on a grown copy of it (the volume-bias
+/// correction, `bias`).
+trait Growable: Sync {
+    /// Signed value: negative inside, about the signed distance near the tool.
+    fn value(&self, p: P3) -> f64;
+    /// The tool grown by `d` along its normals (shrunk for `d < 0`).
+    fn grown(&self, d: f64) -> Box<dyn Growable + '_>;
+    /// The classifier, with `used` of the deviation tolerance already taken.
+    fn classifier(&self, used: f64) -> Box<dyn Classifier + '_>;
+}
+
+/// An analytic shape (borrowed, or owned once grown).
+struct GrowShape<'a> {
+    shape: &'a dyn Shape,
+    owned: Option<Box<dyn Shape>>,
+    deviation: tool::ShapeDeviation,
+}
+
+impl GrowShape<'_> {
+    fn get(&self) -> &dyn Shape {
+        self.owned.as_deref().unwrap_or(self.shape)
+    }
+}
+
+impl Growable for GrowShape<'_> {
+    fn value(&self, p: P3) -> f64 {
+        self.get().value(p)
+    }
+    fn grown(&self, d: f64) -> Box<dyn Growable + '_> {
+        Box::new(GrowShape {
+            shape: self.shape,
+            owned: Some(self.get().offset(d)),
+            deviation: self.deviation,
+        })
+    }
+    fn classifier(&self, used: f64) -> Box<dyn Classifier + '_> {
+        Box::new(ShapeClassifier {
+            shape: self.get(),
+            deviation: tool::ShapeDeviation {
+                used,
+                ..self.deviation
+            },
+        })
+    }
+}
+
+/// A triangle surface with its deviation tolerance.
+struct GrowSurface {
+    tool: std::sync::Arc<surface::ToolSurface>,
+    deviation: f64,
+}
+
+impl Growable for GrowSurface {
+    fn value(&self, p: P3) -> f64 {
+        self.tool.signed_distance(p)
+    }
+    fn grown(&self, d: f64) -> Box<dyn Growable + '_> {
+        Box::new(GrowSurface {
+            tool: std::sync::Arc::new(self.tool.offset(d)),
+            deviation: self.deviation,
+        })
+    }
+    fn classifier(&self, used: f64) -> Box<dyn Classifier + '_> {
+        Box::new(surface::SurfaceClassifier {
+            tool: &self.tool,
+            deviation: (self.deviation - used).max(0.0),
+        })
+    }
+}
+
 /// Figures of one operation.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct OpStats {
@@ -148,6 +220,9 @@ pub struct OpStats {
     /// The offset that cancelled a shape cut's volume bias (`None` for planes,
     /// and for shapes that cut no facet).
     pub bias: Option<BiasCorrection>,
+    /// The tool surface of a surface or grid cut (`None` for the others).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface: Option<surface::SurfaceStats>,
     /// Milliseconds per step.
     pub timings_ms: Vec<(String, f64)>,
 }
@@ -347,7 +422,32 @@ impl Partition {
                 let shape = tool
                     .shape()
                     .expect("a sphere, ellipsoid or cylinder is a shape");
-                self.apply_shape(&*shape, diag, fault)?
+                let size = shape.deviation_scale(self.mesh.bounds().center());
+                let refiner = refine::ShapeRefine(&*shape);
+                let grow = GrowShape {
+                    shape: &*shape,
+                    owned: None,
+                    deviation: tool::ShapeDeviation {
+                        tolerances: self.tolerances,
+                        diag,
+                        used: 0.0,
+                    },
+                };
+                self.apply_refined(&refiner, &grow, size, fault)?
+            }
+            Tool::Surface(_) | Tool::Grid(_) => {
+                let surface = tool
+                    .surface()
+                    .expect("a surface or grid tool has a surface");
+                let refiner = surface::SurfaceRefine { tool: &surface };
+                let grow = GrowSurface {
+                    deviation: surface.deviation(&self.tolerances, diag),
+                    tool: surface.clone(),
+                };
+                let mut st =
+                    self.apply_refined(&refiner, &grow, surface.deviation_scale(), fault)?;
+                st.surface = Some(surface::SurfaceStats::of(&surface));
+                st
             }
         };
         self.ops.push(OpRecord {
@@ -357,25 +457,27 @@ impl Partition {
         Ok(&self.ops.last().expect("just pushed").stats)
     }
 
-    /// A shape: refine until every tet is cut at most once and has a unique side
-    /// within tolerance (see `refine`), plan the single-crossing cut on the
-    /// shape to measure its volume bias, then plan it again on the shape grown
-    /// by the offset that cancels the bias (see `bias`) and commit that. The
-    /// refinement is rolled back when anything after it fails.
-    fn apply_shape(
+    /// A shape or surface: refine until every tet is cut at most once and has
+    /// a unique side within tolerance (see `refine`), plan the single-crossing
+    /// cut on the tool to measure its volume bias, then plan it again on the
+    /// tool grown by the offset that cancels the bias (see `bias`) and commit
+    /// that. The refinement is rolled back when anything after it fails.
+    fn apply_refined(
         &mut self,
-        shape: &dyn Shape,
-        diag: f64,
+        refiner: &dyn refine::Refinable,
+        tool: &dyn Growable,
+        size: f64,
         fault: Option<Step>,
     ) -> Result<OpStats, PartitionError> {
+        let diag = self.mesh.bounds().diagonal();
         let t = Instant::now();
         let mut undo = undo::Undo::begin(self);
-        let refine = refine::refine(self, shape, diag, &mut undo);
+        let refine = refine::refine(self, refiner, diag, &mut undo);
         let refine_ms = t.elapsed().as_secs_f64() * 1e3;
         let t_all = Instant::now();
         let mut laps = Timer::new();
         let planned = steps::fault_after(fault, Step::Refine)
-            .and_then(|()| self.plan_unbiased(shape, diag, fault, &mut laps));
+            .and_then(|()| self.plan_unbiased(tool, size, fault, &mut laps));
         let (cut, kids, bias) = match planned {
             Ok(x) => x,
             Err(e) => {
@@ -395,50 +497,41 @@ impl Partition {
         Ok(st)
     }
 
-    /// The cut planned on the shape grown by the offset that cancels the volume
-    /// bias of the cut's facets on the shape itself (the cut on the shape, when
-    /// the correction is off or there is nothing to cancel). The "bias" lap
-    /// times the measuring plan and the gap; the steps' laps are the kept plan's.
+    /// The cut planned on the tool grown by the offset that cancels the volume
+    /// bias of the cut's facets on the tool itself (the cut on the tool, when
+    /// the correction is off or there is nothing to cancel). `size` sets the
+    /// probe offset. The "bias" lap times the measuring plan and the gap; the
+    /// steps' laps are the kept plan's.
     fn plan_unbiased(
         &self,
-        shape: &dyn Shape,
-        diag: f64,
+        tool: &dyn Growable,
+        size: f64,
         fault: Option<Step>,
         laps: &mut Timer,
     ) -> Result<(steps::Cut, steps::Children, Option<BiasCorrection>), PartitionError> {
         let bit = 1u64 << self.ops.len();
-        let deviation = tool::ShapeDeviation {
-            tolerances: self.tolerances,
-            diag,
-            used: 0.0,
-        };
-        let exact = ShapeClassifier { shape, deviation };
+        let exact = tool.classifier(0.0);
         if !self.tolerances.cancel_volume_bias {
-            let (cut, kids) = steps::plan_cut(self, &exact, bit, fault, laps)?;
+            let (cut, kids) = steps::plan_cut(self, &*exact, bit, fault, laps)?;
             return Ok((cut, kids, None));
         }
-        // The facets of the cut on the shape itself (snapping only moves a few
+        // The facets of the cut on the tool itself (snapping only moves a few
         // vertices by less than the deviation, either way: left out here).
-        let (cut, kids) = steps::plan_facets(self, &exact, bit)?;
-        // Only the size of the probe offset depends on this point.
-        let size = shape.deviation_scale(self.mesh.bounds().center());
-        let bias = bias::correction(&self.mesh, &cut, &kids, shape, size);
-        drop((cut, kids));
+        let (cut, kids) = steps::plan_facets(self, &*exact, bit)?;
+        let d = 1e-3 * size;
+        let probe = tool.grown(d);
+        let value = |x: P3| tool.value(x);
+        let grown_value = |x: P3| probe.value(x);
+        let bias = bias::correction(&self.mesh, &cut, &kids, &value, (&grown_value, d));
+        drop((cut, kids, probe));
         laps.lap("bias");
         let Some(bias) = bias else {
-            let (cut, kids) = steps::plan_cut(self, &exact, bit, fault, laps)?;
+            let (cut, kids) = steps::plan_cut(self, &*exact, bit, fault, laps)?;
             return Ok((cut, kids, None));
         };
-        let grown = shape.offset(bias.offset);
-        let deviation = tool::ShapeDeviation {
-            used: bias.offset.abs(),
-            ..deviation
-        };
-        let c = ShapeClassifier {
-            shape: &*grown,
-            deviation,
-        };
-        let (cut, kids) = steps::plan_cut(self, &c, bit, fault, laps)?;
+        let grown = tool.grown(bias.offset);
+        let c = grown.classifier(bias.offset.abs());
+        let (cut, kids) = steps::plan_cut(self, &*c, bit, fault, laps)?;
         Ok((cut, kids, Some(bias)))
     }
 

@@ -98,6 +98,62 @@ pub struct RefineStats {
     pub split_between_crossings: usize,
 }
 
+/// What refinement reads of a tool: a value per point (its sign is the side;
+/// inside < 0) with a clearance, the flag rule, and every crossing of an edge.
+/// Analytic shapes ([`ShapeRefine`]) and triangle surfaces
+/// (`partition::surface`) each give their own.
+pub(super) trait Refinable: Sync {
+    /// Value and clearance (a lower bound on the distance to the tool) at `x`.
+    fn at(&self, x: P3) -> (f64, f64);
+    /// [`Refinable::at`] for every vertex of `p`, or values that say as much to
+    /// [`Refinable::flagged`] (see `vertex_values`).
+    fn vertex_values(&self, p: &Partition) -> Vec<(f64, f64)>;
+    /// Whether no tet with all vertices in box `b` can be flagged.
+    fn box_unflagged(&self, b: &crate::geom::Aabb, edge2_bound: f64) -> bool;
+    /// Whether tet `t` must be refined before the single-crossing cut.
+    #[allow(clippy::too_many_arguments)]
+    fn flagged(
+        &self,
+        mesh: &TetMesh,
+        vals: &[(f64, f64)],
+        t: usize,
+        tol: &Tolerances,
+        diag: f64,
+        edge2_bound: f64,
+    ) -> bool;
+    /// The first two crossings of segment `a → b` strictly between its ends.
+    fn crossings(&self, a: P3, b: P3) -> super::shape::Crossings;
+}
+
+/// Refinement for an analytic (convex) shape: the rule in the module docs.
+pub(super) struct ShapeRefine<'a>(pub &'a dyn Shape);
+
+impl Refinable for ShapeRefine<'_> {
+    fn at(&self, x: P3) -> (f64, f64) {
+        (self.0.value(x), self.0.clearance(x))
+    }
+    fn vertex_values(&self, p: &Partition) -> Vec<(f64, f64)> {
+        vertex_values(p, self.0)
+    }
+    fn box_unflagged(&self, b: &crate::geom::Aabb, edge2_bound: f64) -> bool {
+        box_unflagged(self.0, b, edge2_bound)
+    }
+    fn flagged(
+        &self,
+        mesh: &TetMesh,
+        vals: &[(f64, f64)],
+        t: usize,
+        tol: &Tolerances,
+        diag: f64,
+        edge2_bound: f64,
+    ) -> bool {
+        flagged(mesh, vals, t, self.0, tol, diag, edge2_bound)
+    }
+    fn crossings(&self, a: P3, b: P3) -> super::shape::Crossings {
+        self.0.crossings(a, b)
+    }
+}
+
 /// Whether tet `t` must be refined before the single-crossing cut.
 #[allow(clippy::too_many_arguments)]
 fn flagged(
@@ -393,19 +449,19 @@ fn halves(tet: [u32; 4], a: u32, b: u32, m: u32) -> [[u32; 4]; 2] {
     ]
 }
 
-/// Refines `p` for `shape` (see the module docs). Regions are unchanged.
+/// Refines `p` for `tool` (see the module docs). Regions are unchanged.
 pub(super) fn refine(
     p: &mut Partition,
-    shape: &dyn Shape,
+    tool: &dyn Refinable,
     diag: f64,
     undo: &mut super::undo::Undo,
 ) -> RefineStats {
     let tol = p.tolerances;
     let mut st = RefineStats::default();
     // Value and clearance per vertex, computed once.
-    let at = |x: P3| (shape.value(x), shape.clearance(x));
+    let at = |x: P3| tool.at(x);
     p.refresh_vertex_boxes();
-    let mut vals = vertex_values(p, shape);
+    let mut vals = tool.vertex_values(p);
     let budget = p
         .mesh
         .tets
@@ -424,7 +480,7 @@ pub(super) fn refine(
         let flags: Vec<u32> = {
             let (mesh, vals) = (&p.mesh, &vals);
             let bound = p.edge2_bound;
-            let test = |t: u32| flagged(mesh, vals, t as usize, shape, &tol, diag, bound);
+            let test = |t: u32| tool.flagged(mesh, vals, t as usize, &tol, diag, bound);
             match &pending {
                 None => {
                     // Chunks and sub-chunks whose cached vertex box lies wholly
@@ -440,12 +496,12 @@ pub(super) fn refine(
                             let b = boxes.get(c).copied().flatten();
                             let runs: Vec<std::ops::Range<usize>> = match b {
                                 None => vec![r],
-                                Some(b) if box_unflagged(shape, &b.all, bound) => Vec::new(),
+                                Some(b) if tool.box_unflagged(&b.all, bound) => Vec::new(),
                                 Some(b) => r
                                     .clone()
                                     .step_by(super::region::BOX_SUB)
                                     .zip(&b.sub)
-                                    .filter(|(_, x)| !box_unflagged(shape, x, bound))
+                                    .filter(|(_, x)| !tool.box_unflagged(x, bound))
                                     .map(|(s, _)| s..(s + super::region::BOX_SUB).min(r.end))
                                     .collect(),
                             };
@@ -497,7 +553,7 @@ pub(super) fn refine(
         let table = EdgeCrossings::build(
             EdgeCrossings::edges_of(mesh, &flags),
             &mesh.positions,
-            shape,
+            &|a, b| tool.crossings(a, b),
         );
         let split_at = |a: u32, b: u32| -> Option<f64> {
             let c = table.get(a, b)?;

@@ -140,20 +140,9 @@ impl RegionSet {
 /// tool's own floating-point test (inside a shape, or on the side of a plane opposite
 /// its normal), so a point on a cut may fall either way.
 pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
-    use super::tool::Tool;
-    use crate::geom::{dot, sub};
     let mut codes = vec![0u64; points.len()];
     for (k, op) in p.ops.iter().enumerate() {
-        let inside: Box<dyn Fn(crate::geom::P3) -> bool + Sync> = match &op.tool {
-            Tool::Plane { point, normal } => {
-                let (point, normal) = (*point, *normal);
-                Box::new(move |x| dot(normal, sub(x, point)) < 0.0)
-            }
-            Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
-                let shape = op.tool.shape().expect("shape tools have a shape");
-                Box::new(move |x| shape.value(x) < 0.0)
-            }
-        };
+        let inside = op.tool.inside_test();
         codes
             .par_iter_mut()
             .zip(points.par_iter())

@@ -24,6 +24,16 @@ impl Crossings {
     pub fn as_slice(&self) -> &[f64] {
         &self.t[..self.n]
     }
+
+    /// The first two of `ts` (parameters in `(0, 1)`, increasing).
+    pub fn first_two(ts: &[f64]) -> Crossings {
+        let mut c = Crossings::default();
+        for &t in ts.iter().take(2) {
+            c.t[c.n] = t;
+            c.n += 1;
+        }
+        c
+    }
 }
 
 /// An analytic shape. Implementations are convex (see the module docs).

@@ -6,6 +6,7 @@
 //! ellipsoid, capped cylinder) inside is where its signed value is negative.
 
 use super::shape::{self, Shape};
+pub use super::surface_tool::{GridTool, Placement, SurfaceTool};
 use super::PartitionError;
 use crate::geom::predicates::{orient, Sign};
 use crate::geom::{add, cross, dot, norm, scale, sub, Aabb, P3};
@@ -50,6 +51,12 @@ pub enum Tool {
         /// Radius (> 0).
         radius: f64,
     },
+    /// A closed or open triangle surface read from a file and placed
+    /// (`surface:PATH[@TX,TY,TZ,QX,QY,QZ,QW,S]`).
+    Surface(SurfaceTool),
+    /// The deformable grid (`grid:PX,PY,PZ,NX,NY,NZ,W,H[,N]`), flat until the
+    /// pen bends it.
+    Grid(GridTool),
 }
 
 /// Largest magnitude of a tool's coordinates and sizes (mesh units; 10⁹ km in
@@ -78,13 +85,19 @@ fn count_error(s: &str, kind: &str, want: &str, found: usize) -> PartitionError 
 
 impl Tool {
     /// Parses the CLI forms `plane:PX,PY,PZ,NX,NY,NZ`, `sphere:CX,CY,CZ,R`,
-    /// `ellipsoid:CX,CY,CZ,RX,RY,RZ[,QX,QY,QZ,QW]` and
-    /// `cylinder:AX,AY,AZ,BX,BY,BZ,R`.
+    /// `ellipsoid:CX,CY,CZ,RX,RY,RZ[,QX,QY,QZ,QW]`,
+    /// `cylinder:AX,AY,AZ,BX,BY,BZ,R`, `surface:PATH[@TX,TY,TZ,QX,QY,QZ,QW,S]`
+    /// (reads the file) and `grid:PX,PY,PZ,NX,NY,NZ,W,H[,N]`.
     pub fn parse(s: &str) -> Result<Tool, PartitionError> {
         let (kind, rest) = s.split_once(':').ok_or_else(|| PartitionError::BadTool {
             tool: s.to_string(),
             msg: "expected KIND:NUMBERS, e.g. plane:0,0,0,0,0,1".into(),
         })?;
+        if kind == "surface" {
+            let tool = Tool::Surface(SurfaceTool::parse(rest, s)?);
+            tool.check()?;
+            return Ok(tool);
+        }
         let nums: Result<Vec<f64>, _> = rest.split(',').map(|x| x.trim().parse::<f64>()).collect();
         let nums = nums.map_err(|e| PartitionError::BadTool {
             tool: s.to_string(),
@@ -149,11 +162,12 @@ impl Tool {
                     radius: nums[6],
                 }
             }
+            "grid" => Tool::Grid(GridTool::parse(&nums, s)?),
             other => {
                 return Err(PartitionError::BadTool {
                     tool: s.to_string(),
                     msg: format!(
-                    "unknown tool kind '{other}'; expected plane, sphere, ellipsoid or cylinder"
+                    "unknown tool kind '{other}'; expected plane, sphere, ellipsoid, cylinder, surface or grid"
                 ),
                 })
             }
@@ -195,6 +209,8 @@ impl Tool {
             Tool::Cylinder { a, b, radius } => {
                 format!("cylinder:{}", join(&[a.as_slice(), b, &[*radius]].concat()))
             }
+            Tool::Surface(t) => t.cli_string(),
+            Tool::Grid(g) => g.cli_string(),
         }
     }
 
@@ -221,13 +237,67 @@ impl Tool {
             Tool::Cylinder { a, b, radius } => {
                 format!("cylinder ({}) → ({}) radius {}", v(a), v(b), short(*radius))
             }
+            Tool::Surface(t) => format!(
+                "surface {} ({} triangles) at ({}) scale {}",
+                t.path,
+                t.source.triangles.len(),
+                v(&t.placement.translation),
+                short(t.placement.scale)
+            ),
+            Tool::Grid(g) => format!(
+                "{} {}×{} grid centre ({}) normal ({}) {} × {}",
+                if g.is_flat() { "flat" } else { "bent" },
+                g.n,
+                g.n,
+                v(&g.center),
+                v(&g.normal),
+                short(g.width),
+                short(g.height)
+            ),
         }
     }
 
-    /// The analytic shape of a shape tool (`None` for a plane).
+    /// The prepared triangle surface of a surface or grid tool (`None` for the
+    /// others), built once per tool value.
+    pub fn surface(&self) -> Option<std::sync::Arc<super::surface::ToolSurface>> {
+        match self {
+            Tool::Plane { .. }
+            | Tool::Sphere { .. }
+            | Tool::Ellipsoid { .. }
+            | Tool::Cylinder { .. } => None,
+            Tool::Surface(t) => Some(t.prepared()),
+            Tool::Grid(g) => Some(g.prepared()),
+        }
+    }
+
+    /// A floating-point inside test for arbitrary points (not mesh vertices:
+    /// a point on a cut may fall either way): inside a shape or surface, or on
+    /// the side of a plane opposite its normal.
+    pub fn inside_test(&self) -> Box<dyn Fn(P3) -> bool + Sync + Send> {
+        match self {
+            Tool::Plane { point, normal } => {
+                let (point, normal) = (*point, *normal);
+                Box::new(move |x| dot(normal, sub(x, point)) < 0.0)
+            }
+            Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
+                let shape = self
+                    .shape()
+                    .expect("a sphere, ellipsoid or cylinder is a shape");
+                Box::new(move |x| shape.value(x) < 0.0)
+            }
+            Tool::Surface(_) | Tool::Grid(_) => {
+                let s = self
+                    .surface()
+                    .expect("a surface or grid tool has a surface");
+                Box::new(move |x| s.side(x) == Sign::Negative)
+            }
+        }
+    }
+
+    /// The analytic shape of a shape tool (`None` for a plane or a surface).
     pub fn shape(&self) -> Option<Box<dyn Shape>> {
         match self {
-            Tool::Plane { .. } => None,
+            Tool::Plane { .. } | Tool::Surface(_) | Tool::Grid(_) => None,
             Tool::Sphere { center, radius } => Some(Box::new(shape::Sphere {
                 center: *center,
                 radius: *radius,
@@ -303,7 +373,53 @@ impl Tool {
                 }
                 self.lengths("cylinder axis length", &[l])
             }
+            Tool::Surface(t) => {
+                let (nums, scale) = t.check_numbers();
+                self.coordinates(&nums)?;
+                self.lengths("surface scale", &[scale])?;
+                let q = t.placement.rotation;
+                if q.iter().all(|&x| x == 0.0) {
+                    return Err(self.bad(
+                        "surface rotation quaternion has zero length; give a unit quaternion x,y,z,w (identity 0,0,0,1)".into(),
+                    ));
+                }
+                self.coordinates(&t.placed().positions)?;
+                self.triangles_present(t.source.triangles.len())
+            }
+            Tool::Grid(g) => {
+                self.coordinates(&g.check_numbers())?;
+                if !(2..=super::surface_tool::GRID_MAX_N).contains(&g.n) {
+                    return Err(self.bad(format!(
+                        "a grid has 2 to {} control points per side, found {}",
+                        super::surface_tool::GRID_MAX_N,
+                        g.n
+                    )));
+                }
+                if g.points.len() != g.n * g.n {
+                    return Err(self.bad(format!(
+                        "a {0}×{0} grid needs {1} control points, found {2}",
+                        g.n,
+                        g.n * g.n,
+                        g.points.len()
+                    )));
+                }
+                let l = g.normal_length();
+                if l == 0.0 {
+                    return Err(
+                        self.bad("grid normal has zero length; give a non-zero direction".into())
+                    );
+                }
+                self.lengths("grid normal length", &[l])?;
+                self.lengths("grid width and height", &[g.width, g.height])
+            }
         }
+    }
+
+    fn triangles_present(&self, n: usize) -> Result<(), PartitionError> {
+        if n == 0 {
+            return Err(self.bad("the surface has no triangles".into()));
+        }
+        Ok(())
     }
 
     fn bad(&self, msg: String) -> PartitionError {
