@@ -16,8 +16,9 @@ Use:
         --plane centre,1,0.31,0.17 [--reps 7] [--smp stdthread --threads 2]
     /work/venv-peer/bin/python tools/vtk_clip_bench.py --mesh liver.msh --sphere centre,30
 
-A tool is ``--plane PX,PY,PZ,NX,NY,NZ`` (a point and a normal) or
-``--sphere CX,CY,CZ,R``; the three point coordinates may be replaced by the
+A tool is ``--plane PX,PY,PZ,NX,NY,NZ`` (a point and a normal),
+``--sphere CX,CY,CZ,R`` or ``--surface FILE`` (a triangle surface, clipped by its
+signed distance, vtkImplicitPolyDataDistance); the three point coordinates may be replaced by the
 single word ``centre`` for the centre of the mesh's bounding box.  The mesh is
 any file meshio reads (.vtu, .vtk, .msh, ...); only its ``tetra`` cells are kept.
 
@@ -68,7 +69,9 @@ try:
     from vtkmodules.vtkCommonDataModel import (
         VTK_TETRA,
         vtkCellArray,
+        vtkImplicitPolyDataDistance,
         vtkPlane,
+        vtkPolyData,
         vtkSphere,
         vtkUnstructuredGrid,
     )
@@ -147,11 +150,31 @@ def build_grid(pts, tets):
     return grid
 
 
+def polydata(path):
+    """A triangle surface file (any meshio reads: .obj, .ply, .stl, ...) as vtkPolyData."""
+    m = meshio.read(path)
+    tris = np.concatenate([c.data for c in m.cells if c.type == "triangle"])
+    points = vtkPoints()
+    points.SetData(numpy_support.numpy_to_vtk(np.asarray(m.points[:, :3], dtype=float), deep=True))
+    offsets = np.arange(0, 3 * len(tris) + 1, 3, dtype=np.int64)
+    cells = vtkCellArray()
+    cells.SetData(numpy_support.numpy_to_vtkIdTypeArray(offsets, deep=True),
+                  numpy_support.numpy_to_vtkIdTypeArray(tris.astype(np.int64).ravel(), deep=True))
+    pd = vtkPolyData()
+    pd.SetPoints(points)
+    pd.SetPolys(cells)
+    return pd
+
+
 def implicit(tool):
     if tool["type"] == "plane":
         f = vtkPlane()
         f.SetOrigin(*tool["point"])
         f.SetNormal(*tool["normal"])
+    elif tool["type"] == "surface":
+        # Signed distance to the surface, negative inside (outward normals).
+        f = vtkImplicitPolyDataDistance()
+        f.SetInput(polydata(tool["path"]))
     else:
         f = vtkSphere()
         f.SetCenter(*tool["centre"])
@@ -286,6 +309,8 @@ def main():
     g = ap.add_mutually_exclusive_group(required=True)
     g.add_argument("--plane", help="PX,PY,PZ,NX,NY,NZ (or centre,NX,NY,NZ)")
     g.add_argument("--sphere", help="CX,CY,CZ,R (or centre,R)")
+    g.add_argument("--surface", help="a triangle surface file: clip by its signed distance "
+                   "(vtkImplicitPolyDataDistance)")
     ap.add_argument("--reps", type=int, default=7, help="timed repetitions (median reported; default 7)")
     ap.add_argument("--smp", choices=["sequential", "stdthread"], default="stdthread",
                     help="vtkSMPTools backend (default stdthread; VTK's own default is sequential)")
@@ -315,6 +340,8 @@ def main():
         tool = {"type": "plane", "point": list(map(float, p)),
                 "normal": (nrm / np.linalg.norm(nrm)).tolist()}
         tool["spec"] = "plane:" + ",".join(repr(x) for x in tool["point"] + nrm.tolist())
+    elif args.surface is not None:
+        tool = {"type": "surface", "path": args.surface, "spec": "surface:" + args.surface}
     else:
         at_centre, v = parse_tool(args.sphere, 4, "sphere")
         c = bbox_centre if at_centre else v[:3]
@@ -373,6 +400,8 @@ def main():
     if tool["type"] == "plane":
         desc = "plane p=({:.3f}, {:.3f}, {:.3f}) n=({:.4f}, {:.4f}, {:.4f})".format(
             *tool["point"], *tool["normal"])
+    elif tool["type"] == "surface":
+        desc = "surface " + tool["path"]
     else:
         desc = "sphere c=({:.3f}, {:.3f}, {:.3f}) r={:g}".format(*tool["centre"], tool["radius"])
     print(f"{args.mesh}: {len(tets)} tets, {len(pts)} points, volume {result['mesh']['volume']:.6g}",

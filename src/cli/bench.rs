@@ -53,6 +53,13 @@ pub struct BenchArgs {
     /// repository's 50k-tet liver and RESECT_BENCH_MESHES.
     #[arg(long)]
     accuracy: bool,
+    /// Instead of the partition benchmark: the surface and grid tools (a closed
+    /// 2,000-triangle ball, one drag of a 32×32 grid, the dragged grid's live
+    /// preview; VTK's clip by the ball's signed distance with `--vtk`). Default
+    /// meshes: a 1M-tet phantom, the repository's 50k-tet liver and
+    /// RESECT_BENCH_MESHES.
+    #[arg(long)]
+    surface: bool,
     /// Points per sphere radius for `--accuracy`, besides the fixed one.
     #[arg(long, default_value_t = 2)]
     positions: usize,
@@ -164,8 +171,9 @@ pub(super) fn run_vtk(
                 center[0], center[1], center[2], radius
             )
         }
+        Tool::Surface(t) => format!("--surface={}", t.path),
         // `Tool` is non-exhaustive outside the library: any other kind is refused.
-        _ => bail!("the VTK comparison takes a plane or a sphere"),
+        _ => bail!("the VTK comparison takes a plane, a sphere or a surface file"),
     };
     let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/vtk_clip_bench.py");
     let out = std::process::Command::new(python)
@@ -303,7 +311,9 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
     }
     let mut specs = a.meshes.clone();
     if specs.is_empty() {
-        if !a.accuracy {
+        if a.surface {
+            specs.push("phantom:1m".into());
+        } else if !a.accuracy {
             specs = ["phantom:50k", "phantom:280k", "phantom:1m", "phantom:4m"]
                 .map(String::from)
                 .to_vec();
@@ -324,6 +334,17 @@ pub fn run(a: BenchArgs) -> Result<ExitCode> {
             .map(|s| Ok((s.clone(), load(s)?)))
             .collect::<Result<Vec<_>>>()?;
         let v = super::bench_accuracy::run(&meshes, reps, a.positions, a.vtk.as_deref())?;
+        if let Some(path) = &a.json {
+            std::fs::write(path, serde_json::to_string_pretty(&v)?)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    if a.surface {
+        let meshes = specs
+            .iter()
+            .map(|s| Ok((s.clone(), load(s)?)))
+            .collect::<Result<Vec<_>>>()?;
+        let v = super::bench_surface::run(&meshes, reps, a.vtk.as_deref())?;
         if let Some(path) = &a.json {
             std::fs::write(path, serde_json::to_string_pretty(&v)?)?;
         }

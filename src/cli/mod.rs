@@ -9,6 +9,7 @@ mod out;
 
 mod bench;
 mod bench_accuracy;
+mod bench_surface;
 mod bench_xr;
 #[cfg(feature = "gpu")]
 mod mirror;

@@ -123,6 +123,60 @@ impl Bvh {
         }
     }
 
+    /// One value per node folded up from its triangles (`leaf` per triangle,
+    /// `merge` of two), indexed as [`Bvh::visit_nodes`] names nodes.
+    pub fn fold<T: Clone>(&self, leaf: impl Fn(u32) -> T, merge: impl Fn(&T, &T) -> T) -> Vec<T> {
+        let mut out: Vec<Option<T>> = vec![None; self.nodes.len()];
+        // Children come after their parent: fold from the back.
+        for i in (0..self.nodes.len()).rev() {
+            let n = &self.nodes[i];
+            let v = if n.count > 0 {
+                let r = n.first as usize..(n.first + n.count) as usize;
+                let mut it = self.order[r].iter().map(|&t| leaf(t));
+                let first = it.next().expect("a leaf holds a triangle");
+                it.fold(first, |a, b| merge(&a, &b))
+            } else {
+                let (l, r) = (i + 1, n.first as usize);
+                merge(
+                    out[l].as_ref().expect("child folded"),
+                    out[r].as_ref().expect("child folded"),
+                )
+            };
+            out[i] = Some(v);
+        }
+        out.into_iter()
+            .map(|v| v.expect("every node folded"))
+            .collect()
+    }
+
+    /// Walks the hierarchy: `descend(i, box)` says whether to open node `i`
+    /// (when it does not, the node is taken whole by the caller); the triangles
+    /// of opened leaves go to `f`.
+    pub fn visit_nodes(
+        &self,
+        mut descend: impl FnMut(usize, &Aabb) -> bool,
+        mut f: impl FnMut(u32),
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = vec![0usize];
+        while let Some(i) = stack.pop() {
+            let n = &self.nodes[i];
+            if !descend(i, &n.bounds) {
+                continue;
+            }
+            if n.count > 0 {
+                for &t in &self.order[n.first as usize..(n.first + n.count) as usize] {
+                    f(t);
+                }
+            } else {
+                stack.push(n.first as usize);
+                stack.push(i + 1);
+            }
+        }
+    }
+
     /// Triangles whose box may overlap box `b` (a superset of those that touch it).
     pub fn overlapping(&self, b: &Aabb, f: impl FnMut(u32)) {
         self.visit(|n| n.overlaps(b), f);

@@ -12,6 +12,7 @@ pub mod predicates;
 pub mod ray;
 pub mod surface;
 pub mod tolerance;
+pub mod winding;
 
 pub use aabb::Aabb;
 pub use surface::{EdgeReport, TriSurface};

@@ -30,9 +30,15 @@
 //!
 //! **Refinement** ([`SurfaceRefine`]): a tet is refined when one of its edges is
 //! met more than once, when an edge met once has ends on the same side, or when
-//! a tool corner or a tool edge inside it lies farther than the deviation
-//! tolerance from the tet's single cut (from the tet's faces, for a tet the cut
-//! leaves whole). Tets no longer than the tolerance are never refined.
+//! the tool pokes into a tet whose corners all lie on one side (a tool corner,
+//! or the middle of a tool edge's part inside the tet, deeper than the poke
+//! tolerance from its faces). Tets no longer than the deviation tolerance are
+//! never refined. The single cut of a straddling tet passes through the
+//! tool's exact crossings; where the tool bends between them inside the tet
+//! (at its own edges and corners) the gap is the volume bias that the
+//! correction in `partition::bias` cancels, as for the analytic shapes. (Flagging
+//! those bends too refines every crease of a segment surface down to the
+//! tolerance: hundreds of thousands of tets per segment on the 50k liver.)
 
 use super::refine::Refinable;
 use super::shape::Crossings;
@@ -77,6 +83,8 @@ pub struct ToolSurface {
     neighbour: Vec<[u32; 3]>,
     /// Angle-weighted normal per vertex (unit, or zero where undefined).
     vertex_normal: Vec<P3>,
+    /// Longest edge of each triangle.
+    edge: Vec<f64>,
     /// What is wrong with the surface, for the user (empty for a clean one).
     pub warnings: Vec<String>,
     /// Time to build the hierarchy and topology (ms).
@@ -141,8 +149,17 @@ impl ToolSurface {
         let bvh = Bvh::build(&tris);
         let neighbour = neighbours(&s.triangles);
         let vertex_normal = vertex_normals(&s, &tris);
+        let edge = tris
+            .iter()
+            .map(|t| {
+                (0..3)
+                    .map(|k| norm(sub(t[(k + 1) % 3], t[k])))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
         let mut tool = ToolSurface {
             surface: s,
+            edge,
             tris,
             bvh,
             closed,
@@ -552,9 +569,10 @@ pub(super) struct SurfaceRefine<'a> {
 }
 
 impl Refinable for SurfaceRefine<'_> {
+    /// The exact side (what the cut will read) times the distance.
     fn at(&self, x: P3) -> (f64, f64) {
-        let d = self.tool.signed_distance(x);
-        (d, d.abs())
+        let d = self.tool.distance(x);
+        (d * self.tool.side(x).as_i8() as f64, d)
     }
     /// Vertices in a chunk no triangle comes within any edge's length of get
     /// an infinite clearance (their tets are not reached); the sign is not read.
@@ -603,6 +621,10 @@ impl Refinable for SurfaceRefine<'_> {
         if lmax <= dev {
             return false;
         }
+        // Pokes within the deviation tolerance (not the shapes' edge-relative
+        // bound: a segment surface's bumps would refine its neighbour's band
+        // down to the tolerance).
+        let poke = dev;
         let mut near: Vec<u32> = Vec::new();
         self.tool
             .bvh
@@ -610,14 +632,7 @@ impl Refinable for SurfaceRefine<'_> {
         if near.is_empty() {
             return false;
         }
-        tet_needs_refinement(
-            self.tool,
-            &near,
-            &p,
-            vc.map(|x| x.0),
-            dev,
-            tol.poke_deviation(dev, lmax),
-        )
+        tet_needs_refinement(self.tool, &near, &p, vc.map(|x| x.0), dev, poke)
     }
     fn crossings(&self, a: P3, b: P3) -> Crossings {
         let ts: Vec<f64> = self
@@ -632,7 +647,8 @@ impl Refinable for SurfaceRefine<'_> {
 }
 
 /// The flag rule of [`SurfaceRefine`] for a tet with corners `p` and corner
-/// values `s`, near the tool triangles `near`.
+/// values `s`, near the tool triangles `near`, with the deviation and poke
+/// tolerances `dev` and `poke`.
 fn tet_needs_refinement(
     tool: &ToolSurface,
     near: &[u32],
@@ -642,38 +658,62 @@ fn tet_needs_refinement(
     poke: f64,
 ) -> bool {
     // Every tet edge met at most once, and where once, with ends on two sides.
-    let mut cut: Vec<P3> = Vec::with_capacity(4);
     for [i, j] in TET_EDGES {
-        let h = tool.hits(p[i], p[j], Some(near));
-        match h.len() {
+        match tool.hits(p[i], p[j], Some(near)).len() {
             0 => {}
-            1 if s[i] * s[j] < 0.0 => cut.push(lerp(p[i], p[j], h[0].0)),
+            1 if s[i] * s[j] < 0.0 => {}
             _ => return true,
         }
     }
-    cut.extend((0..4).filter(|&i| s[i] == 0.0).map(|i| p[i]));
-    let plane = cut_plane(&cut);
-    // How far a point inside the tet is from what the single cut keeps.
+    let straddles = s.iter().any(|&x| x < 0.0) && s.iter().any(|&x| x > 0.0);
+    // How far a point inside the tet lies from what its single cut keeps: from
+    // the plane of its crossings when it straddles, else from its faces.
+    let plane = if straddles {
+        let mut cut: Vec<P3> = TET_EDGES
+            .iter()
+            .filter(|&&[i, j]| s[i] * s[j] < 0.0)
+            .filter_map(|&[i, j]| {
+                let h = tool.hits(p[i], p[j], Some(near));
+                h.first().map(|x| lerp(p[i], p[j], x.0))
+            })
+            .collect();
+        cut.extend((0..4).filter(|&i| s[i] == 0.0).map(|i| p[i]));
+        cut_plane(&cut)
+    } else {
+        None
+    };
     let depth = |x: P3| match plane {
         Some((n, c)) => dot(n, sub(x, c)).abs(),
         None => face_distance(p, x),
     };
-    let limit = if plane.is_some() { dev } else { poke };
+    let lmax = super::longest_edge2(p).sqrt();
     let ids = &tool.surface.triangles;
     for &t in near {
+        // A straddling tet follows the tool's bends down to twice the tool's
+        // own edge length (finer, the cut passes through the tool's exact
+        // crossings and the bias correction cancels what the bends leave; a
+        // tet that followed every crease down to the tolerance would cost
+        // hundreds of thousands of tets per segment surface).
+        let limit = if straddles {
+            if lmax <= 2.0 * tool.edge[t as usize] {
+                continue;
+            }
+            dev
+        } else {
+            poke
+        };
         let tri = tool.tris[t as usize];
         for k in 0..3 {
-            // Each corner and edge of a triangle is tested by every triangle
-            // holding it; the lower-id one suffices for edges.
-            let (u, w) = (ids[t as usize][k], ids[t as usize][(k + 1) % 3]);
             if inside_tet(p, tri[k]) && depth(tri[k]) > limit {
                 return true;
             }
+            // Each tool edge is tested once: by its lower-id direction, or by
+            // its only triangle at a rim.
+            let (u, w) = (ids[t as usize][k], ids[t as usize][(k + 1) % 3]);
             if u < w || tool.neighbour[t as usize][k] == NO {
-                if let Some(m) = clipped_middle(p, tri[k], tri[(k + 1) % 3]) {
-                    if depth(m) > limit {
-                        return true;
-                    }
+                let m = clipped_middle(p, tri[k], tri[(k + 1) % 3]);
+                if m.is_some_and(|m| depth(m) > limit) {
+                    return true;
                 }
             }
         }
@@ -693,11 +733,6 @@ fn cut_plane(pts: &[P3]) -> Option<(P3, P3)> {
     );
     let n = if pts.len() >= 4 {
         cross(sub(pts[2], pts[0]), sub(pts[3], pts[1]))
-    } else {
-        cross(sub(pts[1], pts[0]), sub(pts[2], pts[0]))
-    };
-    let n = if norm(n) > 0.0 {
-        n
     } else {
         cross(sub(pts[1], pts[0]), sub(pts[2], pts[0]))
     };

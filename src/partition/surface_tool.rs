@@ -57,8 +57,16 @@ impl Placement {
 }
 
 /// A prepared surface, built on first use and shared by clones.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Default)]
 struct Prepared(Arc<OnceLock<Arc<ToolSurface>>>);
+
+/// A cache, not part of the tool's value: its `Debug` (which `state_hash`
+/// reads) does not depend on whether it was built.
+impl std::fmt::Debug for Prepared {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Prepared")
+    }
+}
 
 impl Prepared {
     fn get(&self, make: impl FnOnce() -> TriSurface) -> Arc<ToolSurface> {
