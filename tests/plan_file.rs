@@ -6,7 +6,6 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use resect::geom::Tolerances;
 use resect::mesh::phantom::{generate, PhantomParams};
@@ -30,13 +29,7 @@ fn plan_for(mesh: &TetMesh) -> History {
     let c = resect::geom::lerp(b.min, b.max, 0.5);
     let d = resect::geom::norm(resect::geom::sub(b.max, b.min));
     let mut h = History::new(Plan::default());
-    let add = |h: &mut History, t: Tool| {
-        h.edit(|p| {
-            p.pending = Some(t);
-            p.commit_pending()
-        })
-        .unwrap();
-    };
+    let add = common::add_operation;
     add(
         &mut h,
         Tool::Plane {
@@ -140,18 +133,7 @@ fn a_saved_plan_partitions_the_liver_bit_for_bit() {
 }
 
 fn resect(args: &[&str], dir: &Path) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_resect"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+    common::run_resect(args, dir)
 }
 
 fn hash_line(text: &str) -> String {

@@ -67,21 +67,7 @@ pub fn draw_mode(v: Visibility, ghost_alpha: f32) -> DrawMode {
     }
 }
 
-/// Colour of the region with index `i` (a fixed, distinguishable palette).
-pub fn region_color(i: usize) -> [f32; 4] {
-    const P: [[f32; 3]; 8] = [
-        [0.80, 0.36, 0.30],
-        [0.33, 0.60, 0.80],
-        [0.45, 0.72, 0.38],
-        [0.85, 0.70, 0.30],
-        [0.60, 0.45, 0.75],
-        [0.35, 0.75, 0.70],
-        [0.85, 0.50, 0.65],
-        [0.60, 0.60, 0.55],
-    ];
-    let c = P[i % P.len()];
-    [c[0], c[1], c[2], 1.0]
-}
+pub use crate::plan::colors::region_color;
 
 /// Colour of vessel surfaces.
 pub const VESSEL_COLOR: [f32; 4] = [0.35, 0.45, 0.85, 1.0];
@@ -89,9 +75,7 @@ pub const VESSEL_COLOR: [f32; 4] = [0.35, 0.45, 0.85, 1.0];
 /// Colour of tumour surfaces (opaque, inside the organ).
 pub const TUMOUR_COLOR: [f32; 4] = [0.95, 0.85, 0.20, 1.0];
 
-/// Colour of tool gizmos: alpha < 1, so they are ghosted (never occlude the organ and
-/// never write the id buffer).
-pub const GIZMO_COLOR: [f32; 4] = [0.55, 0.85, 1.0, 0.35];
+pub use crate::plan::colors::GIZMO_COLOR;
 
 /// The gizmo meshes of the tools of `p`'s applied operations, in operation order: one
 /// per operation. A plane's is clipped to the organ's box (a translucent polygon with

@@ -10,6 +10,9 @@ mod out;
 mod bench;
 mod bench_accuracy;
 mod bench_xr;
+mod export;
+#[cfg(feature = "gpu")]
+mod export_png;
 #[cfg(feature = "gpu")]
 mod mirror;
 mod plan_args;
@@ -53,6 +56,10 @@ enum Cmd {
     /// The clinical figures of a plan, per strategy: volumes, tumour left (R0),
     /// safety margins, cut-surface area.
     Report(report::ReportArgs),
+    /// Export a plan for other tools: regions and cut surfaces as glTF/GLB and STL,
+    /// the partitioned mesh as .msh/.vtu, labelmaps for 3D Slicer (.seg.nrrd), the
+    /// report as JSON and CSV, and a PNG summary (docs/exports.md).
+    Export(export::ExportArgs),
     /// Measure partition and extraction speed on phantoms and real liver meshes.
     Bench(bench::BenchArgs),
     /// Render a still image of the partitioned organ (headless, Vulkan).
@@ -298,6 +305,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Cmd::Mesh(m) => mesh_cmd(m),
         Cmd::Partition(a) => partition_cmd(a),
         Cmd::Report(a) => report::report_cmd(a),
+        Cmd::Export(a) => export::export_cmd(a),
         Cmd::Bench(b) => bench::run(b),
         #[cfg(feature = "gpu")]
         Cmd::Render(a) => render::render_cmd(a),

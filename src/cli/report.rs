@@ -52,35 +52,64 @@ fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32>
         .collect()
 }
 
-/// `resect report`.
-pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
+/// A plan opened on its mesh and partitioned with its operations.
+pub struct PlanPartition {
+    /// The partition (operation k of the plan is bit k).
+    pub part: Partition,
+    /// The plan as it was saved, with its journal's changes.
+    pub plan: resect::plan::Plan,
+    /// The tumour materials measured.
+    pub tumours: Vec<u32>,
+}
+
+/// Opens `plan` (with its journal) on `mesh` or the plan's own mesh, refusing another
+/// mesh unless `force`, and applies its operations.
+pub fn open_plan_partition(
+    plan: &std::path::Path,
+    mesh: Option<&std::path::Path>,
+    force: bool,
+) -> Result<PlanPartition> {
     let args = PlanArgs {
-        plan: Some(a.plan.clone()),
+        plan: Some(plan.to_path_buf()),
         save_plan: None,
-        force: a.force,
+        force,
     };
     let loaded = args.open()?.expect("--plan was given");
-    let spec = match &a.mesh {
+    let spec = match mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
     };
     let mesh = super::spec_mesh(&spec)?;
-    loaded.check_mesh(&spec, &mesh, a.force)?;
+    loaded.check_mesh(&spec, &mesh, force)?;
     let tumours = tumour_materials(&loaded.opened.doc.header.anatomy, &mesh);
-    let plan = loaded.opened.doc.history.plan();
+    let plan = loaded.opened.doc.history.plan().clone();
     let mut part = Partition::new(mesh, Tolerances::default())?;
     for (k, tool) in plan.tools().iter().enumerate() {
         part.apply(tool)
             .with_context(|| format!("operation {k} ({})", tool.describe()))?;
     }
-    let views = figures(&part, plan, &tumours);
+    Ok(PlanPartition {
+        part,
+        plan,
+        tumours,
+    })
+}
+
+/// `resect report`.
+pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
+    let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force)?;
+    let views = figures(&pp.part, &pp.plan, &pp.tumours);
     print_table(&views);
     if let Some(j) = &a.json {
-        std::fs::write(j, serde_json::to_string_pretty(&views)?)
-            .with_context(|| j.display().to_string())?;
+        std::fs::write(j, report_json(&views)?).with_context(|| j.display().to_string())?;
         say!("wrote {}", j.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The figures as `resect report --json` writes them.
+pub fn report_json(views: &[ViewFigures]) -> Result<String> {
+    Ok(serde_json::to_string_pretty(views)?)
 }
 
 fn print_table(views: &[ViewFigures]) {

@@ -12,6 +12,8 @@
 //! remnant.
 #![forbid(unsafe_code)]
 
+pub mod colors;
+pub mod export;
 pub mod file;
 pub mod hash;
 pub mod journal;

@@ -553,6 +553,12 @@ fn encode(s: &TriSurface, uri: Option<String>) -> Result<(String, Vec<u8>), Stri
 /// Binary glTF (coordinates rounded to f32).
 pub(crate) fn write_glb(s: &TriSurface) -> Result<Vec<u8>, String> {
     let (json, bin) = encode(s, None)?;
+    Ok(glb_container(json, bin))
+}
+
+/// A GLB file of a glTF JSON document and its binary buffer: the JSON chunk padded
+/// with spaces and the BIN chunk with zeros to four bytes, as the format requires.
+pub(crate) fn glb_container(json: String, bin: Vec<u8>) -> Vec<u8> {
     let mut j = json.into_bytes();
     while j.len() % 4 != 0 {
         j.push(b' ');
@@ -572,7 +578,7 @@ pub(crate) fn write_glb(s: &TriSurface) -> Result<Vec<u8>, String> {
     o.extend_from_slice(&(b.len() as u32).to_le_bytes());
     o.extend_from_slice(b"BIN\0");
     o.extend_from_slice(&b);
-    Ok(o)
+    o
 }
 
 /// glTF JSON with the buffer embedded as a base64 `data:` URI.

@@ -1,0 +1,145 @@
+//! The report as CSV: one row per view (`row` = `strategy`), per region of each view
+//! (`region`) and per tumour of each view (`tumour`), for spreadsheets. Strategy and
+//! tumour rows are the report's own JSON ([`ViewFigures`]) flattened, so every figure
+//! the report gains appears here too: a nested field becomes `parent_child` columns,
+//! a list of numbers `field_0`, `field_1`, …; columns are the union of all rows' in
+//! order of first appearance, empty where a row has no such figure.
+
+use super::ExportModel;
+use crate::plan::report::ViewFigures;
+use serde_json::{Map, Value};
+
+/// Flattens `v` into `out` under `prefix` (lists of objects are left out: they get
+/// rows of their own).
+fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
+    let key = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}_{k}")
+        }
+    };
+    match v {
+        Value::Object(m) => m.iter().for_each(|(k, x)| flatten(&key(k), x, out)),
+        Value::Array(a) if a.iter().any(Value::is_object) => {}
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .for_each(|(i, x)| flatten(&key(&i.to_string()), x, out)),
+        Value::Null => out.push((prefix.to_string(), String::new())),
+        Value::String(s) => out.push((prefix.to_string(), s.clone())),
+        Value::Bool(_) | Value::Number(_) => out.push((prefix.to_string(), v.to_string())),
+    }
+}
+
+/// One row: its kind and its `(column, value)` cells.
+type Row = Vec<(String, String)>;
+
+fn row(kind: &str, view: &ViewFigures, cells: &Map<String, Value>) -> Row {
+    let mut r = vec![
+        ("row".to_string(), kind.to_string()),
+        ("strategy".to_string(), view.name.clone()),
+        (
+            "strategy_index".to_string(),
+            view.strategy.map_or(String::new(), |s| s.to_string()),
+        ),
+    ];
+    flatten("", &Value::Object(cells.clone()), &mut r);
+    r
+}
+
+/// The rows of one view: the view, its regions, its tumours.
+fn view_rows(view: &ViewFigures, model: &ExportModel) -> Result<Vec<Row>, serde_json::Error> {
+    let Value::Object(mut fig) = serde_json::to_value(view)? else {
+        unreachable!("a struct serialises to an object")
+    };
+    let tumours = fig.remove("tumours");
+    fig.remove("name");
+    fig.remove("strategy");
+    let mut rows = vec![row("strategy", view, &fig)];
+    let regions = model.views.iter().find(|v| v.strategy == view.strategy);
+    for r in regions.iter().flat_map(|v| &v.regions) {
+        let cells = serde_json::json!({
+            "code": r.code, "region_id": r.id, "volume_ml": r.volume_ml,
+            "tets": r.tets, "resected": r.resected,
+        });
+        rows.push(row("region", view, cells.as_object().expect("an object")));
+    }
+    for t in tumours.iter().filter_map(Value::as_array).flatten() {
+        if let Value::Object(cells) = t {
+            rows.push(row("tumour", view, cells));
+        }
+    }
+    Ok(rows)
+}
+
+/// The CSV text of the report `views` and the regions of `model`.
+pub fn report_csv(views: &[ViewFigures], model: &ExportModel) -> Result<String, String> {
+    let mut rows = Vec::new();
+    for v in views {
+        rows.extend(view_rows(v, model).map_err(|e| e.to_string())?);
+    }
+    let mut columns: Vec<String> = Vec::new();
+    for (c, _) in rows.iter().flatten() {
+        if !columns.contains(c) {
+            columns.push(c.clone());
+        }
+    }
+    let mut w = ::csv::Writer::from_writer(Vec::new());
+    let err = |e: ::csv::Error| e.to_string();
+    w.write_record(&columns).map_err(err)?;
+    for r in &rows {
+        let cell = |c: &String| {
+            r.iter()
+                .find(|(k, _)| k == c)
+                .map_or("", |(_, v)| v.as_str())
+        };
+        w.write_record(columns.iter().map(cell)).map_err(err)?;
+    }
+    let bytes = w.into_inner().map_err(|e| e.to_string())?;
+    String::from_utf8(bytes).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::report::TumourFigures;
+
+    #[test]
+    fn nested_figures_become_columns_and_tumours_rows() {
+        let view = ViewFigures {
+            strategy: Some(0),
+            name: "Left, lateral".into(),
+            resected_ml: 1.5,
+            remnant_ml: 2.5,
+            remnant_percent: 62.5,
+            cut_area_cm2: 3.0,
+            tumours: vec![TumourFigures {
+                material: 2,
+                volume_ml: 0.25,
+                in_remnant_ml: 0.0,
+                r0: true,
+                margin_mm: Some(4.0),
+                margin_at: Some([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]),
+            }],
+        };
+        let model = ExportModel { views: Vec::new() };
+        let text = report_csv(&[view], &model).unwrap();
+        let mut r = ::csv::Reader::from_reader(text.as_bytes());
+        let head = r.headers().unwrap().clone();
+        let rows: Vec<::csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 2);
+        let get =
+            |row: usize, c: &str| rows[row][head.iter().position(|h| h == c).unwrap()].to_string();
+        assert_eq!(get(0, "strategy"), "Left, lateral");
+        assert_eq!(get(0, "remnant_percent"), "62.5");
+        assert_eq!(get(1, "row"), "tumour");
+        assert_eq!(get(1, "margin_at_1_2"), "6.0");
+        assert_eq!(get(1, "r0"), "true");
+        assert_eq!(
+            get(0, "margin_mm"),
+            "",
+            "a strategy row has no tumour figures"
+        );
+    }
+}
