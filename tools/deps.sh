@@ -33,18 +33,42 @@ resect_install_deps() {
   fi
 }
 
-# Python venv with tools/requirements-peer.txt (numpy, meshio, vtk, gmsh) for
-# tools/check_partition.py (the independent checker), tools/check_formats.py (the
-# cross-tool file check) and tools/make_liver_sample.py.
+# Python venv with tools/requirements-peer.txt (numpy, meshio, vtk, gmsh, pynrrd)
+# for tools/check_partition.py (the independent checker), tools/check_formats.py
+# (the cross-tool file check), tools/check_exports.py and tools/make_liver_sample.py.
 resect_peer_venv() {
   local venv="${RESECT_VENV:-$HOME/.cache/resect/venv}"
   local req
   req="$(dirname "${BASH_SOURCE[0]}")/requirements-peer.txt"
-  if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import numpy, meshio, vtk, gmsh" 2>/dev/null; then
+  if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import numpy, meshio, vtk, gmsh, nrrd" 2>/dev/null; then
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q -r "$req" >&2
   fi
   echo "$venv/bin/python"
+}
+
+# The Khronos glTF validator (npm gltf-validator, one package without dependencies)
+# under ~/.cache/resect/node for tools/check_gltf.cjs; Node.js and npm from Debian
+# when missing. Prints the npm prefix to give as RESECT_GLTF_VALIDATOR.
+RESECT_GLTF_VALIDATOR_VERSION=2.0.0-dev.3.10
+resect_gltf_validator() {
+  local prefix="${RESECT_NODE_PREFIX:-$HOME/.cache/resect/node}"
+  if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+    if [ "$(id -u)" -ne 0 ]; then
+      echo "Node.js and npm are missing; run:  sudo apt-get install -y nodejs npm" >&2
+      return 1
+    fi
+    echo "installing: nodejs npm" >&2
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends nodejs npm >/dev/null
+  fi
+  local pkg="$prefix/node_modules/gltf-validator/package.json"
+  if ! grep -q "\"version\": \"$RESECT_GLTF_VALIDATOR_VERSION\"" "$pkg" 2>/dev/null; then
+    mkdir -p "$prefix"
+    npm install --silent --no-audit --no-fund --prefix "$prefix" \
+      "gltf-validator@$RESECT_GLTF_VALIDATOR_VERSION" >&2
+  fi
+  echo "$prefix"
 }
 
 resect_need_cargo() {
