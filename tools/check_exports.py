@@ -9,8 +9,8 @@ reference:
 
 1. meshio reads partition.msh and partition.vtu: every region's volume, recomputed
    here with numpy from the tets whose code matches the region's code string
-   (`x`: either side), matches its node's volume to 1e-9, and the tumour
-   materials (2 and up) are there.
+   (`x`: either side), matches its node's volume to 1e-9; the report's tumour
+   materials are there; and both files hold the same cells, materials and codes.
 2. pynrrd reads each VIEW.seg.nrrd: RAS space, one segment per region of the view
    with its label value, and each label's voxel count times the voxel volume
    within 1 % of the region's volume (voxel centres on a grid; the error is a
@@ -50,11 +50,12 @@ def matches(codes, pattern):
     return ok
 
 
-def check_mesh(path, by_view):
+def check_mesh(path, by_view, tumours):
     cells = from_meshio(path)
     vol = volumes(cells.points, cells.tets)
-    if not (cells.material >= 2).any():
-        fail(f"{path}: no tumour material (2 and up) read back")
+    missing = tumours - set(cells.material.tolist())
+    if missing:
+        fail(f"{path}: the report's tumour materials {sorted(missing)} are not in the file")
     n = 0
     for view, rs in by_view:
         for r in rs:
@@ -90,10 +91,15 @@ def check_nrrd(path, view, rs):
 def main():
     out = sys.argv[1]
     by_view = regions(out)
+    report = json.load(open(os.path.join(out, "report.json")))
+    tumours = {t["material"] for v in report for t in v["tumours"]}
     n = 0
     for name in ["partition.msh", "partition.vtu"]:
-        check_mesh(os.path.join(out, name), by_view)
+        check_mesh(os.path.join(out, name), by_view, tumours)
         n += 1
+    a, b = (from_meshio(os.path.join(out, f)).rows() for f in ["partition.msh", "partition.vtu"])
+    if a.shape != b.shape or not (a == b).all():
+        fail("partition.msh and partition.vtu differ in their cells, materials or codes")
     for view, rs in by_view:
         check_nrrd(os.path.join(out, f"{slug(view)}.seg.nrrd"), view, rs)
         n += 1
