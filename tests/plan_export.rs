@@ -4,7 +4,8 @@
 //! triangle counts and enclosed volumes, the codes and materials of .msh/.vtu, NRRD
 //! label volumes, the CSV against the JSON, and the PNG summary's panels. Bad input
 //! (a missing plan, a folder that cannot be made, an unknown format, a grid too
-//! large) is refused by name and leaves the folder as it was.
+//! large) is refused by name and leaves the folder as it was. On the real liver
+//! (RAS millimetres) the labelmap lies on the mesh and its labels hold the regions.
 //!
 //! The export runs once per test binary (shared by the tests through a `OnceLock`).
 
@@ -440,7 +441,8 @@ fn bad_input_is_named_and_leaves_the_folder_as_it_was() {
         &d,
     );
     assert!(!ok && text.contains("a-file/sub"), "{text}");
-    // A grid too fine fails after the other formats were made: nothing is written.
+    // A grid too fine fails after the glTF was made (formats are made in the order
+    // of the list in --help): nothing is written.
     std::fs::create_dir(d.join("out")).unwrap();
     std::fs::write(d.join("out/keep.txt"), "mine").unwrap();
     let (ok, text) = resect(
@@ -450,7 +452,7 @@ fn bad_input_is_named_and_leaves_the_folder_as_it_was() {
             "--to",
             "out",
             "--format",
-            "json,nrrd",
+            "gltf,nrrd,json",
             "--spacing",
             "0.001",
         ],
@@ -464,4 +466,95 @@ fn bad_input_is_named_and_leaves_the_folder_as_it_was() {
     assert_eq!(left, ["keep.txt"]);
     let (ok, text) = resect(&["export", "plan.json", "--to", "out", "--spacing=-1"], &d);
     assert!(!ok && text.contains("--spacing -1"), "{text}");
+}
+
+#[test]
+fn the_real_livers_labelmap_lies_on_its_mesh_in_ras_millimetres() {
+    let d = scratch("liver");
+    let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/liver-spl/liver_50k.msh");
+    let mesh = mesh.to_str().unwrap();
+    let (ok, text) = resect(
+        &[
+            "partition",
+            mesh,
+            "--op",
+            "plane:60,10,0,1,0.2,0.1",
+            "--op",
+            "sphere:100,0,0,30",
+            "--save-plan",
+            "plan.json",
+        ],
+        &d,
+    );
+    assert!(ok, "{text}");
+    let (ok, text) = resect(
+        &[
+            "export",
+            "plan.json",
+            "--to",
+            "out",
+            "--format",
+            "gltf,nrrd",
+            "--spacing",
+            "1.5",
+        ],
+        &d,
+    );
+    assert!(ok, "{text}");
+    let doc: Value =
+        serde_json::from_slice(&std::fs::read(d.join("out/plan.gltf")).unwrap()).unwrap();
+    // The organ's box from the region meshes' POSITION bounds.
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for n in region_nodes(&doc) {
+        let mesh = &doc["meshes"][n["mesh"].as_u64().unwrap() as usize];
+        let a = &doc["accessors"][mesh["primitives"][0]["attributes"]["POSITION"]
+            .as_u64()
+            .unwrap() as usize];
+        for k in 0..3 {
+            lo[k] = lo[k].min(a["min"][k].as_f64().unwrap());
+            hi[k] = hi[k].max(a["max"][k].as_f64().unwrap());
+        }
+    }
+    let (header, labels) = read_nrrd(&d.join("out/trunk.seg.nrrd"));
+    let field = |key: &str| {
+        header
+            .iter()
+            .find_map(|l| l.strip_prefix(key))
+            .unwrap()
+            .trim()
+            .to_string()
+    };
+    let origin: Vec<f64> = field("space origin:")
+        .trim_matches(['(', ')'])
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let sizes: Vec<usize> = field("sizes:")
+        .split(' ')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    for k in 0..3 {
+        assert!(
+            (origin[k] - (lo[k] + 0.75)).abs() < 1e-4,
+            "axis {k}: origin {origin:?}, box from {lo:?}"
+        );
+        let last = origin[k] + 1.5 * (sizes[k] - 1) as f64;
+        assert!(
+            last <= hi[k] + 0.75 && last > hi[k] - 0.75,
+            "axis {k}: the grid covers the box"
+        );
+    }
+    let regions = region_nodes(&doc);
+    assert_eq!(
+        regions.len(),
+        3,
+        "the sphere reaches only one side of the plane"
+    );
+    for (i, n) in regions.iter().enumerate() {
+        let want = n["extras"]["volume_ml"].as_f64().unwrap();
+        let ml = labels.iter().filter(|&&l| l as usize == i + 1).count() as f64 * 1.5f64.powi(3)
+            / 1000.0;
+        // 1.5 mm voxels on regions of 113 to 2011 mL: within 0.16 % here; 1.5 % asked.
+        close(ml, want, 0.015, &format!("liver label {}", i + 1));
+    }
 }

@@ -165,6 +165,8 @@ fn staging_dir(dir: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("--to {}: cannot make the folder", dir.display()))?;
     let stage = dir.join(format!(".resect-export-{}", std::process::id()));
+    // One left by a process that died with this id holds nothing of value.
+    let _ = std::fs::remove_dir_all(&stage);
     std::fs::create_dir(&stage)
         .with_context(|| format!("--to {}: cannot write into the folder", dir.display()))?;
     Ok(stage)
