@@ -156,6 +156,30 @@ fn gltf_has_a_node_per_region_and_cut_with_the_reports_volumes() {
     );
     assert_eq!(nodes.len(), 1 + 3 + 10 + 5, "and the root");
     assert_eq!(doc["meshes"].as_array().unwrap().len(), 15);
+    let shown = |v: &str| -> Vec<String> {
+        region_nodes(&doc)
+            .iter()
+            .filter(|n| n["extras"]["visibility"] == v)
+            .map(|n| {
+                format!(
+                    "{} {}",
+                    n["extras"]["strategy"].as_str().unwrap(),
+                    n["extras"]["code"].as_str().unwrap()
+                )
+            })
+            .collect()
+    };
+    assert_eq!(shown("ghosted"), ["Left, lateral 0x1"]);
+    assert_eq!(
+        shown("hidden"),
+        ["Trunk 1xx", "Sphere 11x", "Left, lateral 1x1"]
+    );
+    for n in region_nodes(&doc) {
+        assert_eq!(
+            n["extras"]["resected"] == true,
+            n["extras"]["visibility"] == "hidden"
+        );
+    }
     for (s, view) in views.iter().enumerate() {
         let index = if s == 0 { Value::Null } else { (s - 1).into() };
         let mine: Vec<&Value> = region_nodes(&doc)

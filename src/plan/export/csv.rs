@@ -61,7 +61,7 @@ fn view_rows(view: &ViewFigures, model: &ExportModel) -> Result<Vec<Row>, serde_
     for r in regions.iter().flat_map(|v| &v.regions) {
         let cells = serde_json::json!({
             "code": r.code, "region_id": r.id, "volume_ml": r.volume_ml,
-            "tets": r.tets, "resected": r.resected,
+            "tets": r.tets, "resected": r.resected, "visibility": r.visibility,
         });
         rows.push(row("region", view, cells.as_object().expect("an object")));
     }

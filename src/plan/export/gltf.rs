@@ -143,6 +143,7 @@ impl Doc {
             let extras = json!({
                 "kind": "region", "code": r.code, "region_id": r.id,
                 "volume_ml": r.volume_ml, "tets": r.tets, "resected": r.resected,
+                "visibility": r.visibility,
             });
             children.push(self.part((&name, &r.surface, material), v, extras)?);
         }
@@ -221,6 +222,7 @@ mod tests {
                     code: "*".into(),
                     id: "*".into(),
                     resected: false,
+                    visibility: crate::plan::Visibility::Shown,
                     tets: 1,
                     volume_ml: 1.0 / 6000.0,
                     color: crate::plan::colors::region_color(0),

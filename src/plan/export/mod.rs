@@ -33,6 +33,8 @@ pub struct ExportRegion {
     pub id: String,
     /// Whether the surgeon hid it in this view (the resected part).
     pub resected: bool,
+    /// How the client draws it in this view (hidden: resected).
+    pub visibility: Visibility,
     /// Tets in it.
     pub tets: usize,
     /// Its volume (mL).
@@ -181,6 +183,7 @@ fn build_view(
             },
             id: plan.region_id(strategy, r.key),
             resected: r.visibility == Visibility::Hidden,
+            visibility: r.visibility,
             tets: r.tets,
             volume_ml: r.volume / 1000.0,
             color: super::colors::region_color(i),
