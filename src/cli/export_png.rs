@@ -1,15 +1,18 @@
 //! The one-page PNG summary of `resect export`: a headless render of every view
-//! (the trunk and each strategy; its remnant opaque, its resected regions ghosted,
-//! tumours inside, in the client's colours), then a stacked bar chart of the regions'
-//! volumes per view drawn by `plotters`, composed into one image.
+//! (the trunk and each strategy; its shown regions opaque, ghosted and resected ones
+//! translucent, tumours inside, in the client's colours), then a stacked bar chart
+//! of the regions' volumes per view drawn by `plotters`, composed into one image.
 
 use anyhow::{anyhow, Context, Result};
-use plotters::coord::ranged1d::{IntoSegmentedCoord, SegmentValue};
+use plotters::coord::ranged1d::{IntoSegmentedCoord, SegmentValue, SegmentedCoord};
+use plotters::coord::types::{RangedCoordf64, RangedCoordi32};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use resect::app::scene::{organ_part, snapshot_parts, OrganPart};
 use resect::plan::export::{ExportModel, ExportView};
+use resect::plan::Visibility;
 use resect::render::{self, Camera, Scene};
 use resect::view::DrawMode;
 
@@ -19,7 +22,7 @@ use super::report::PlanPartition;
 const COLUMNS: usize = 3;
 /// Height of the chart below the panels, pixels.
 const CHART_HEIGHT: u32 = 360;
-/// Opacity of resected regions in the pictures.
+/// Opacity of ghosted and resected regions in the pictures.
 const GHOST_ALPHA: f32 = 0.3;
 /// The font plotters draws with (egui's own, already built in: no system fonts).
 const FONT: &str = "sans-serif";
@@ -31,11 +34,12 @@ pub fn page_size(views: usize, (w, h): (u32, u32)) -> (u32, u32) {
     (cols * w, rows * h + CHART_HEIGHT)
 }
 
-/// The scene of view `v`: its regions (resected ones ghosted) and the tumours.
+/// The scene of view `v`: its regions (ghosted and resected ones translucent) and
+/// the tumours.
 fn view_scene(pp: &PlanPartition, v: &ExportView, aspect: f32) -> Scene {
-    let mode = |r: &resect::plan::export::ExportRegion| match r.resected {
-        true => DrawMode::Ghost { alpha: GHOST_ALPHA },
-        false => DrawMode::Opaque,
+    let mode = |r: &resect::plan::export::ExportRegion| match r.visibility {
+        Visibility::Shown => DrawMode::Opaque,
+        Visibility::Ghosted | Visibility::Hidden => DrawMode::Ghost { alpha: GHOST_ALPHA },
     };
     let regions: Vec<(u64, DrawMode)> = v.regions.iter().map(|r| (r.key, mode(r))).collect();
     let OrganPart { mesh, styles } = organ_part(&pp.part, v.mask, &regions);
@@ -111,39 +115,72 @@ fn place_frames(buf: &mut [u8], width: u32, frames: &[render::Frame]) {
     }
 }
 
-/// Draws the captions over the panels and the chart below them.
-fn draw_page(buf: &mut [u8], size: (u32, u32), m: &ExportModel, panel: (u32, u32)) -> Result<()> {
-    let err = |e: String| anyhow!("the summary chart: {e}");
-    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
+/// A plotters error as the summary's.
+fn chart_error(e: impl std::fmt::Display) -> anyhow::Error {
+    anyhow!("the summary chart: {e}")
+}
+
+/// A view's caption: its name and its remnant's volume and share.
+fn caption(v: &ExportView) -> String {
+    let total: f64 = v.regions.iter().map(|r| r.volume_ml).sum();
+    let remnant: f64 = v
+        .regions
+        .iter()
+        .filter(|r| !r.resected)
+        .map(|r| r.volume_ml)
+        .sum();
+    let share = if total > 0.0 {
+        100.0 * remnant / total
+    } else {
+        0.0
+    };
+    format!("{}: remnant {remnant:.0} mL ({share:.1} %)", v.name)
+}
+
+/// The chart's bars: per view, its regions stacked in their colours (resected
+/// ones lighter), each labelled with its code and mL where it is tall enough.
+fn draw_bars<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<SegmentedCoord<RangedCoordi32>, RangedCoordf64>>,
+    m: &ExportModel,
+    top: f64,
+) -> Result<()> {
     for (i, v) in m.views.iter().enumerate() {
-        let at = (
-            (i % COLUMNS) as i32 * panel.0 as i32 + 10,
-            (i / COLUMNS) as i32 * panel.1 as i32 + 8,
-        );
-        let total: f64 = v.regions.iter().map(|r| r.volume_ml).sum();
-        let remnant: f64 = v
-            .regions
-            .iter()
-            .filter(|r| !r.resected)
-            .map(|r| r.volume_ml)
-            .sum();
-        let share = if total > 0.0 {
-            100.0 * remnant / total
-        } else {
-            0.0
-        };
-        let caption = format!("{}: remnant {remnant:.0} mL ({share:.1} %)", v.name);
-        root.draw_text(&caption, &(FONT, 20).into_font().color(&WHITE), at)
-            .map_err(|e| err(e.to_string()))?;
+        let mut base = 0.0;
+        for r in &v.regions {
+            let (i, lo, hi) = (i as i32, base, base + r.volume_ml);
+            base = hi;
+            let fill = srgb(r.color, if r.resected { 0.55 } else { 0.0 });
+            let corners = [
+                (SegmentValue::Exact(i), lo),
+                (SegmentValue::Exact(i + 1), hi),
+            ];
+            let mut bar = Rectangle::new(corners, fill.filled());
+            bar.set_margin(0, 0, 30, 30);
+            chart
+                .draw_series(std::iter::once(bar))
+                .map_err(chart_error)?;
+            if (hi - lo) / top > 0.06 {
+                let label = format!("{} {:.0}", r.code, r.volume_ml);
+                let at = (SegmentValue::CenterOf(i), 0.5 * (lo + hi));
+                let text = Text::new(label, at, (FONT, 14));
+                chart
+                    .draw_series(std::iter::once(text))
+                    .map_err(chart_error)?;
+            }
+        }
     }
-    let (_, chart_area) = root.split_vertically(size.1 - CHART_HEIGHT);
-    chart_area.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let top = m
+    Ok(())
+}
+
+/// The stacked bar chart of the views' region volumes into `area`.
+fn draw_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, m: &ExportModel) -> Result<()> {
+    area.fill(&WHITE).map_err(chart_error)?;
+    let totals = m
         .views
         .iter()
         .map(|v| v.regions.iter().map(|r| r.volume_ml).sum::<f64>());
-    let top = top.fold(0.0, f64::max).max(1e-9) * 1.08;
-    let mut chart = ChartBuilder::on(&chart_area)
+    let top = totals.fold(0.0, f64::max).max(1e-9) * 1.08;
+    let mut chart = ChartBuilder::on(area)
         .caption(
             "Region volumes per strategy (mL; lighter: resected)",
             (FONT, 20),
@@ -153,7 +190,7 @@ fn draw_page(buf: &mut [u8], size: (u32, u32), m: &ExportModel, panel: (u32, u32
         .y_label_area_size(60)
         // Segments 0..=n-1: one per view (a segmented range includes its end).
         .build_cartesian_2d((0..m.views.len() as i32 - 1).into_segmented(), 0.0..top)
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(chart_error)?;
     let names: Vec<String> = m.views.iter().map(|v| v.name.clone()).collect();
     chart
         .configure_mesh()
@@ -166,38 +203,23 @@ fn draw_page(buf: &mut [u8], size: (u32, u32), m: &ExportModel, panel: (u32, u32
         .y_desc("mL")
         .label_style((FONT, 15))
         .draw()
-        .map_err(|e| err(e.to_string()))?;
+        .map_err(chart_error)?;
+    draw_bars(&mut chart, m, top)
+}
+
+/// Draws the captions over the panels and the chart below them.
+fn draw_page(buf: &mut [u8], size: (u32, u32), m: &ExportModel, panel: (u32, u32)) -> Result<()> {
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     for (i, v) in m.views.iter().enumerate() {
-        let mut base = 0.0;
-        for r in &v.regions {
-            let (i, lo, hi) = (i as i32, base, base + r.volume_ml);
-            base = hi;
-            let fill = srgb(r.color, if r.resected { 0.55 } else { 0.0 });
-            let mut bar = Rectangle::new(
-                [
-                    (SegmentValue::Exact(i), lo),
-                    (SegmentValue::Exact(i + 1), hi),
-                ],
-                fill.filled(),
-            );
-            bar.set_margin(0, 0, 30, 30);
-            chart
-                .draw_series(std::iter::once(bar))
-                .map_err(|e| err(e.to_string()))?;
-            if (hi - lo) / top > 0.06 {
-                let label = format!("{} {:.0}", r.code, r.volume_ml);
-                let text = Text::new(
-                    label,
-                    (SegmentValue::CenterOf(i), 0.5 * (lo + hi)),
-                    (FONT, 14),
-                );
-                chart
-                    .draw_series(std::iter::once(text))
-                    .map_err(|e| err(e.to_string()))?;
-            }
-        }
+        let x = (i % COLUMNS) as i32 * panel.0 as i32 + 10;
+        let y = (i / COLUMNS) as i32 * panel.1 as i32 + 8;
+        let style = (FONT, 20).into_font().color(&WHITE);
+        root.draw_text(&caption(v), &style, (x, y))
+            .map_err(chart_error)?;
     }
-    root.present().map_err(|e| err(e.to_string()))?;
+    let (_, chart_area) = root.split_vertically(size.1 - CHART_HEIGHT);
+    draw_chart(&chart_area, m)?;
+    root.present().map_err(chart_error)?;
     Ok(())
 }
 
