@@ -103,39 +103,60 @@ pub fn report_csv(views: &[ViewFigures], model: &ExportModel) -> Result<String, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::report::TumourFigures;
+    use crate::geom::Tolerances;
+    use crate::mesh::grid::box_mesh;
+    use crate::partition::{Partition, Tool};
+    use crate::plan::report::figures;
+    use crate::plan::{Plan, Visibility};
+
+    /// The report of a 10 mm box with the tumour cube [5, 10]³ (material 2) and the
+    /// plane z = 4, its lower side hidden; a second strategy named with a comma.
+    fn report() -> Vec<ViewFigures> {
+        let mut mesh = box_mesh([4, 4, 4], [0.0; 3], [10.0; 3]);
+        for t in 0..mesh.tets.len() {
+            let corners = mesh.tet_points(t);
+            let centroid = |k: usize| corners.iter().map(|p| p[k]).sum::<f64>() / 4.0;
+            if (0..3).all(|k| centroid(k) > 5.0) {
+                mesh.materials[t] = 2;
+            }
+        }
+        let plane = Tool::Plane {
+            point: [0.0, 0.0, 4.0],
+            normal: [0.0, 0.0, 1.0],
+        };
+        let mut part = Partition::new(mesh, Tolerances::default()).unwrap();
+        part.apply(&plane).unwrap();
+        let mut plan = Plan::from_tools(vec![plane]).unwrap();
+        plan.set_visibility(1, Visibility::Hidden);
+        plan.new_strategy();
+        plan.strategies[0].name = "Left, lateral".into();
+        figures(&part, &plan, &[2])
+    }
 
     #[test]
     fn nested_figures_become_columns_and_tumours_rows() {
-        let view = ViewFigures {
-            strategy: Some(0),
-            name: "Left, lateral".into(),
-            resected_ml: 1.5,
-            remnant_ml: 2.5,
-            remnant_percent: 62.5,
-            cut_area_cm2: 3.0,
-            tumours: vec![TumourFigures {
-                material: 2,
-                volume_ml: 0.25,
-                in_remnant_ml: 0.0,
-                r0: true,
-                margin_mm: Some(4.0),
-                margin_at: Some([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]),
-            }],
-        };
         let model = ExportModel { views: Vec::new() };
-        let text = report_csv(&[view], &model).unwrap();
+        let text = report_csv(&report(), &model).unwrap();
         let mut r = ::csv::Reader::from_reader(text.as_bytes());
         let head = r.headers().unwrap().clone();
         let rows: Vec<::csv::StringRecord> = r.records().map(Result::unwrap).collect();
-        assert_eq!(rows.len(), 2);
-        let get =
-            |row: usize, c: &str| rows[row][head.iter().position(|h| h == c).unwrap()].to_string();
-        assert_eq!(get(0, "strategy"), "Left, lateral");
-        assert_eq!(get(0, "remnant_percent"), "62.5");
-        assert_eq!(get(1, "row"), "tumour");
-        assert_eq!(get(1, "margin_at_1_2"), "6.0");
-        assert_eq!(get(1, "r0"), "true");
+        let get = |row: usize, c: &str| {
+            let k = head.iter().position(|h| h == c);
+            rows[row][k.unwrap_or_else(|| panic!("no column {c}"))].to_string()
+        };
+        let kinds: Vec<String> = (0..rows.len()).map(|i| get(i, "row")).collect();
+        assert_eq!(kinds, ["strategy", "tumour", "strategy", "tumour"]);
+        assert_eq!(get(2, "strategy"), "Left, lateral");
+        assert_eq!(get(2, "strategy_index"), "0");
+        assert_eq!(get(0, "strategy_index"), "", "the trunk has none");
+        let num = |row: usize, c: &str| get(row, c).parse::<f64>().unwrap();
+        assert!((num(0, "remnant_percent") - 60.0).abs() < 1e-9);
+        assert!((num(1, "in_remnant_ml") - 0.125).abs() < 1e-12);
+        assert_eq!(get(1, "r0"), "false");
+        // The margin from the tumour's bottom (z = 5) to the cut (z = 4).
+        assert!((num(1, "margin_mm") - 1.0).abs() < 1e-9);
+        assert!((num(1, "margin_at_0_2") - 5.0).abs() < 1e-9);
+        assert!((num(1, "margin_at_1_2") - 4.0).abs() < 1e-9);
         assert_eq!(
             get(0, "margin_mm"),
             "",
