@@ -2,8 +2,10 @@
 //! partition bit-identical (its state hash, caches included), and the partition
 //! then takes the same operation exactly as if nothing had happened.
 
+use resect::geom::surface::TriSurface;
 use resect::geom::Tolerances;
 use resect::mesh::phantom::{generate, PhantomParams};
+use resect::partition::tool::{GridTool, Placement, SurfaceTool};
 use resect::partition::{Partition, PartitionError, Step, Tool};
 
 fn prefix() -> Partition {
@@ -42,6 +44,16 @@ fn tools(p: &Partition) -> Vec<Tool> {
             a: off([-20.0, 0.0, -5.0]),
             b: off([20.0, 8.0, 5.0]),
             radius: 7.0,
+        },
+        // A closed surface and a bent grid (refinement, then the cut).
+        Tool::Surface(SurfaceTool::new(
+            "ball".into(),
+            Placement::IDENTITY,
+            TriSurface::geodesic_sphere(off([2.0, 1.0, -3.0]), 6.0, 6),
+        )),
+        {
+            let g = GridTool::flat(off([0.0; 3]), [0.3, -0.2, 1.0], 30.0, 30.0, 10);
+            Tool::Grid(g.dragged(44, [0.0, 0.0, 4.0], 9.0))
         },
     ]
 }

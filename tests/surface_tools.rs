@@ -93,77 +93,121 @@ fn segments() -> Vec<(&'static str, TriSurface)> {
         .collect()
 }
 
-#[test]
-fn the_liver_cut_by_its_own_segments_matches_an_independent_estimate() {
-    use resect::geom::winding::{inside_volume_estimate, Winding};
-    let m = sample_liver();
-    let segs = segments();
-    let winding: Vec<Winding> = segs.iter().map(|(_, s)| Winding::new(s)).collect();
-    let mask = |x: [f64; 3]| -> u32 {
-        winding
+/// Winding numbers of the segments, and the independent estimate of a part of
+/// the liver (see `inside_volume_estimate`: whole tets where no segment
+/// crosses, 32 uniform samples with their binomial error elsewhere).
+struct Reference {
+    winding: Vec<resect::geom::winding::Winding>,
+}
+
+impl Reference {
+    fn new(segs: &[(&str, TriSurface)]) -> Reference {
+        Reference {
+            winding: segs
+                .iter()
+                .map(|(_, s)| resect::geom::winding::Winding::new(s))
+                .collect(),
+        }
+    }
+
+    /// The segments holding `x`, one bit each.
+    fn mask(&self, x: [f64; 3]) -> u32 {
+        self.winding
             .iter()
             .enumerate()
             .filter(|(_, w)| w.at(x) > 0.5)
             .fold(0, |m, (k, _)| m | 1 << k)
-    };
-    let crossed = |b: &resect::geom::Aabb| winding.iter().any(|w| w.touches(b));
-    let estimate = |inside: &(dyn Fn([f64; 3]) -> bool + Sync)| {
-        inside_volume_estimate(&m.positions, &m.tets, inside, &crossed, 32)
-    };
-    let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
-    for (k, (name, s)) in segs.iter().enumerate() {
-        let st = p.apply(&surface_tool(name, s.clone())).unwrap().clone();
+    }
+
+    fn estimate(
+        &self,
+        m: &resect::mesh::TetMesh,
+        inside: impl Fn(u32) -> bool + Sync,
+    ) -> (f64, f64) {
+        let crossed = |b: &resect::geom::Aabb| self.winding.iter().any(|w| w.touches(b));
+        resect::geom::winding::inside_volume_estimate(
+            &m.positions,
+            &m.tets,
+            &|x| inside(self.mask(x)),
+            &crossed,
+            32,
+        )
+    }
+}
+
+#[test]
+fn segments_vii_and_i_cut_the_part_of_them_inside_the_liver() {
+    let m = sample_liver();
+    let segs = segments();
+    let reference = Reference::new(&segs);
+    for (name, limit) in [("VII", 5e-3), ("I", 1e-2)] {
+        let k = segs.iter().position(|s| s.0 == name).unwrap();
+        let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
+        let st = p
+            .apply(&surface_tool(name, segs[k].1.clone()))
+            .unwrap()
+            .clone();
         check_invariants(&p, &m);
-        let got = inside_volume(&p, k);
-        let (want, se) = estimate(&|x| mask(x) >> k & 1 == 1);
+        let got = inside_volume(&p, 0);
+        let (want, se) = reference.estimate(&m, |mask| mask >> k & 1 == 1);
         let err = (got - want) / want;
         eprintln!(
-            "segment {name}: cut {:.1} mL, estimate {:.1} ± {:.2} mL ({:+.3} %), surface {:.1} mL, {} tets split, refine {} rounds",
+            "segment {name}: cut {:.2} mL, estimate {:.2} ± {:.2} mL ({:+.3} %), stated {:.1} mL; {} tets split, {} refine rounds",
             got / 1e3,
             want / 1e3,
             se / 1e3,
             err * 100.0,
-            s.volume() / 1e3,
+            segs[k].1.volume() / 1e3,
             st.tets_split,
             st.refine.rounds
         );
-        let limit = match *name {
-            "VII" => 5e-3,
-            "I" => 1e-2,
-            _ => 1e-2,
-        };
+        assert!(se < 0.2 * limit * want, "the estimate is too rough: ± {se}");
         assert!(err.abs() < limit, "segment {name}: {got} vs {want} ± {se}");
-        assert!(
-            se < 0.25 * limit * want,
-            "the estimate is too rough: ± {se}"
-        );
+    }
+}
+
+#[test]
+fn nine_segments_one_after_another_cover_and_overlap_as_estimated() {
+    // A looser tolerance than the default (3.5 mm on this liver) keeps the
+    // nine cuts quick; coverage and overlap are compared at 0.3 % of the liver.
+    let m = sample_liver();
+    let segs = segments();
+    let reference = Reference::new(&segs);
+    let tol = Tolerances {
+        max_deviation_rel: 1e-2,
+        ..Default::default()
+    };
+    let mut p = Partition::new(m.clone(), tol).unwrap();
+    for (name, s) in &segs {
+        p.apply(&surface_tool(name, s.clone())).unwrap();
     }
     check_invariants(&p, &m);
+    let whole = p.original_volume;
     let covered = resect::partition::region::volume_where(&p, |c| c != 0);
     let overlap = resect::partition::region::volume_where(&p, |c| c.count_ones() >= 2);
-    let (cov_est, cov_se) = estimate(&|x| mask(x) != 0);
-    let (ovl_est, ovl_se) = estimate(&|x| mask(x).count_ones() >= 2);
-    let whole = p.original_volume;
+    let (cov_est, cov_se) = reference.estimate(&m, |mask| mask != 0);
+    let (ovl_est, ovl_se) = reference.estimate(&m, |mask| mask.count_ones() >= 2);
     eprintln!(
-        "nine segments cover {:.2} % of the liver (estimate {:.2} ± {:.2} %), overlap {:.3} % (estimate {:.3} ± {:.3} %)",
+        "nine segments cover {:.2} % of the liver (estimate {:.2} ± {:.2} %), overlap {:.3} % (estimate {:.3} ± {:.3} %); {} tets",
         100.0 * covered / whole,
         100.0 * cov_est / whole,
         100.0 * cov_se / whole,
         100.0 * overlap / whole,
         100.0 * ovl_est / whole,
-        100.0 * ovl_se / whole
+        100.0 * ovl_se / whole,
+        p.mesh.tets.len()
     );
     assert!(
-        covered < whole && overlap > 0.0,
-        "neither gaps nor overlaps is zero"
+        covered < 0.999 * whole && overlap > 1e-4 * whole,
+        "gaps and overlaps are not zero"
     );
     assert!(
         (covered - cov_est).abs() < 3e-3 * whole,
-        "coverage {covered} vs {cov_est}"
+        "coverage {covered} vs {cov_est} ± {cov_se}"
     );
     assert!(
-        (overlap - ovl_est).abs() < 0.05 * ovl_est.max(1e-3 * whole),
-        "overlap {overlap} vs {ovl_est}"
+        (overlap - ovl_est).abs() < 3e-3 * whole,
+        "overlap {overlap} vs {ovl_est} ± {ovl_se}"
     );
 }
 

@@ -69,13 +69,13 @@ try:
     from vtkmodules.vtkCommonDataModel import (
         VTK_TETRA,
         vtkCellArray,
-        vtkImplicitPolyDataDistance,
         vtkPlane,
         vtkPolyData,
         vtkSphere,
         vtkUnstructuredGrid,
     )
     from vtkmodules import vtkCommonDataModel
+    from vtkmodules.vtkFiltersCore import vtkImplicitPolyDataDistance
     from vtkmodules.vtkFiltersGeneral import vtkClipDataSet, vtkTableBasedClipDataSet
     from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter, vtkGeometryFilter
     from vtkmodules.vtkFiltersVerdict import vtkCellSizeFilter

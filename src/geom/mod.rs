@@ -157,3 +157,15 @@ impl KahanSum {
         (self.sum, self.comp)
     }
 }
+
+/// The coordinate axis least aligned with `n` (a unit vector not parallel to a
+/// non-zero `n`, for building a frame around it).
+pub fn least_aligned_axis(n: P3) -> P3 {
+    if n[0].abs() <= n[1].abs() && n[0].abs() <= n[2].abs() {
+        [1.0, 0.0, 0.0]
+    } else if n[1].abs() <= n[2].abs() {
+        [0.0, 1.0, 0.0]
+    } else {
+        [0.0, 0.0, 1.0]
+    }
+}

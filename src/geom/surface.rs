@@ -17,6 +17,14 @@ impl TriSurface {
         Aabb::from_points(&self.positions)
     }
 
+    /// The corner points of every triangle.
+    pub fn triangle_points(&self) -> Vec<[P3; 3]> {
+        self.triangles
+            .iter()
+            .map(|t| t.map(|v| self.positions[v as usize]))
+            .collect()
+    }
+
     /// Total area.
     pub fn area(&self) -> f64 {
         let mut s = KahanSum::default();

@@ -48,11 +48,7 @@ pub fn triangle_winding(p: P3, t: &[P3; 3]) -> f64 {
 impl Winding {
     /// Prepares `s`.
     pub fn new(s: &TriSurface) -> Winding {
-        let tris: Vec<[P3; 3]> = s
-            .triangles
-            .iter()
-            .map(|t| t.map(|v| s.positions[v as usize]))
-            .collect();
+        let tris = s.triangle_points();
         let bvh = Bvh::build(&tris);
         let dipoles = bvh.fold(
             |t| {

@@ -435,9 +435,7 @@ fn preview_loop(rx: Receiver<PreviewRequest>, tx: Sender<Reply>) {
 /// tumour material).
 pub fn preview_volume(p: &Partition, tool: &Tool, tet_volumes: &[f64]) -> (f64, f64) {
     use rayon::prelude::*;
-    let positions = p.mesh.positions.par_iter();
-    let test = tool.inside_test();
-    let inside: Vec<bool> = positions.map(|&x| test(x)).collect();
+    let inside = tool.inside_all(&p.mesh.positions);
     let parts: Vec<(KahanSum, KahanSum)> = crate::mesh::chunk_ranges(p.mesh.tets.len())
         .collect::<Vec<_>>()
         .into_par_iter()

@@ -359,29 +359,39 @@ fn box_unflagged(shape: &dyn Shape, b: &crate::geom::Aabb, edge2_bound: f64) -> 
 /// vertices get their own value and clearance.
 fn vertex_values(p: &Partition, shape: &dyn Shape) -> Vec<(f64, f64)> {
     let reach = p.edge2_bound.sqrt();
+    chunked_values(
+        p,
+        |b| match super::shape::value_if_clear(shape, b, reach) {
+            Some(v) if v > 0.0 => Some((v, f64::INFINITY)),
+            _ => super::shape::value_if_clear(shape, b, 0.0)
+                .filter(|&v| v < 0.0)
+                .map(|v| (v, 0.0)),
+        },
+        |x| (shape.value(x), shape.clearance(x)),
+    )
+}
+
+/// A value per vertex: `whole(box)` gives one for every vertex of a chunk whose
+/// cached box it can answer for, `each` gives the others their own.
+pub(super) fn chunked_values(
+    p: &Partition,
+    whole: impl Fn(&crate::geom::Aabb) -> Option<(f64, f64)> + Sync,
+    each: impl Fn(P3) -> (f64, f64) + Sync,
+) -> Vec<(f64, f64)> {
     let mut vals = vec![(0.0, 0.0); p.mesh.positions.len()];
     vals.par_chunks_mut(super::VERTEX_CHUNK)
         .zip(p.mesh.positions.par_chunks(super::VERTEX_CHUNK))
         .enumerate()
-        .for_each(|(c, (out, pts))| {
-            let clear = p.vertex_boxes.get(c).and_then(|b| {
-                let far = super::shape::value_if_clear(shape, b, reach);
-                match far {
-                    Some(v) if v > 0.0 => Some((v, f64::INFINITY)),
-                    _ => super::shape::value_if_clear(shape, b, 0.0)
-                        .filter(|&v| v < 0.0)
-                        .map(|v| (v, 0.0)),
-                }
-            });
-            match clear {
+        .for_each(
+            |(c, (out, pts))| match p.vertex_boxes.get(c).and_then(&whole) {
                 Some(x) => out.fill(x),
                 None => {
                     for (o, &x) in out.iter_mut().zip(pts) {
-                        *o = (shape.value(x), shape.clearance(x));
+                        *o = each(x);
                     }
                 }
-            }
-        });
+            },
+        );
     vals
 }
 

@@ -29,16 +29,20 @@
 //! its crossing is found by bisection on the side.
 //!
 //! **Refinement** ([`SurfaceRefine`]): a tet is refined when one of its edges is
-//! met more than once, when an edge met once has ends on the same side, or when
+//! met more than once, when an edge met once has ends on the same side, when
 //! the tool pokes into a tet whose corners all lie on one side (a tool corner,
-//! or the middle of a tool edge's part inside the tet, deeper than the poke
-//! tolerance from its faces). Tets no longer than the deviation tolerance are
-//! never refined. The single cut of a straddling tet passes through the
-//! tool's exact crossings; where the tool bends between them inside the tet
-//! (at its own edges and corners) the gap is the volume bias that the
-//! correction in `partition::bias` cancels, as for the analytic shapes. (Flagging
-//! those bends too refines every crease of a segment surface down to the
-//! tolerance: hundreds of thousands of tets per segment on the 50k liver.)
+//! or the middle of a tool edge's part inside the tet, deeper than the
+//! deviation tolerance from its faces), or when the tool bends inside a
+//! straddling tet farther than the tolerance from the plane of the tet's
+//! crossings while the tet is longer than twice the bending triangle's longest
+//! edge. Tets no longer than the tolerance are never refined. Below twice the
+//! tool's own edge length the single cut passes through the tool's exact
+//! crossings and what the bends leave between them is the volume bias that
+//! `partition::bias` cancels, as for the analytic shapes. (Following every
+//! crease down to the tolerance cost hundreds of thousands of tets per
+//! Couinaud segment on the 50k liver; pokes use the tolerance, not the
+//! shapes' edge-relative bound, for the same reason: the bumps of one
+//! segment's surface in its neighbour's band.)
 
 use super::refine::Refinable;
 use super::shape::Crossings;
@@ -141,11 +145,7 @@ impl ToolSurface {
                 report.misoriented
             ));
         }
-        let tris: Vec<[P3; 3]> = s
-            .triangles
-            .iter()
-            .map(|t| t.map(|v| s.positions[v as usize]))
-            .collect();
+        let tris = s.triangle_points();
         let bvh = Bvh::build(&tris);
         let neighbour = neighbours(&s.triangles);
         let vertex_normal = vertex_normals(&s, &tris);
@@ -248,6 +248,88 @@ impl ToolSurface {
         self.nearest(p).map_or(f64::INFINITY, |(_, d)| d.sqrt())
     }
 
+    /// [`ToolSurface::side`] and [`ToolSurface::distance`] with one nearest query.
+    pub fn side_and_distance(&self, p: P3) -> (Sign, f64) {
+        let Some((t, d2)) = self.nearest(p) else {
+            return (Sign::Positive, f64::INFINITY);
+        };
+        let side = if self.closed {
+            self.winding_side(p)
+        } else {
+            self.nearest_side_from(p, t, d2)
+        };
+        (side, d2.sqrt())
+    }
+
+    /// The side every point of box `b` has, when that can be told from the box
+    /// alone (`None` otherwise). Closed tools: no triangle touches the box (the
+    /// winding number is constant off the surface). Open tools: every point of
+    /// the box has its nearest feature on a triangle within `D + 2ρ` of the
+    /// box's centre (`D` the centre's distance to the tool, `ρ` the box's half
+    /// diagonal), and the box lies strictly on one side of every such
+    /// triangle's plane, which then is the side of any of their features.
+    pub fn box_side(&self, b: &Aabb) -> Option<Sign> {
+        if b.is_empty() {
+            return None;
+        }
+        if self.closed {
+            if self.within(b, 0.0) {
+                return None;
+            }
+            return Some(self.side(b.center())).filter(|&s| s != Sign::Zero);
+        }
+        let c = b.center();
+        let rho = 0.5 * b.diagonal();
+        let (_, d2) = self.nearest(c)?;
+        let r = d2.sqrt() + 2.0 * rho;
+        let corners: [P3; 8] = std::array::from_fn(|k| {
+            [0, 1, 2].map(|a| if k >> a & 1 == 1 { b.max[a] } else { b.min[a] })
+        });
+        let mut side: Option<Sign> = None;
+        let mixed = std::cell::Cell::new(false);
+        self.bvh.visit(
+            |n| !mixed.get() && crate::geom::bvh::box_dist2(c, n) <= r * r,
+            |t| {
+                if mixed.get() {
+                    return;
+                }
+                let [x, y, z] = self.tris[t as usize];
+                let s = orient(x, y, z, corners[0]);
+                let split =
+                    s == Sign::Zero || corners[1..].iter().any(|&q| orient(x, y, z, q) != s);
+                if split || side.is_some_and(|v| v != s) {
+                    mixed.set(true);
+                } else {
+                    side = Some(s);
+                }
+            },
+        );
+        let mixed = mixed.get();
+        if mixed {
+            None
+        } else {
+            side
+        }
+    }
+
+    /// The side of each point, by boxes of consecutive points where a box can
+    /// tell ([`ToolSurface::box_side`]), else point by point. The same as
+    /// [`ToolSurface::side`] per point.
+    pub fn sides(&self, points: &[P3]) -> Vec<Sign> {
+        let mut out = vec![Sign::Zero; points.len()];
+        out.par_chunks_mut(256)
+            .zip(points.par_chunks(256))
+            .for_each(|(o, pts)| match self.box_side(&Aabb::from_points(pts)) {
+                Some(s) => o.fill(s),
+                None => {
+                    for (x, &p) in o.iter_mut().zip(pts) {
+                        *x = self.side(p);
+                    }
+                }
+            });
+        out
+    }
+
     /// Side of `p` (negative inside; see the module docs).
     pub fn side(&self, p: P3) -> Sign {
         if self.closed {
@@ -313,15 +395,18 @@ impl ToolSurface {
     fn nearest_side(&self, p: P3) -> Sign {
         match self.nearest(p) {
             None => Sign::Positive,
-            Some((t, d2)) => {
-                if d2 == 0.0 && self.on_triangle(p, t) {
-                    return Sign::Zero;
-                }
-                match self.side_at_nearest(p, t) {
-                    Sign::Zero => Sign::Positive,
-                    s => s,
-                }
-            }
+            Some((t, d2)) => self.nearest_side_from(p, t, d2),
+        }
+    }
+
+    /// [`ToolSurface::nearest_side`] with the nearest triangle known.
+    fn nearest_side_from(&self, p: P3, t: u32, d2: f64) -> Sign {
+        if d2 == 0.0 && self.on_triangle(p, t) {
+            return Sign::Zero;
+        }
+        match self.side_at_nearest(p, t) {
+            Sign::Zero => Sign::Positive,
+            s => s,
         }
     }
 
@@ -399,10 +484,20 @@ impl ToolSurface {
                 }
                 SegmentHit::Corner { k, .. } => ((ids[k as usize] as u64) << 2) | 2,
             };
-            let n = cross(sub(tri[1], tri[0]), sub(tri[2], tri[0]));
-            let (dp, dq) = (dot(n, sub(p, tri[0])), dot(n, sub(q, tri[0])));
-            let s = if dp == dq { 0.5 } else { dp / (dp - dq) };
-            out.push((s.clamp(0.0, 1.0), key));
+            // The ends' exact orientations have opposite signs, so their ratio
+            // lies strictly inside the segment even for a sliver triangle
+            // (whose float normal may not).
+            let dp = crate::geom::predicates::orient_value(tri[0], tri[1], tri[2], p);
+            let dq = crate::geom::predicates::orient_value(tri[0], tri[1], tri[2], q);
+            let s = dp / (dp - dq);
+            out.push((
+                if s.is_finite() {
+                    s.clamp(0.0, 1.0)
+                } else {
+                    0.5
+                },
+                key,
+            ));
         };
         match among {
             Some(list) => list.iter().copied().for_each(&mut test),
@@ -553,12 +648,8 @@ impl Classifier for SurfaceClassifier<'_> {
     fn may_snap(&self, p: P3) -> bool {
         self.tool.distance(p) <= 0.5 * self.deviation
     }
-    /// A closed tool's side changes only across its triangles.
     fn box_sign(&self, b: &Aabb) -> Option<Sign> {
-        if !self.tool.closed || b.is_empty() || self.tool.within(b, 0.0) {
-            return None;
-        }
-        Some(self.tool.side(b.center())).filter(|&s| s != Sign::Zero)
+        self.tool.box_side(b)
     }
 }
 
@@ -571,31 +662,18 @@ pub(super) struct SurfaceRefine<'a> {
 impl Refinable for SurfaceRefine<'_> {
     /// The exact side (what the cut will read) times the distance.
     fn at(&self, x: P3) -> (f64, f64) {
-        let d = self.tool.distance(x);
-        (d * self.tool.side(x).as_i8() as f64, d)
+        let (s, d) = self.tool.side_and_distance(x);
+        (d * s.as_i8() as f64, d)
     }
     /// Vertices in a chunk no triangle comes within any edge's length of get
     /// an infinite clearance (their tets are not reached); the sign is not read.
     fn vertex_values(&self, p: &Partition) -> Vec<(f64, f64)> {
         let reach = p.edge2_bound.sqrt();
-        let mut vals = vec![(0.0, 0.0); p.mesh.positions.len()];
-        vals.par_chunks_mut(super::VERTEX_CHUNK)
-            .zip(p.mesh.positions.par_chunks(super::VERTEX_CHUNK))
-            .enumerate()
-            .for_each(|(c, (out, pts))| {
-                let far = p
-                    .vertex_boxes
-                    .get(c)
-                    .is_some_and(|b| !b.is_empty() && !self.tool.within(b, reach));
-                if far {
-                    out.fill((1.0, f64::INFINITY));
-                } else {
-                    for (o, &x) in out.iter_mut().zip(pts) {
-                        *o = self.at(x);
-                    }
-                }
-            });
-        vals
+        super::refine::chunked_values(
+            p,
+            |b| (!b.is_empty() && !self.tool.within(b, reach)).then_some((1.0, f64::INFINITY)),
+            |x| self.at(x),
+        )
     }
     fn box_unflagged(&self, b: &Aabb, edge2_bound: f64) -> bool {
         !self.tool.within(b, edge2_bound.sqrt())

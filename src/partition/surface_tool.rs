@@ -367,14 +367,7 @@ impl TryFrom<GridOnDisk> for GridTool {
 /// Unit axes `(u, v)` of a plane with normal `n`, with `u × v = n̂`.
 pub fn plane_axes(n: P3) -> (P3, P3) {
     let n = unit(n).unwrap_or([0.0, 0.0, 1.0]);
-    let helper = if n[0].abs() <= n[1].abs() && n[0].abs() <= n[2].abs() {
-        [1.0, 0.0, 0.0]
-    } else if n[1].abs() <= n[2].abs() {
-        [0.0, 1.0, 0.0]
-    } else {
-        [0.0, 0.0, 1.0]
-    };
-    let u = cross(helper, n);
+    let u = cross(crate::geom::least_aligned_axis(n), n);
     let u = scale(u, 1.0 / norm(u));
     (u, cross(n, u))
 }

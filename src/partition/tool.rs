@@ -270,6 +270,30 @@ impl Tool {
         }
     }
 
+    /// [`Tool::inside_test`] for many points at once (a surface or grid tool
+    /// answers whole boxes of consecutive points where it can: the same answers).
+    pub fn inside_all(&self, points: &[P3]) -> Vec<bool> {
+        use rayon::prelude::*;
+        match self {
+            Tool::Surface(_) | Tool::Grid(_) => {
+                let s = self
+                    .surface()
+                    .expect("a surface or grid tool has a surface");
+                s.sides(points)
+                    .into_iter()
+                    .map(|x| x == Sign::Negative)
+                    .collect()
+            }
+            Tool::Plane { .. }
+            | Tool::Sphere { .. }
+            | Tool::Ellipsoid { .. }
+            | Tool::Cylinder { .. } => {
+                let test = self.inside_test();
+                points.par_iter().map(|&x| test(x)).collect()
+            }
+        }
+    }
+
     /// A floating-point inside test for arbitrary points (not mesh vertices:
     /// a point on a cut may fall either way): inside a shape or surface, or on
     /// the side of a plane opposite its normal.
@@ -587,15 +611,7 @@ impl PlaneClassifier {
     /// Builds the three defining points at distance `scale_len` from `point`.
     pub fn new(point: P3, normal: P3, scale_len: f64) -> PlaneClassifier {
         let n = crate::geom::unit(normal).expect("a checked plane has a non-zero normal");
-        // A unit vector not parallel to n.
-        let helper = if n[0].abs() <= n[1].abs() && n[0].abs() <= n[2].abs() {
-            [1.0, 0.0, 0.0]
-        } else if n[1].abs() <= n[2].abs() {
-            [0.0, 1.0, 0.0]
-        } else {
-            [0.0, 0.0, 1.0]
-        };
-        let u = cross(n, helper);
+        let u = cross(n, crate::geom::least_aligned_axis(n));
         let u = scale(u, 1.0 / norm(u));
         let v = cross(n, u);
         let l = scale_len.max(1.0);
