@@ -45,6 +45,7 @@ fn client_with(n: usize, plan: Plan, fault: Option<FaultHook>) -> Client {
             threads: Some(1),
             fault,
         },
+        ..ClientOptions::default()
     };
     Client::with_plan(phantom(n), plan, options)
 }
@@ -509,7 +510,7 @@ proptest! {
         let base = phantom(5000);
         let b = base.mesh.bounds();
         let (hook, fails) = right_side_fails(0.5 * (b.min[0] + b.max[0]));
-        let options = ClientOptions { jobs: JobOptions { threads: Some(1), fault: Some(hook) } };
+        let options = ClientOptions { jobs: JobOptions { threads: Some(1), fault: Some(hook) }, ..ClientOptions::default() };
         let mut d = Driver::new(Client::with_plan(base, Plan::default(), options));
         for s in &steps {
             apply(&mut d, s);

@@ -320,6 +320,7 @@ fn model<'a>(plan: &'a Plan, job: &'a JobStatus) -> PanelModel<'a> {
         job,
         preview: None,
         undo_redo: (true, false),
+        falloff_cells: None,
     }
 }
 

@@ -44,6 +44,9 @@ const NO_PLAN_FILE: &str = "no plan file: start with --plan FILE or --save-plan 
 pub struct ClientOptions {
     /// The job threads.
     pub jobs: JobOptions,
+    /// The surface the palette's Surface button places (`--tool-surface`); without
+    /// one it places a geodesic sphere.
+    pub tool_surface: Option<crate::partition::tool::SurfaceTool>,
 }
 
 /// Where the panel is and where its pointer comes from.
@@ -98,6 +101,8 @@ pub struct Client {
     /// The head at the last frame that had one (Recentre puts the organ before it).
     head: Option<Pose>,
     bounds: crate::geom::Aabb,
+    /// What the palette's buttons make tools from.
+    palette: crate::interact::Palette,
     interaction: Interaction,
     panel: PanelDriver,
     job: JobStatus,
@@ -211,6 +216,10 @@ impl Client {
             world_from_mesh,
             head: None,
             bounds,
+            palette: crate::interact::Palette {
+                organ_box: bounds,
+                surface: options.tool_surface,
+            },
             interaction: Interaction::default(),
             panel: PanelDriver::default(),
             job: JobStatus::default(),
@@ -411,7 +420,7 @@ impl Client {
         let inside =
             |p: [f64; 3]| (0..3).all(|k| p[k] >= self.bounds.min[k] && p[k] <= self.bounds.max[k]);
         let at = pen_tip_mesh.filter(|&p| inside(p)).unwrap_or(centre);
-        kind.make(at, size)
+        kind.make(at, size, &self.palette)
     }
 
     fn poll_jobs(&mut self) {
@@ -654,6 +663,13 @@ impl Client {
             job: &self.job,
             preview: self.preview.as_ref(),
             undo_redo: self.history.can_undo_redo(),
+            falloff_cells: self
+                .history
+                .plan()
+                .pending
+                .as_ref()
+                .and_then(crate::interact::tools::as_grid)
+                .map(|_| self.interaction.falloff_cells()),
         };
         let (commands, mut ui_out) = self.panel.run(input.t, events, &model);
         let delta = &mut ui_out.textures_delta;

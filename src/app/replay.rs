@@ -378,19 +378,26 @@ pub fn display_name(name: &str) -> String {
 }
 
 /// The plan as reports give it: operations with their exact `--op` forms and
-/// strategies, the strategies, the active one and the tool being placed.
-pub fn plan_json(plan: &crate::plan::Plan) -> serde_json::Value {
-    serde_json::json!({
-        "operations": plan.ops.iter().map(|o| serde_json::json!({
+/// strategies, the strategies, the active one and the tool being placed. A tool
+/// without a reproducible form of its own (a bent grid, a surface whose file does
+/// not hold it) is written as OBJ by `files` ([`crate::plan::op_forms`]).
+pub fn plan_json(
+    plan: &crate::plan::Plan,
+    files: &crate::plan::op_forms::OpFiles,
+) -> Result<serde_json::Value, crate::mesh::io::IoError> {
+    let tools: Vec<_> = plan.ops.iter().map(|o| o.tool.clone()).collect();
+    let forms = crate::plan::op_forms::op_forms(&tools, files)?;
+    Ok(serde_json::json!({
+        "operations": plan.ops.iter().zip(forms).map(|(o, op)| serde_json::json!({
             "tool": o.tool,
-            "op": o.tool.cli_string(),
+            "op": op,
             "strategy": o.strategy,
         })).collect::<Vec<_>>(),
         "strategies": plan.strategies,
         "active": plan.active,
         "pending": plan.pending,
         "visibility": plan.visibility,
-    })
+    }))
 }
 
 /// The current view as reports give it: its regions with their figures and

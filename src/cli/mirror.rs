@@ -36,6 +36,9 @@ pub struct MirrorArgs {
     /// The plan to start from and to autosave to (--save-plan defaults to --plan).
     #[command(flatten)]
     pub plan: super::plan_args::PlanArgs,
+    /// The Surface button's surface.
+    #[command(flatten)]
+    pub tool_surface: super::tool_surface::ToolSurfaceArgs,
 }
 
 /// Arguments of `resect record`.
@@ -48,7 +51,7 @@ pub struct RecordArgs {
     pub out: PathBuf,
 }
 
-const TITLE: &str = "resect — mirror (left: pen tip · right: scale · Shift/middle drag: orbit · wheel: pen depth · Ctrl+wheel: zoom · 1–4: tools · P: partition · Ctrl+Z/Y: undo/redo · Esc: quit)";
+const TITLE: &str = "resect — mirror (left: pen tip · right: scale (grid: falloff) · Shift/middle drag: orbit · wheel: pen depth · Ctrl+wheel: zoom · 1–6: tools · P: partition · Ctrl+Z/Y: undo/redo · Esc: quit)";
 
 /// The `--hide` and `--ghost` options: their sets and, to report patterns that match
 /// no region, their text.
@@ -266,6 +269,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     };
     // A typo in a tool fails before the mesh is loaded.
     let plan = Plan::from_tools(resect::partition::Tool::parse_all(&a.scene.ops)?)?;
+    let tool_surface = super::tool_surface::ToolSurfaceArgs::load(a.tool_surface.spec(None))?;
     let (base, vessels) = load_scene_base(&a.scene)?;
     let mesh_spec = match &a.scene.mesh {
         Some(p) => plan_args::mesh_spec_of_path(p),
@@ -278,7 +282,11 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     let history = loaded
         .as_ref()
         .map_or_else(|| History::new(plan), |l| l.opened.doc.history.clone());
-    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let options = ClientOptions {
+        tool_surface,
+        ..ClientOptions::default()
+    };
+    let mut client = Client::with_history(base, history, options);
     let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
     plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {
@@ -295,6 +303,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
             };
             let mut h = Header::new(Some(mesh_spec), Some(note));
             h.ops = a.scene.ops.clone();
+            h.tool_surface = a.tool_surface.tool_surface.clone();
             Some(PoseWriter::create(p, &h)?)
         }
         None => None,
@@ -356,7 +365,10 @@ fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let rep = serde_json::json!({
-        "plan": resect::app::replay::plan_json(client.plan()),
+        "plan": resect::app::replay::plan_json(
+            client.plan(),
+            &resect::plan::op_forms::OpFiles::beside(path),
+        )?,
         "view": resect::app::replay::view_json(client),
     });
     std::fs::write(path, serde_json::to_string_pretty(&rep)?)

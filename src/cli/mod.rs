@@ -19,6 +19,7 @@ mod render;
 mod report;
 #[cfg(feature = "gpu")]
 mod session;
+mod tool_surface;
 #[cfg(feature = "gpu")]
 mod xr;
 
@@ -723,12 +724,14 @@ fn print_info(file: &Path, v: &serde_json::Value) {
 }
 
 /// The legend a partitioned .vtu carries: regions as the report lists them, the
-/// operations in their --op form and the tolerances.
+/// operations in their --op form (a bent grid's or a fileless surface's written as
+/// OBJ beside `out`) and the tolerances.
 fn legend(
     stats: &[partition::region::RegionStats],
     tools: &[Tool],
     tol: &Tolerances,
-) -> io::Legend {
+    out: &Path,
+) -> Result<io::Legend> {
     let tolerances = serde_json::to_value(tol)
         .ok()
         .and_then(|v| v.as_object().cloned())
@@ -736,7 +739,8 @@ fn legend(
         .into_iter()
         .filter_map(|(k, v)| Some((k, v.as_f64()?)))
         .collect();
-    io::Legend {
+    let files = resect::plan::op_forms::OpFiles::beside(out);
+    Ok(io::Legend {
         regions: stats
             .iter()
             .map(|r| io::RegionLegend {
@@ -745,9 +749,9 @@ fn legend(
                 volume: r.volume,
             })
             .collect(),
-        ops: tools.iter().map(Tool::cli_string).collect(),
+        ops: resect::plan::op_forms::op_forms(tools, &files)?,
         tolerances,
-    }
+    })
 }
 
 /// The mesh `partition` works on and how a plan names it: the argument, else the
@@ -896,7 +900,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     }
     if let Some(out) = &a.out {
         let t = Instant::now();
-        let legend = legend(&stats, &tools, &tol);
+        let legend = legend(&stats, &tools, &tol, out)?;
         let cells = io::CellData {
             code: Some(&part.codes),
             ops: part.ops.len(),

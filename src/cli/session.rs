@@ -12,6 +12,7 @@ use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
 use resect::geom::Tolerances;
 use resect::interact::pose_file::{PoseFile, PoseFileSource};
 use resect::partition::{report, Partition};
+use resect::plan::op_forms::OpFiles;
 use resect::render::{Renderer, RendererOptions, Validation};
 
 /// `resect replay`.
@@ -43,6 +44,9 @@ pub struct ReplayArgs {
     /// --save-plan journals every change and writes the plan the replay ended with.
     #[command(flatten)]
     pub plan: super::plan_args::PlanArgs,
+    /// The Surface button's surface (default: the one the pose file's header names).
+    #[command(flatten)]
+    pub tool_surface: super::tool_surface::ToolSurfaceArgs,
 }
 
 /// `resect dev synth-sessions`.
@@ -87,6 +91,9 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     resect::app::replay::frame_count(file.duration(), a.fps)
         .map_err(anyhow::Error::msg)
         .with_context(|| a.session.display().to_string())?;
+    let tool_surface = super::tool_surface::ToolSurfaceArgs::load(
+        a.tool_surface.spec(file.header.tool_surface.as_deref()),
+    )?;
     let loaded = a.plan.open()?;
     let spec = a
         .mesh
@@ -122,7 +129,11 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         r.check_offscreen_size(size.0, size.1)
             .with_context(|| format!("--size {}", a.size))?;
     }
-    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let options = ClientOptions {
+        tool_surface,
+        ..ClientOptions::default()
+    };
+    let mut client = Client::with_history(base, history, options);
     let target = a.plan.save_plan.as_deref();
     super::plan_args::start_autosave_opt(&mut client, target, loaded.as_ref(), &info)?;
     let mut source = PoseFileSource::new(file);
@@ -156,9 +167,9 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         "preview_ms": outcome.preview_ms,
         "log": client.log,
     });
-    let rep = session_report(&client, input, ("replay", wall), session);
-    let plan = client.plan();
     let report_path = a.out.join("report.json");
+    let rep = session_report(&client, input, ("replay", wall), session, &report_path)?;
+    let plan = client.plan();
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;
     let frames_path = a.out.join("frames.json");
@@ -201,19 +212,21 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
 }
 
 /// The report of a session (the replay schema, also `resect xr`'s): the partition's
-/// report of the client's settled snapshot, its plan and view, and `session`.
+/// report of the client's settled snapshot, its plan and view, and `session`. Tools
+/// without a form of their own go beside `report_path` as OBJ (`report-op3.obj`).
 pub(super) fn session_report(
     client: &Client,
     input: (usize, usize, f64),
     (mode, wall_s): (&str, f64),
     session: serde_json::Value,
-) -> serde_json::Value {
+    report_path: &Path,
+) -> Result<serde_json::Value> {
     let snap = client.snapshot().clone();
     let mut rep = report::build(&snap.partition, input, &[(mode.into(), wall_s * 1e3)]);
-    rep["plan"] = plan_json(client.plan());
+    rep["plan"] = plan_json(client.plan(), &OpFiles::beside(report_path))?;
     rep["view"] = view_json(client);
     rep["session"] = session;
-    rep
+    Ok(rep)
 }
 
 /// `resect dev synth-sessions`.

@@ -50,6 +50,9 @@ pub struct XrArgs {
     /// The plan to start from and to autosave to (--save-plan defaults to --plan).
     #[command(flatten)]
     pub plan: super::plan_args::PlanArgs,
+    /// The Surface button's surface.
+    #[command(flatten)]
+    pub tool_surface: super::tool_surface::ToolSurfaceArgs,
 }
 
 /// The plan, the view patterns and the client, checked before anything is loaded
@@ -62,6 +65,7 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
     let hidden = patterns("--hide", &a.hide).parse(ops)?;
     let ghosted = patterns("--ghost", &a.ghost).parse(ops)?;
     let plan = Plan::from_tools(tools)?;
+    let tool_surface = super::tool_surface::ToolSurfaceArgs::load(a.tool_surface.spec(None))?;
     anyhow::ensure!(
         a.every > 0,
         "--every 0: expected at least 1 (every N-th frame)"
@@ -86,7 +90,11 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
         || resect::plan::History::new(plan),
         |l| l.opened.doc.history.clone(),
     );
-    let mut client = Client::with_history(base, history, ClientOptions::default());
+    let options = ClientOptions {
+        tool_surface,
+        ..ClientOptions::default()
+    };
+    let mut client = Client::with_history(base, history, options);
     let target = a.plan.save_plan.as_ref().or(a.plan.plan.as_ref());
     super::plan_args::start_autosave_opt(
         &mut client,
@@ -163,8 +171,8 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         "depth_layer": outcome.depth_layer,
         "log": client.log,
     });
-    let rep = session_report(&client, input, ("xr", wall), session);
     let report_path = a.out.join("report.json");
+    let rep = session_report(&client, input, ("xr", wall), session, &report_path)?;
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;
     if let Some(d) = &a.dump {

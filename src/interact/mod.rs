@@ -23,7 +23,7 @@ pub mod tools;
 use glam::{DVec3, Vec3};
 
 pub use pose::{Button, ButtonEdge, Buttons, InputFrame, Pose, PoseSource, WorldFromMesh};
-pub use tools::{Grab, SizeBounds, ToolKind};
+pub use tools::{Grab, Palette, PointDrag, SizeBounds, ToolKind};
 
 use crate::geom::Aabb;
 use crate::partition::tool::Tool;
@@ -233,9 +233,14 @@ pub struct Update {
 }
 
 /// Pen state carried between frames.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Interaction {
+    /// A tool moved (or scaled) whole.
     grab: Option<Grab>,
+    /// A grid's control point dragged.
+    point: Option<PointDrag>,
+    /// The grid drag's falloff: an index into [`tools::FALLOFF_CELLS`].
+    falloff: usize,
     /// The tip went down on the panel and is not up yet.
     panel_pressed: bool,
     /// Last pointer position on the panel.
@@ -243,16 +248,73 @@ pub struct Interaction {
     secondary: bool,
 }
 
+impl Default for Interaction {
+    fn default() -> Self {
+        Interaction {
+            grab: None,
+            point: None,
+            falloff: tools::DEFAULT_FALLOFF,
+            panel_pressed: false,
+            pointer: None,
+            secondary: false,
+        }
+    }
+}
+
 impl Interaction {
-    /// Whether a tool is being dragged.
+    /// Whether a tool (or a grid's control point) is being dragged.
     pub fn grabbing(&self) -> bool {
-        self.grab.is_some()
+        self.grab.is_some() || self.point.is_some()
+    }
+
+    /// The grid's control point being dragged, if any.
+    pub fn dragged_point(&self) -> Option<usize> {
+        self.point.as_ref().map(|d| d.k)
+    }
+
+    /// The falloff radius of a grid drag, in grid cells (the secondary button
+    /// steps through [`tools::FALLOFF_CELLS`] while a grid is placed).
+    pub fn falloff_cells(&self) -> f64 {
+        tools::FALLOFF_CELLS[self.falloff]
     }
 
     /// Ends a drag without a release (a command came first); the tool stays where it
     /// was last moved. True when a drag was open.
     pub fn cancel_grab(&mut self) -> bool {
-        self.grab.take().is_some()
+        let rigid = self.grab.take().is_some();
+        self.point.take().is_some() || rigid
+    }
+
+    /// The tool for the pen now at `pen` (mesh space) while a drag is open.
+    fn follow(&self, pen: (DVec3, glam::DQuat)) -> Option<Tool> {
+        match (&self.grab, &self.point) {
+            (_, Some(d)) => Some(d.follow(pen.0, self.falloff_cells())),
+            (Some(g), None) => Some(g.follow(pen)),
+            (None, None) => None,
+        }
+    }
+
+    /// A tip press with the pen at `m` (mesh space) on `tool`: a grid's control
+    /// point within reach is dragged; otherwise a hovered tool is grabbed whole (a
+    /// grid never in scale mode: its secondary button sets the falloff). True when
+    /// something was grabbed.
+    fn press_on_tool(&mut self, tool: &Tool, m: (DVec3, glam::DQuat), bounds: SizeBounds) -> bool {
+        if let Some(g) = tools::as_grid(tool) {
+            if let Some(k) = tools::grabbed_point(g, m.0) {
+                self.point = Some(PointDrag {
+                    start: g.clone(),
+                    k,
+                    tip_at_grab: m.0,
+                });
+                return true;
+            }
+        }
+        if !tools::hovers(tool, m.0.to_array()) {
+            return false;
+        }
+        let scale_mode = self.secondary && tools::as_grid(tool).is_none();
+        self.grab = Some(Grab::new(tool, m, scale_mode, bounds));
+        true
     }
 
     /// Where the pen points on the panel, if the panel gets the pen: not while a tool
@@ -308,11 +370,7 @@ impl Interaction {
                         out.panel_events.push(PanelEvent::Press(p.0, p.1));
                         self.panel_pressed = true;
                     } else if let (Some(t), Some(pen)) = (&tool, &e.pen) {
-                        let m = in_mesh(pen);
-                        if tools::hovers(t, m.0.to_array()) {
-                            self.grab = Some(Grab::new(t, m, self.secondary, bounds));
-                            out.grab_began = true;
-                        }
+                        out.grab_began = self.press_on_tool(t, in_mesh(pen), bounds);
                     }
                 }
                 (Button::Tip, false) => {
@@ -321,11 +379,22 @@ impl Interaction {
                         out.panel_events.push(PanelEvent::Release(p.0, p.1));
                         self.panel_pressed = false;
                     }
-                    if let Some(g) = self.grab.take() {
+                    if self.grabbing() {
                         if let Some(pen) = &e.pen {
-                            tool = Some(g.follow(in_mesh(pen)));
+                            tool = self.follow(in_mesh(pen));
                         }
+                        self.cancel_grab();
                         out.grab_ended = true;
+                    }
+                }
+                (Button::Secondary, pressed)
+                    if tool.as_ref().and_then(tools::as_grid).is_some() =>
+                {
+                    // A grid's secondary button steps the falloff (an open point
+                    // drag follows the new radius from the next pose on).
+                    self.secondary = pressed;
+                    if pressed {
+                        self.falloff = (self.falloff + 1) % tools::FALLOFF_CELLS.len();
                     }
                 }
                 (Button::Secondary, pressed) => {
@@ -340,8 +409,8 @@ impl Interaction {
                 }
             }
         }
-        if let (Some(g), Some(pen)) = (&self.grab, &input.pen) {
-            tool = Some(g.follow(in_mesh(pen)));
+        if let Some(pen) = &input.pen {
+            tool = self.follow(in_mesh(pen)).or(tool);
         }
         let at = self.panel_pointer(world, input.pen.as_ref(), tool.as_ref());
         match at {
@@ -654,5 +723,197 @@ mod tests {
                 .any(|e| matches!(e, PanelEvent::Press(..))),
             "{u:?}"
         );
+    }
+    // --- the grid bent with the pen ---
+
+    use crate::partition::tool::GridTool;
+
+    /// A flat 5×5 grid in the z = 0 plane, 40 mm wide: cells of 10 mm, control
+    /// points at multiples of 10 from −20 to 20, a point's reach 3 mm.
+    fn grid() -> GridTool {
+        GridTool::flat([0.0; 3], [0.0, 0.0, 1.0], 40.0, 40.0, 5)
+    }
+
+    fn pen_at(p: [f64; 3]) -> Pose {
+        Pose::new(
+            Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32),
+            Quat::IDENTITY,
+        )
+    }
+
+    fn frame(pen: [f64; 3], edges: Vec<ButtonEdge>) -> InputFrame {
+        InputFrame {
+            pen: Some(pen_at(pen)),
+            edges,
+            ..InputFrame::default()
+        }
+    }
+
+    fn grid_of(t: Option<Tool>) -> GridTool {
+        match t {
+            Some(Tool::Grid(g)) => g,
+            other => panic!("expected a grid, found {other:?}"),
+        }
+    }
+
+    /// Presses the tip at `from`, moves to `to`, releases there: the tool after.
+    fn drag(i: &mut Interaction, t: &Tool, from: [f64; 3], to: [f64; 3]) -> GridTool {
+        let w = world(None);
+        let down = frame(from, vec![edge(0.0, Button::Tip, true, pen_at(from))]);
+        let u = i.update_inner(&down, Some(t), &w);
+        assert!(u.grab_began, "nothing grabbed at {from:?}");
+        let up = frame(to, vec![edge(0.1, Button::Tip, false, pen_at(to))]);
+        let u = i.update_inner(&up, Some(t), &w);
+        assert!(u.grab_ended && !i.grabbing());
+        grid_of(u.tool)
+    }
+
+    fn index(g: &GridTool, x: f64, y: f64) -> usize {
+        g.points
+            .iter()
+            .position(|p| p[0] == x && p[1] == y)
+            .expect("a control point there")
+    }
+
+    #[test]
+    fn the_tip_near_a_control_point_drags_that_point_with_the_falloff() {
+        let g = grid();
+        let t = Tool::Grid(g.clone());
+        let mut i = Interaction::default();
+        assert_eq!(i.falloff_cells(), 2.0);
+        // 1.5 mm from the point (10, 0): that point, not (0, 0) or (10, 10).
+        let w = world(None);
+        let down = frame(
+            [11.0, 0.5, 1.0],
+            vec![edge(0.0, Button::Tip, true, pen_at([11.0, 0.5, 1.0]))],
+        );
+        i.update_inner(&down, Some(&t), &w);
+        assert_eq!(i.dragged_point(), Some(index(&g, 10.0, 0.0)));
+        let up = frame(
+            [11.0, 0.5, 9.0],
+            vec![edge(0.1, Button::Tip, false, pen_at([11.0, 0.5, 9.0]))],
+        );
+        let bent = grid_of(i.update_inner(&up, Some(&t), &w).tool);
+        let z = |x, y| bent.points[index(&g, x, y)][2];
+        // The held point follows the tip (8 mm up); within 2 cells the weight is
+        // (1 − (d / 20)²)²: 0.5625 at one cell, 0.25 at √2 cells; none at 2 cells.
+        assert_eq!(z(10.0, 0.0), 8.0);
+        assert_eq!(z(0.0, 0.0), 8.0 * 0.5625);
+        assert_eq!(z(20.0, 0.0), 8.0 * 0.5625);
+        assert!((z(0.0, 10.0) - 8.0 * 0.25).abs() < 1e-12);
+        assert_eq!(z(-10.0, 0.0), 0.0);
+        assert_eq!(z(10.0, 20.0), 0.0);
+        // Only z changed.
+        for (p, q) in g.points.iter().zip(bent.points.iter()) {
+            assert_eq!((p[0], p[1]), (q[0], q[1]));
+        }
+    }
+
+    #[test]
+    fn away_from_the_control_points_the_grid_moves_whole() {
+        let g = grid();
+        let t = Tool::Grid(g.clone());
+        let mut i = Interaction::default();
+        // The middle of a cell: 7 mm from its corners, on the sheet (hovered).
+        let moved = drag(&mut i, &t, [5.0, 5.0, 0.0], [5.0, 5.0, 4.0]);
+        assert_eq!(i.dragged_point(), None);
+        for (p, q) in g.points.iter().zip(moved.points.iter()) {
+            assert!((q[2] - p[2] - 4.0).abs() < 1e-9 && (q[0] - p[0]).abs() < 1e-9);
+        }
+        // Far from the sheet nothing is grabbed.
+        let w = world(None);
+        let far = frame(
+            [5.0, 5.0, 30.0],
+            vec![edge(0.0, Button::Tip, true, pen_at([5.0, 5.0, 30.0]))],
+        );
+        assert!(!i.update_inner(&far, Some(&t), &w).grab_began);
+    }
+
+    #[test]
+    fn the_secondary_button_steps_the_falloff_while_a_grid_is_placed() {
+        let t = Tool::Grid(grid());
+        let w = world(None);
+        let mut i = Interaction::default();
+        let mut seen = vec![i.falloff_cells()];
+        for k in 0..4 {
+            let t0 = k as f64;
+            let click = frame(
+                [60.0, 0.0, 0.0],
+                vec![
+                    edge(t0, Button::Secondary, true, pen_at([60.0, 0.0, 0.0])),
+                    edge(
+                        t0 + 0.05,
+                        Button::Secondary,
+                        false,
+                        pen_at([60.0, 0.0, 0.0]),
+                    ),
+                ],
+            );
+            assert_eq!(i.update_inner(&click, Some(&t), &w).tool, None);
+            seen.push(i.falloff_cells());
+        }
+        assert_eq!(seen, [2.0, 4.0, 8.0, 1.0, 2.0]);
+        // With another tool placed it is scale mode as before: the falloff stays.
+        let sphere = Tool::Sphere {
+            center: [0.0; 3],
+            radius: 10.0,
+        };
+        let press = frame(
+            [60.0, 0.0, 0.0],
+            vec![edge(9.0, Button::Secondary, true, pen_at([60.0, 0.0, 0.0]))],
+        );
+        i.update_inner(&press, Some(&sphere), &w);
+        assert_eq!(i.falloff_cells(), 2.0);
+    }
+
+    #[test]
+    fn a_falloff_step_during_a_drag_reshapes_the_bend() {
+        let g = grid();
+        let t = Tool::Grid(g.clone());
+        let w = world(None);
+        let mut i = Interaction::default();
+        let at = [0.0, 0.0, 0.0];
+        i.update_inner(
+            &frame(at, vec![edge(0.0, Button::Tip, true, pen_at(at))]),
+            Some(&t),
+            &w,
+        );
+        let up = [0.0, 0.0, 10.0];
+        let two = grid_of(i.update_inner(&frame(up, vec![]), Some(&t), &w).tool);
+        let step = frame(up, vec![edge(0.1, Button::Secondary, true, pen_at(up))]);
+        let four = grid_of(i.update_inner(&step, Some(&t), &w).tool);
+        let z = |g: &GridTool, x, y| g.points[index(&grid(), x, y)][2];
+        // Two cells: the point two cells away stays; four cells: it rises by
+        // (1 − (20 / 40)²)² = 0.5625 of the drag.
+        assert_eq!(z(&two, 20.0, 0.0), 0.0);
+        assert_eq!(z(&four, 20.0, 0.0), 10.0 * 0.5625);
+        assert_eq!(z(&four, 0.0, 0.0), 10.0);
+        assert!(i.grabbing(), "the step does not end the drag");
+    }
+
+    #[test]
+    fn edit_last_gives_the_bent_grid_back_to_the_pen() {
+        let mut i = Interaction::default();
+        let bent = drag(
+            &mut i,
+            &Tool::Grid(grid()),
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 6.0],
+        );
+        let mut plan = crate::plan::Plan {
+            pending: Some(Tool::Grid(bent.clone())),
+            ..crate::plan::Plan::default()
+        };
+        plan.commit_pending().unwrap();
+        assert!(plan.pending.is_none());
+        assert!(plan.edit_last());
+        let back = grid_of(plan.pending.clone());
+        assert_eq!(back, bent);
+        assert!(!back.is_flat());
+        // And it bends on from there: the held point is now at z = 6.
+        let t = plan.pending.clone().unwrap();
+        let again = drag(&mut i, &t, [0.0, 0.0, 6.0], [0.0, 0.0, 9.0]);
+        assert_eq!(again.points[index(&grid(), 0.0, 0.0)][2], 9.0);
+        assert_eq!(again.points[index(&grid(), 10.0, 0.0)][2], 9.0 * 0.5625);
     }
 }

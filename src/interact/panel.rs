@@ -52,6 +52,29 @@ pub struct PanelModel<'a> {
     pub preview: Option<&'a Preview>,
     /// Whether undo / redo are possible.
     pub undo_redo: (bool, bool),
+    /// The falloff of a grid drag in grid cells, while a grid is placed.
+    pub falloff_cells: Option<f64>,
+}
+
+/// Tool kinds whose buttons come before Partition and Discard; the rest follow
+/// them, so the buttons that recorded sessions click stay where they were.
+const KINDS_BEFORE_PARTITION: usize = 4;
+
+fn tool_button(
+    ui: &mut egui::Ui,
+    k: ToolKind,
+    commands: &mut Vec<Command>,
+    layout: &mut BTreeMap<String, Rect>,
+) {
+    let name = format!("tool.{}", k.label().to_lowercase());
+    button(
+        ui,
+        &name,
+        egui::Button::new(k.label()),
+        Command::AddTool(k),
+        commands,
+        layout,
+    );
 }
 
 /// Runs the panel's egui frames.
@@ -201,17 +224,10 @@ fn contents(
     commands: &mut Vec<Command>,
     layout: &mut BTreeMap<String, Rect>,
 ) {
+    let (first_kinds, last_kinds) = ToolKind::ALL.split_at(KINDS_BEFORE_PARTITION);
     ui.horizontal(|ui| {
-        for k in ToolKind::ALL {
-            let name = format!("tool.{}", k.label().to_lowercase());
-            button(
-                ui,
-                &name,
-                egui::Button::new(k.label()),
-                Command::AddTool(k),
-                commands,
-                layout,
-            );
+        for &k in first_kinds {
+            tool_button(ui, k, commands, layout);
         }
         let has_tool = m.plan.pending.is_some();
         button(
@@ -234,6 +250,9 @@ fn contents(
             commands,
             layout,
         );
+        for &k in last_kinds {
+            tool_button(ui, k, commands, layout);
+        }
     });
     ui.horizontal(|ui| {
         let (u, r) = m.undo_redo;
@@ -318,18 +337,28 @@ fn contents(
     } else {
         ui.label(format!("{} operations", m.plan.ops.len()));
     }
-    match (&m.plan.pending, m.preview) {
-        (Some(_), Some(p)) => {
+    match (&m.plan.pending, m.preview, m.falloff_cells) {
+        (Some(_), Some(p), Some(cells)) => {
+            ui.label(format!(
+                "preview: {} inside, tumour {} · falloff {cells} cells",
+                ml(p.inside_volume),
+                ml(p.inside_tumour)
+            ));
+        }
+        (Some(_), Some(p), None) => {
             ui.label(format!(
                 "preview: {} inside the tool, tumour {}",
                 ml(p.inside_volume),
                 ml(p.inside_tumour)
             ));
         }
-        (Some(t), None) => {
+        (Some(_), None, Some(cells)) => {
+            ui.label(format!("placed: grid · falloff {cells} cells"));
+        }
+        (Some(t), None, None) => {
             ui.label(format!("placed: {}", t.describe()));
         }
-        _ => {
+        (None, _, _) => {
             ui.label("pick a tool, place it with the pen, then Partition");
         }
     }
@@ -423,6 +452,7 @@ mod tests {
             job,
             preview: None,
             undo_redo: (true, false),
+            falloff_cells: None,
         }
     }
 

@@ -105,6 +105,11 @@ pub struct Header {
     /// `plane:0,0,0,1,0,0`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub ops: Vec<String>,
+    /// The surface the panel's Surface button placed when the session was made
+    /// (`--tool-surface`, `FILE[@TX,TY,TZ,QX,QY,QZ,QW,S]`); a replay uses it unless
+    /// given another.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool_surface: Option<String>,
 }
 
 impl Header {
@@ -119,6 +124,7 @@ impl Header {
             mesh,
             note,
             ops: Vec::new(),
+            tool_surface: None,
         }
     }
 }

@@ -4,8 +4,9 @@
 use glam::{DQuat, DVec3, Quat, Vec3};
 
 use super::pose::Pose;
-use crate::geom::Aabb;
-use crate::partition::tool::{GridTool, Placement, Tool};
+use crate::geom::{Aabb, TriSurface};
+use crate::partition::surface_tool::GRID_DEFAULT_N;
+use crate::partition::tool::{GridTool, Placement, SurfaceTool, Tool};
 
 /// Hover distance: the pen's tip within this many mesh units (mm) of a tool's
 /// surface, or inside a closed tool, hovers it.
@@ -23,15 +24,41 @@ pub enum ToolKind {
     Ellipsoid,
     /// A capped cylinder.
     Cylinder,
+    /// A triangle surface: the client's surface file, else a geodesic sphere.
+    Surface,
+    /// The deformable grid, placed flat like a plane and bent with the pen.
+    Grid,
 }
+
+/// What new tools are made from besides the pen's tip: the organ's box (a grid
+/// spans it) and the surface file the client was given (the Surface button's tool).
+#[derive(Clone, Debug)]
+pub struct Palette {
+    /// The organ's bounding box, mesh units.
+    pub organ_box: Aabb,
+    /// The surface the Surface button places (`--tool-surface`), as read.
+    pub surface: Option<SurfaceTool>,
+}
+
+/// A grid's side, as a multiple of the organ box's diagonal: the box's projection
+/// onto any plane lies in a disc of the diagonal's diameter around the projected
+/// centre, so a square this wide centred there has its rim outside the organ.
+pub const GRID_SIDE_OF_DIAGONAL: f64 = 1.2;
+/// Triangles of the geodesic sphere the Surface button places without a file.
+pub const SPHERE_FREQUENCY: u32 = 10;
+/// The name a generated Surface tool carries in place of a file (it has no file:
+/// its CLI form is written as OBJ, see `plan::op_forms`).
+pub const GENERATED_SPHERE: &str = "geodesic-sphere.obj";
 
 impl ToolKind {
     /// All kinds in palette order.
-    pub const ALL: [ToolKind; 4] = [
+    pub const ALL: [ToolKind; 6] = [
         ToolKind::Plane,
         ToolKind::Sphere,
         ToolKind::Ellipsoid,
         ToolKind::Cylinder,
+        ToolKind::Surface,
+        ToolKind::Grid,
     ];
 
     /// Name on the palette.
@@ -41,12 +68,19 @@ impl ToolKind {
             ToolKind::Sphere => "Sphere",
             ToolKind::Ellipsoid => "Ellipsoid",
             ToolKind::Cylinder => "Cylinder",
+            ToolKind::Surface => "Surface",
+            ToolKind::Grid => "Grid",
         }
     }
 
     /// A new tool of this kind centred at `at` (mesh units), sized by `size` (a
-    /// typical radius, e.g. a tenth of the organ's extent).
-    pub fn make(self, at: [f64; 3], size: f64) -> Tool {
+    /// typical radius, e.g. a tenth of the organ's extent). A surface is the
+    /// palette's file where it lies (its own frame is the organ's), else a
+    /// geodesic sphere of radius `size` at `at`; a grid is the flat
+    /// [`GRID_DEFAULT_N`]² grid through `at` with normal +X, centred on the organ
+    /// box's centre projected onto its plane and [`GRID_SIDE_OF_DIAGONAL`] times the
+    /// box's diagonal wide, as a plane's sheet is drawn.
+    pub fn make(self, at: [f64; 3], size: f64, palette: &Palette) -> Tool {
         match self {
             ToolKind::Plane => Tool::Plane {
                 point: at,
@@ -66,6 +100,24 @@ impl ToolKind {
                 b: [at[0], at[1], at[2] + size * 1.5],
                 radius: size * 0.5,
             },
+            ToolKind::Surface => Tool::Surface(palette.surface.clone().unwrap_or_else(|| {
+                let sphere = TriSurface::geodesic_sphere(at, size, SPHERE_FREQUENCY);
+                SurfaceTool::new(GENERATED_SPHERE.into(), Placement::IDENTITY, sphere)
+            })),
+            ToolKind::Grid => {
+                let normal = DVec3::X;
+                let c = dv(palette.organ_box.center());
+                let centre = c - normal * normal.dot(c - dv(at));
+                let side = palette.organ_box.diagonal() * GRID_SIDE_OF_DIAGONAL;
+                let side = if side > 0.0 { side } else { size * 2.0 };
+                Tool::Grid(GridTool::flat(
+                    centre.to_array(),
+                    normal.to_array(),
+                    side,
+                    side,
+                    GRID_DEFAULT_N,
+                ))
+            }
         }
     }
 }
@@ -322,6 +374,71 @@ pub fn pen_in_mesh(
     )
 }
 
+/// Falloff radii of a control-point drag, in grid cells: the secondary button steps
+/// through them while a grid is placed.
+pub const FALLOFF_CELLS: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
+/// The falloff a new client starts with (an index into [`FALLOFF_CELLS`]).
+pub const DEFAULT_FALLOFF: usize = 1;
+/// The reach of a control point as a fraction of the grid's cell: below half the
+/// cell's half diagonal (0.71), so the middle of a cell is out of every point's
+/// reach and grabs the grid whole.
+pub const POINT_REACH_OF_CELL: f64 = 0.3;
+
+/// The grid of a grid tool (`None` for every other kind).
+pub fn as_grid(t: &Tool) -> Option<&GridTool> {
+    match t {
+        Tool::Grid(g) => Some(g),
+        Tool::Plane { .. }
+        | Tool::Sphere { .. }
+        | Tool::Ellipsoid { .. }
+        | Tool::Cylinder { .. }
+        | Tool::Surface(_) => None,
+    }
+}
+
+/// A grid's cell (mesh units): the larger spacing of its flat control points.
+pub fn grid_cell(g: &GridTool) -> f64 {
+    let steps = (g.n.max(2) - 1) as f64;
+    (g.width / steps).max(g.height / steps)
+}
+
+/// How near (mesh units) the tip must be to a control point to grab it: the hover
+/// distance [`HOVER_MM`], but at most [`POINT_REACH_OF_CELL`] of a cell.
+pub fn point_reach(g: &GridTool) -> f64 {
+    HOVER_MM.min(POINT_REACH_OF_CELL * grid_cell(g))
+}
+
+/// The control point the tip at `tip` grabs: the nearest one, when within
+/// [`point_reach`].
+pub fn grabbed_point(g: &GridTool, tip: DVec3) -> Option<usize> {
+    let (k, d) = g.nearest_point(tip.to_array());
+    (d <= point_reach(g)).then_some(k)
+}
+
+/// A control point dragged by the pen's tip: the point follows the tip's motion
+/// since the grab, its neighbours with the falloff ([`GridTool::dragged`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointDrag {
+    /// The grid when grabbed.
+    pub start: GridTool,
+    /// The control point held.
+    pub k: usize,
+    /// The tip at the grab (mesh units).
+    pub tip_at_grab: DVec3,
+}
+
+impl PointDrag {
+    /// The grid with the tip now at `tip` and the falloff `cells` (grid cells).
+    pub fn follow(&self, tip: DVec3, cells: f64) -> Tool {
+        if tip == self.tip_at_grab {
+            return Tool::Grid(self.start.clone());
+        }
+        let delta = (tip - self.tip_at_grab).to_array();
+        let radius = cells * grid_cell(&self.start);
+        Tool::Grid(self.start.dragged(self.k, delta, radius))
+    }
+}
+
 /// The shortest lever arm of scale mode, as a fraction of the tool's largest dimension.
 pub const MIN_LEVER_OF_SIZE: f64 = 0.5;
 
@@ -428,6 +545,17 @@ mod tests {
         max: 1e3,
     };
 
+    /// A 200 mm organ box around the origin, no surface file.
+    fn palette() -> Palette {
+        Palette {
+            organ_box: Aabb {
+                min: [-100.0; 3],
+                max: [100.0; 3],
+            },
+            surface: None,
+        }
+    }
+
     fn radius(t: &Tool) -> f64 {
         match t {
             Tool::Sphere { radius, .. } => *radius,
@@ -443,7 +571,7 @@ mod tests {
     fn scaling_from_the_centre_changes_the_size_by_the_tip_motion() {
         // Grabbed at the centre, a 5 mm move grows a 28 mm sphere by 10 mm (the 14 mm
         // minimum lever), not 20×.
-        let t = ToolKind::Sphere.make([0.0; 3], 28.0);
+        let t = ToolKind::Sphere.make([0.0; 3], 28.0, &palette());
         let g = Grab::new(&t, at(0.0), true, WIDE);
         assert!((radius(&g.follow(at(5.0))) - 38.0).abs() < 1e-9);
         // Grabbed on the surface, the surface follows the tip.
@@ -466,7 +594,7 @@ mod tests {
     #[test]
     fn scaling_stays_within_the_size_bounds() {
         let bounds = SizeBounds::for_organ(300.0);
-        let mut t = ToolKind::Ellipsoid.make([0.0; 3], 20.0);
+        let mut t = ToolKind::Ellipsoid.make([0.0; 3], 20.0, &palette());
         // Repeated grabs that shrink, then repeated grabs that grow, never leave them.
         for (from, to) in [(30.0, 0.0); 40].into_iter().chain([(0.0, 500.0); 40]) {
             t = Grab::new(&t, at(from), true, bounds).follow(at(to));
@@ -478,7 +606,7 @@ mod tests {
             "grows up to the bound: {t:?}"
         );
         // A plane has no size: scale mode leaves it alone.
-        let p = ToolKind::Plane.make([0.0; 3], 1.0);
+        let p = ToolKind::Plane.make([0.0; 3], 1.0, &palette());
         assert_eq!(Grab::new(&p, at(3.0), true, bounds).follow(at(90.0)), p);
     }
 
@@ -489,7 +617,7 @@ mod tests {
     #[test]
     fn frames_round_trip_for_every_kind() {
         for k in ToolKind::ALL {
-            let t = k.make([1.0, 2.0, 3.0], 10.0);
+            let t = k.make([1.0, 2.0, 3.0], 10.0, &palette());
             let (o, r) = tool_frame(&t);
             let back = with_frame(&t, o, r);
             match (&t, &back) {
@@ -499,6 +627,14 @@ mod tests {
                 (Tool::Cylinder { a, b, .. }, Tool::Cylinder { a: a2, b: b2, .. }) => {
                     assert!(close(*a, *a2) && close(*b, *b2))
                 }
+                (Tool::Grid(g), Tool::Grid(h)) => {
+                    assert!(close(g.center, h.center) && close(g.normal, h.normal));
+                    assert!(g
+                        .points
+                        .iter()
+                        .zip(h.points.iter())
+                        .all(|(&p, &q)| close(p, q)));
+                }
                 _ => assert_eq!(t, back),
             }
         }
@@ -506,7 +642,7 @@ mod tests {
 
     #[test]
     fn grab_move_release_moves_the_tool_by_the_pen_motion() {
-        let t = ToolKind::Sphere.make([10.0, 0.0, 0.0], 5.0);
+        let t = ToolKind::Sphere.make([10.0, 0.0, 0.0], 5.0, &palette());
         let pen0 = (DVec3::new(12.0, 0.0, 0.0), DQuat::IDENTITY);
         let g = Grab::new(&t, pen0, false, WIDE);
         let pen1 = (DVec3::new(22.0, 5.0, -3.0), DQuat::IDENTITY);
@@ -518,7 +654,7 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // Rotating the pen a quarter turn about Y swings the plane's normal with it.
-        let p = ToolKind::Plane.make([0.0; 3], 1.0);
+        let p = ToolKind::Plane.make([0.0; 3], 1.0, &palette());
         let g = Grab::new(&p, (DVec3::ZERO, DQuat::IDENTITY), false, WIDE);
         let turned = g.follow((
             DVec3::ZERO,
@@ -532,7 +668,7 @@ mod tests {
 
     #[test]
     fn scale_mode_scales_by_the_tip_distance() {
-        let t = ToolKind::Cylinder.make([0.0; 3], 4.0);
+        let t = ToolKind::Cylinder.make([0.0; 3], 4.0, &palette());
         let g = Grab::new(&t, (DVec3::new(0.0, 8.0, 0.0), DQuat::IDENTITY), true, WIDE);
         match g.follow((DVec3::new(0.0, 16.0, 0.0), DQuat::IDENTITY)) {
             Tool::Cylinder { a, b, radius } => {
@@ -545,11 +681,11 @@ mod tests {
 
     #[test]
     fn hover_inside_near_and_far() {
-        let s = ToolKind::Sphere.make([0.0; 3], 10.0);
+        let s = ToolKind::Sphere.make([0.0; 3], 10.0, &palette());
         assert!(hovers(&s, [0.0, 0.0, 0.0]));
         assert!(hovers(&s, [14.0, 0.0, 0.0]));
         assert!(!hovers(&s, [17.0, 0.0, 0.0]));
-        let p = ToolKind::Plane.make([0.0; 3], 1.0);
+        let p = ToolKind::Plane.make([0.0; 3], 1.0, &palette());
         assert!(hovers(&p, [5.0, 100.0, 0.0]) && !hovers(&p, [-7.0, 0.0, 0.0]));
     }
 }

@@ -15,6 +15,7 @@
 pub mod file;
 pub mod hash;
 pub mod journal;
+pub mod op_forms;
 pub mod report;
 
 use serde::{Deserialize, Serialize};
