@@ -12,7 +12,9 @@ use resect::app::replay::{display_name, replay, ReplayOptions, ReplayOutcome};
 use resect::app::synth::{Robot, SESSIONS, SESSION_MESH};
 use resect::interact::pose_file::{PoseFile, PoseFileSource};
 use resect::partition::region::region_stats;
+use resect::partition::tool::{GridTool, Tool};
 use resect::partition::Partition;
+use resect::plan::hash::partition_hash;
 use resect::plan::Visibility;
 
 fn session_path(name: &str) -> PathBuf {
@@ -47,6 +49,15 @@ fn run(name: &str) -> (Client, ReplayOutcome) {
         assert!(out.drawn.len() >= 5, "{} frames drawn", out.drawn.len());
     }
     (client, out)
+}
+
+/// [`run`], then the checks every session passes: the snapshot is the direct
+/// partition's and the frames show the view's visibility.
+fn run_checked(name: &str) -> Client {
+    let (client, out) = run(name);
+    assert_same_as_direct(&client);
+    assert_frames_show_visibility(&out);
+    client
 }
 
 /// The replayed snapshot equals a direct partition by the plan's tools, bit for bit.
@@ -101,9 +112,7 @@ fn assert_frames_show_visibility(out: &ReplayOutcome) {
 
 #[test]
 fn figure1_resects_the_big_tumour_with_a_sphere() {
-    let (client, out) = run("figure1.poses");
-    assert_same_as_direct(&client);
-    assert_frames_show_visibility(&out);
+    let client = run_checked("figure1.poses");
     let plan = client.plan();
     assert_eq!(plan.ops.len(), 2, "a plane and a sphere");
     let v = client.volumes();
@@ -126,9 +135,7 @@ fn figure1_resects_the_big_tumour_with_a_sphere() {
 
 #[test]
 fn figure7_strategies_switch_without_recomputing() {
-    let (client, out) = run("figure7.poses");
-    assert_same_as_direct(&client);
-    assert_frames_show_visibility(&out);
+    let client = run_checked("figure7.poses");
     let plan = client.plan().clone();
     assert_eq!(plan.strategies.len(), 2);
     assert_eq!(plan.ops.iter().filter(|o| o.strategy == Some(0)).count(), 2);
@@ -150,9 +157,7 @@ fn figure7_strategies_switch_without_recomputing() {
 
 #[test]
 fn panel_session_toggles_undoes_and_queues() {
-    let (client, out) = run("panel.poses");
-    assert_same_as_direct(&client);
-    assert_frames_show_visibility(&out);
+    let client = run_checked("panel.poses");
     assert_eq!(client.plan().ops.len(), 3);
     let log = client.log.join("\n");
     for what in ["Undo", "Redo", "Ghosted", "DiscardTool", "EditLast"] {
@@ -186,43 +191,55 @@ fn shipped_sessions_are_what_the_synthesiser_makes() {
     }
 }
 
-#[test]
-fn cli_replay_report_matches_cli_partition() {
-    let exe = env!("CARGO_BIN_EXE_resect");
-    let dir = std::env::temp_dir().join(format!("resect-replay-{}", std::process::id()));
-    let gpu = support::renderer().is_some();
-    let mut cmd = Command::new(exe);
+/// `resect replay SESSION` into `dir` (drawing when there is a GPU): its report.
+fn cli_replay(session: &str, dir: &Path, gpu: bool) -> serde_json::Value {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_resect"));
     cmd.arg("replay")
-        .arg(session_path("figure1.poses"))
+        .arg(session_path(session))
         .args(["--every", "0", "--size", "160x120", "--out"])
-        .arg(&dir);
+        .arg(dir);
     if !gpu {
         cmd.arg("--no-render");
     }
     let st = cmd.status().unwrap();
-    assert!(st.success(), "resect replay failed");
-    let rep: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
-    let ops: Vec<String> = rep["plan"]["operations"]
+    assert!(st.success(), "resect replay {session} failed");
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap()
+}
+
+/// The `--op` forms of a report's operations.
+fn report_ops(rep: &serde_json::Value) -> Vec<String> {
+    rep["plan"]["operations"]
         .as_array()
         .unwrap()
         .iter()
         .map(|o| o["op"].as_str().unwrap().to_string())
-        .collect();
-    assert_eq!(ops.len(), 2);
-    let mut part = Command::new(exe);
+        .collect()
+}
+
+/// `resect partition` of the session mesh with `ops`: its report (written in `dir`).
+fn cli_partition(ops: &[String], dir: &Path) -> serde_json::Value {
+    let mut part = Command::new(env!("CARGO_BIN_EXE_resect"));
     part.args([
         "partition",
         "--phantom-tets",
         SESSION_MESH.trim_start_matches("phantom:"),
     ]);
-    for o in &ops {
+    for o in ops {
         part.arg("--op").arg(o);
     }
     let r2 = dir.join("partition.json");
     assert!(part.arg("--report").arg(&r2).status().unwrap().success());
-    let rep2: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&r2).unwrap()).unwrap();
+    serde_json::from_str(&std::fs::read_to_string(&r2).unwrap()).unwrap()
+}
+
+#[test]
+fn cli_replay_report_matches_cli_partition() {
+    let dir = std::env::temp_dir().join(format!("resect-replay-{}", std::process::id()));
+    let gpu = support::renderer().is_some();
+    let rep = cli_replay("figure1.poses", &dir, gpu);
+    let ops = report_ops(&rep);
+    assert_eq!(ops.len(), 2);
+    let rep2 = cli_partition(&ops, &dir);
     assert_eq!(
         rep["regions"], rep2["regions"],
         "replay and partition disagree"
@@ -242,6 +259,76 @@ fn cli_replay_report_matches_cli_partition() {
         let last = frames.as_array().unwrap().last().unwrap();
         assert!(dir.join(last["file"].as_str().unwrap()).exists());
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Tumour volume of the region with leaf code `code`.
+fn tumour_of(stats: &[resect::partition::region::RegionStats], code: u64) -> f64 {
+    stats
+        .iter()
+        .filter(|r| r.code == code)
+        .flat_map(|r| r.materials.iter())
+        .filter(|(&m, _)| m >= resect::mesh::phantom::MAT_TUMOUR)
+        .map(|(_, &(_, v))| v)
+        .sum()
+}
+
+#[test]
+fn grid_session_bends_the_grid_around_the_tumour_and_hides_the_inside() {
+    let client = run_checked("grid.poses");
+    let plan = client.plan();
+    assert_eq!(plan.ops.len(), 1, "one grid");
+    let grid = match &plan.ops[0].tool {
+        Tool::Grid(g) => g.clone(),
+        other => panic!("expected a grid, found {other:?}"),
+    };
+    assert!(!grid.is_flat(), "the session bends the grid");
+    let log = client.log.join("\n");
+    assert!(log.matches("tool moved").count() >= 6, "{log}");
+    // Every bit of tumour is inside (code 1), the hidden region.
+    let stats = region_stats(&client.snapshot().partition);
+    let (inside, outside) = (tumour_of(&stats, 1), tumour_of(&stats, 0));
+    assert_eq!(outside, 0.0, "tumour left outside the grid: {outside} mm³");
+    assert!(inside > 40_000.0, "both tumours inside: {inside} mm³");
+    let hidden: Vec<String> = client
+        .regions()
+        .iter()
+        .filter(|r| r.visibility == Visibility::Hidden)
+        .map(|r| r.name.clone())
+        .collect();
+    assert_eq!(hidden, ["1"]);
+    // The bend put the big tumour there: flat where it was placed, the grid leaves
+    // it outside.
+    let flat = GridTool::flat(grid.center, grid.normal, grid.width, grid.height, grid.n);
+    let mut p = base();
+    p.apply(&Tool::Grid(flat)).unwrap();
+    let left = tumour_of(&region_stats(&p), 0);
+    assert!(left > 25_000.0, "the flat grid leaves {left} mm³ outside");
+}
+
+#[test]
+fn grid_session_report_names_its_obj_and_partition_with_it_agrees() {
+    let dir = std::env::temp_dir().join(format!("resect-replay-grid-{}", std::process::id()));
+    let rep = cli_replay("grid.poses", &dir, support::renderer().is_some());
+    let ops = report_ops(&rep);
+    let obj = dir.join("report-op1.obj");
+    let obj = std::path::absolute(&obj).unwrap();
+    assert_eq!(ops, [format!("surface:{}", obj.display())]);
+    // The report's form cuts as the session did: the same regions, tet for tet and
+    // volume for volume (the JSON numbers are written exactly).
+    let rep2 = cli_partition(&ops, &dir);
+    assert_eq!(
+        rep["regions"], rep2["regions"],
+        "replay and partition disagree"
+    );
+    // And the OBJ surface (identity placement) partitions bit-identically to the grid.
+    let grid =
+        serde_json::from_value::<Tool>(rep["plan"]["operations"][0]["tool"].clone()).unwrap();
+    let surface = Tool::parse(&ops[0]).unwrap();
+    let (mut a, mut b) = (base(), base());
+    a.apply(&grid).unwrap();
+    b.apply(&surface).unwrap();
+    assert_eq!(partition_hash(&a), partition_hash(&b));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

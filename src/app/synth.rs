@@ -210,6 +210,14 @@ impl Robot {
         self.wait(0.2);
     }
 
+    /// Clicks the secondary button (with a grid placed: the next falloff).
+    pub fn secondary_click(&mut self) {
+        self.secondary(true);
+        self.wait(0.1);
+        self.secondary(false);
+        self.wait(0.2);
+    }
+
     /// Grabs the placed tool at `at` (away from its centre `centre`) and, in scale
     /// mode, moves the tip so its distance from the centre grows by `factor`.
     pub fn scale(&mut self, centre: [f64; 3], at: [f64; 3], factor: f64) {
@@ -356,8 +364,60 @@ pub fn panel_heavy(r: &mut Robot) {
     r.wait(1.0);
 }
 
+/// The placed grid.
+fn pending_grid(r: &Robot) -> crate::partition::tool::GridTool {
+    match r.client.plan().pending.as_ref() {
+        Some(crate::partition::tool::Tool::Grid(g)) => g.clone(),
+        other => panic!("expected a placed grid, found {other:?}"),
+    }
+}
+
+/// Drags the placed grid's control point `k` by `dx` along x.
+fn bend(r: &mut Robot, k: usize, dx: f64) {
+    let at = pending_grid(r).points[k];
+    r.drag(at, [at[0] + dx, at[1], at[2]]);
+}
+
+/// Session 4, the paper's Figures 5 and 6: a grid from the palette moved next to
+/// the big tumour, bent around it with control-point drags (the falloff stepped
+/// with the secondary button) until the tumour lies wholly on its inside, then
+/// Partition and hide the inside.
+pub fn grid_bend(r: &mut Robot) {
+    let (t1, rad1) = tumours()[0];
+    r.wait(0.5);
+    r.click("tool.grid");
+    // The flat grid (normal +x) through the pen's tip at the panel, moved whole
+    // (grabbed at its centre, the middle of a cell, away from its control points)
+    // to just left of the big tumour: the tumour is on its outside.
+    let c = pending_grid(r).center;
+    let plane_x = t1[0] - rad1 - GRID_GAP_MM;
+    r.drag(c, [plane_x, c[1], c[2]]);
+    // Falloff 4 cells: the point facing the tumour pulled over most of it...
+    r.secondary_click();
+    let g = pending_grid(r);
+    let k = g.nearest_point([plane_x, t1[1], t1[2]]).0;
+    bend(r, k, rad1 + GRID_GAP_MM);
+    // ... then 8 cells: the whole sheet around it pulled past its far side.
+    r.secondary_click();
+    bend(r, k, rad1 + 2.0 * GRID_GAP_MM);
+    // Falloff 1 cell (one step round): a last pull on the held point's four
+    // neighbours, rounding the bump's tip.
+    r.secondary_click();
+    r.secondary_click();
+    for m in [k - 1, k + 1, k - g.n, k + g.n] {
+        bend(r, m, GRID_GAP_MM);
+    }
+    r.click("partition");
+    r.settle();
+    r.click("region.1.hide");
+    r.wait(1.0);
+}
+
+/// The gap between the big tumour and the grid before and after bending (mm).
+const GRID_GAP_MM: f64 = 8.0;
+
 /// The shipped sessions.
-pub const SESSIONS: [(&str, &str, Script); 3] = [
+pub const SESSIONS: [(&str, &str, Script); 4] = [
     (
         "figure1.poses",
         "Figure 1 workflow: plane cut to expose the tumour, hide one side, sphere around the tumour, partition, volumes",
@@ -372,6 +432,11 @@ pub const SESSIONS: [(&str, &str, Script); 3] = [
         "panel.poses",
         "Panel-heavy: visibility toggles, ghosting, undo/redo, edit the last operation, a job started while another runs",
         panel_heavy,
+    ),
+    (
+        "grid.poses",
+        "Figures 5 and 6: a grid from the palette placed by the big tumour, bent around it with control-point drags (falloff stepped with the secondary button), partition, hide the inside",
+        grid_bend,
     ),
 ];
 
