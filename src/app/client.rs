@@ -799,6 +799,7 @@ impl Client {
                 };
                 (tool_gizmo(tool, &self.bounds), color)
             })
+            .chain(self.dragged_point_marker())
             .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
@@ -855,6 +856,27 @@ impl Client {
         (scene, regions.iter().map(|r| r.key).collect())
     }
 }
+
+impl Client {
+    /// A larger marker on the grid's control point the pen holds, if any.
+    fn dragged_point_marker(&self) -> Option<(SurfaceMesh, [f32; 4])> {
+        let k = self.interaction.dragged_point()?;
+        let pending = self.history.plan().pending.as_ref()?;
+        let g = crate::interact::tools::as_grid(pending)?;
+        let p = g.points.get(k)?.map(|x| x as f32);
+        let size = crate::interact::tools::grid_cell(g) as f32 * DRAGGED_MARKER_OF_CELL;
+        Some((
+            gizmo::point_marker(Vec3::from(p), size),
+            DRAGGED_POINT_COLOR,
+        ))
+    }
+}
+
+/// Size of the held control point's marker, as a fraction of the grid's cell (the
+/// others are 0.15).
+const DRAGGED_MARKER_OF_CELL: f32 = 0.35;
+/// Colour of the held control point's marker.
+const DRAGGED_POINT_COLOR: [f32; 4] = [1.0, 0.45, 0.1, 0.9];
 
 /// Where a frame's panel is drawn.
 #[derive(Clone, Copy)]
