@@ -131,10 +131,10 @@ pub fn tool_gizmo(tool: &Tool, bounds: &crate::geom::Aabb) -> SurfaceMesh {
             ellipsoid_gizmo(v(*center), v(*radii), glam::Quat::from_xyzw(x, y, z, w))
         }
         Tool::Cylinder { a, b, radius } => cylinder_gizmo(v(*a), v(*b), *radius as f32),
-        Tool::Surface(_) => surface_tool_gizmo(tool),
+        Tool::Surface(st) => surface_tool_gizmo(&st.placed()),
         Tool::Grid(g) => {
             // The smooth sheet and a marker on every control point.
-            let mut m = surface_tool_gizmo(tool);
+            let mut m = surface_tool_gizmo(&g.surface());
             let cell = (g.width.min(g.height) / (g.n - 1) as f64) as f32;
             for &p in g.points.iter() {
                 m.append(&super::gizmo::point_marker(v(p), cell * 0.15));
@@ -144,16 +144,17 @@ pub fn tool_gizmo(tool: &Tool, bounds: &crate::geom::Aabb) -> SurfaceMesh {
     }
 }
 
-/// A surface or grid tool's triangles, smoothly shaded.
-fn surface_tool_gizmo(tool: &Tool) -> SurfaceMesh {
-    let s = tool.surface().expect("a surface or grid tool");
+/// A surface or grid tool's triangles, smoothly shaded. From the plain
+/// triangles, not the prepared cutting surface: a tool dragged with the pen is a
+/// new value every frame, and its hierarchy is built where it cuts (the preview
+/// and partition threads), never on the frame thread.
+fn surface_tool_gizmo(s: &TriSurface) -> SurfaceMesh {
     let pts: Vec<glam::Vec3> = s
-        .surface
         .positions
         .iter()
         .map(|p| glam::Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32))
         .collect();
-    super::gizmo::grid_gizmo(&pts, &s.surface.triangles)
+    super::gizmo::grid_gizmo(&pts, &s.triangles)
 }
 
 /// The region index of each leaf code present in the partition (ids for the

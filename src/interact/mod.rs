@@ -329,7 +329,7 @@ impl Interaction {
         tool: Option<&Tool>,
     ) -> Option<(f32, f32)> {
         let (pen, panel) = (pen?, world.panel?);
-        if self.grab.is_some() {
+        if self.grabbing() {
             return None;
         }
         let tip = tools::pen_in_mesh(pen, world.mesh_from_world).0;
@@ -424,8 +424,10 @@ impl Interaction {
             self.pointer = at;
         }
         out.pointer = at;
+        // A held tool counts as hovered; not testing it keeps a dragged surface's
+        // cutting hierarchy (a new one every frame) off the frame thread.
         if let (Some(t), Some(pen)) = (&tool, &input.pen) {
-            out.hovered = tools::hovers(t, in_mesh(pen).0.to_array());
+            out.hovered = self.grabbing() || tools::hovers(t, in_mesh(pen).0.to_array());
         }
         if tool.as_ref() != pending {
             out.tool = tool;

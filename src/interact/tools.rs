@@ -688,4 +688,60 @@ mod tests {
         let p = ToolKind::Plane.make([0.0; 3], 1.0, &palette());
         assert!(hovers(&p, [5.0, 100.0, 0.0]) && !hovers(&p, [-7.0, 0.0, 0.0]));
     }
+
+    #[test]
+    fn the_surface_button_places_the_file_or_a_closed_sphere() {
+        let at = [10.0, 0.0, 0.0];
+        match ToolKind::Surface.make(at, 20.0, &palette()) {
+            Tool::Surface(s) => {
+                assert_eq!(s.path, GENERATED_SPHERE);
+                assert_eq!(s.placement, Placement::IDENTITY);
+                assert_eq!(s.source.triangles.len(), 2000);
+                assert!(s.source.edge_report().is_closed());
+                for &p in s.source.positions.iter() {
+                    assert!(((dv(p) - dv(at)).length() - 20.0).abs() < 1e-9, "{p:?}");
+                }
+            }
+            other => panic!("expected a surface, found {other:?}"),
+        }
+        let file = SurfaceTool::new(
+            "segment.stl".into(),
+            Placement::IDENTITY,
+            TriSurface::geodesic_sphere([1.0, 2.0, 3.0], 5.0, 2),
+        );
+        let with_file = Palette {
+            surface: Some(file.clone()),
+            ..palette()
+        };
+        assert_eq!(
+            ToolKind::Surface.make(at, 20.0, &with_file),
+            Tool::Surface(file)
+        );
+    }
+
+    #[test]
+    fn the_grid_button_places_a_flat_grid_whose_rim_lies_outside_the_organ() {
+        let p = palette();
+        let g = match ToolKind::Grid.make([30.0, 50.0, -20.0], 20.0, &p) {
+            Tool::Grid(g) => g,
+            other => panic!("expected a grid, found {other:?}"),
+        };
+        assert!(g.is_flat());
+        assert_eq!(g.n, GRID_DEFAULT_N);
+        // Through the tip, centred on the box's centre projected onto its plane.
+        assert_eq!((g.center, g.normal), ([30.0, 0.0, 0.0], [1.0, 0.0, 0.0]));
+        let n = g.n;
+        let rim = (0..n * n).filter(|k| {
+            let (i, j) = (k / n, k % n);
+            i == 0 || j == 0 || i == n - 1 || j == n - 1
+        });
+        let inside_box = |q: [f64; 3]| (0..3).all(|a| q[a].abs() <= 100.0);
+        for k in rim {
+            assert!(!inside_box(g.points[k]), "rim point {k} {:?}", g.points[k]);
+        }
+        // The cell and a control point's reach follow from its size.
+        let cell = grid_cell(&g);
+        assert!((cell - 1.2 * p.organ_box.diagonal() / (n - 1) as f64).abs() < 1e-9);
+        assert_eq!(point_reach(&g), HOVER_MM.min(0.3 * cell));
+    }
 }

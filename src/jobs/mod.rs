@@ -665,4 +665,37 @@ mod tests {
         assert!((p.inside_volume - 0.45).abs() < 0.03, "{}", p.inside_volume);
         assert_eq!(p.inside_tumour, 0.0);
     }
+
+    /// The preview of a bent grid (its inside by the winding number at the
+    /// vertices) is close to what the grid cuts, and sees the bump.
+    #[test]
+    fn preview_of_a_bent_grid_follows_its_cut() {
+        use crate::partition::region::region_stats;
+        use crate::partition::tool::GridTool;
+        let mesh = box_mesh([10, 10, 10], [0.0; 3], [1.0; 3]);
+        let base = Partition::new(mesh, Tolerances::default()).unwrap();
+        // Rim outside the unit box; inside is x below the sheet.
+        let flat = GridTool::flat([0.55, 0.5, 0.5], [1.0, 0.0, 0.0], 1.6, 1.6, 17);
+        let k = flat.nearest_point([0.55, 0.5, 0.5]).0;
+        let bent = Tool::Grid(flat.dragged(k, [0.3, 0.0, 0.0], 0.6));
+        let volumes: Vec<f64> = (0..base.mesh.tets.len())
+            .map(|t| base.mesh.tet_volume(t))
+            .collect();
+        let (preview, _) = preview_volume(&base, &bent, &volumes);
+        let mut cut = base.clone();
+        cut.apply(&bent).unwrap();
+        let inside: f64 = region_stats(&cut)
+            .iter()
+            .filter(|r| r.code & 1 == 1)
+            .map(|r| r.volume)
+            .sum();
+        assert!(
+            inside > 0.6,
+            "the bump adds to the flat grid's 0.55: {inside}"
+        );
+        assert!(
+            (preview - inside).abs() < 0.03,
+            "preview {preview}, cut {inside}"
+        );
+    }
 }
