@@ -191,13 +191,20 @@ fn shipped_sessions_are_what_the_synthesiser_makes() {
     }
 }
 
-/// `resect replay SESSION` into `dir` (drawing when there is a GPU): its report.
-fn cli_replay(session: &str, dir: &Path, gpu: bool) -> serde_json::Value {
+/// `resect replay SESSION` into `dir` (drawing when there is a GPU) with `extra`
+/// arguments: its report.
+fn cli_replay(
+    session: &str,
+    dir: &Path,
+    gpu: bool,
+    extra: &[&std::ffi::OsStr],
+) -> serde_json::Value {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_resect"));
     cmd.arg("replay")
         .arg(session_path(session))
         .args(["--every", "0", "--size", "160x120", "--out"])
-        .arg(dir);
+        .arg(dir)
+        .args(extra);
     if !gpu {
         cmd.arg("--no-render");
     }
@@ -236,7 +243,7 @@ fn cli_partition(ops: &[String], dir: &Path) -> serde_json::Value {
 fn cli_replay_report_matches_cli_partition() {
     let dir = std::env::temp_dir().join(format!("resect-replay-{}", std::process::id()));
     let gpu = support::renderer().is_some();
-    let rep = cli_replay("figure1.poses", &dir, gpu);
+    let rep = cli_replay("figure1.poses", &dir, gpu, &[]);
     let ops = report_ops(&rep);
     assert_eq!(ops.len(), 2);
     let rep2 = cli_partition(&ops, &dir);
@@ -309,7 +316,13 @@ fn grid_session_bends_the_grid_around_the_tumour_and_hides_the_inside() {
 #[test]
 fn grid_session_report_names_its_obj_and_partition_with_it_agrees() {
     let dir = std::env::temp_dir().join(format!("resect-replay-grid-{}", std::process::id()));
-    let rep = cli_replay("grid.poses", &dir, support::renderer().is_some());
+    let plan = dir.join("grid-plan.json");
+    let rep = cli_replay(
+        "grid.poses",
+        &dir,
+        support::renderer().is_some(),
+        &["--save-plan".as_ref(), plan.as_os_str()],
+    );
     let ops = report_ops(&rep);
     let obj = dir.join("report-op1.obj");
     let obj = std::path::absolute(&obj).unwrap();
@@ -329,6 +342,25 @@ fn grid_session_report_names_its_obj_and_partition_with_it_agrees() {
     a.apply(&grid).unwrap();
     b.apply(&surface).unwrap();
     assert_eq!(partition_hash(&a), partition_hash(&b));
+    // The saved plan partitioned into a .vtu: its legend names the grid by an OBJ
+    // beside the mesh, which holds the same triangles.
+    let vtu = dir.join("cut.vtu");
+    let st = Command::new(env!("CARGO_BIN_EXE_resect"))
+        .args(["partition", "--plan"])
+        .arg(&plan)
+        .arg("--out")
+        .arg(&vtu)
+        .status()
+        .unwrap();
+    assert!(st.success(), "resect partition --plan failed");
+    let beside = std::path::absolute(dir.join("cut-op1.obj")).unwrap();
+    let text = std::fs::read_to_string(&vtu).unwrap();
+    assert!(text.contains(&format!("surface:{}", beside.display())));
+    let again = Tool::parse(&format!("surface:{}", beside.display())).unwrap();
+    assert_eq!(
+        again.surface().unwrap().surface,
+        surface.surface().unwrap().surface
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -352,5 +384,65 @@ fn replay_names_the_line_of_a_bad_pose_file() {
         err.contains("bad.poses:6:") && err.contains("truncated"),
         "{err}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn replay_places_the_tool_surface_its_header_names_or_refuses_a_missing_one() {
+    use resect::interact::pose_file::{Header, Sample};
+    use resect::interact::{panel::Command as PanelCommand, ToolKind};
+    let dir = std::env::temp_dir().join(format!("resect-toolsurface-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let obj = std::path::absolute(dir.join("ball.obj")).unwrap();
+    let ball = resect::geom::TriSurface::geodesic_sphere([1.0, 2.0, 3.0], 9.0, 3);
+    resect::mesh::io::write_surface(&obj, &ball).unwrap();
+    let mut header = Header::new(Some(SESSION_MESH.into()), None);
+    header.tool_surface = Some(obj.display().to_string());
+    let sample = |t: f64, commands| Sample {
+        t,
+        commands,
+        ..Sample::default()
+    };
+    let file = PoseFile {
+        header,
+        samples: vec![
+            sample(0.0, vec![]),
+            sample(0.1, vec![PanelCommand::AddTool(ToolKind::Surface)]),
+            sample(0.2, vec![]),
+        ],
+    };
+    let poses = dir.join("s.poses");
+    file.write(&poses).unwrap();
+    let replay_with = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_resect"))
+            .args(["replay", "--no-render", "--every", "0", "--out"])
+            .arg(&dir)
+            .arg(&poses)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let out = replay_with(&[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let pending = serde_json::from_value::<Tool>(rep["plan"]["pending"].clone()).unwrap();
+    match pending {
+        Tool::Surface(s) => {
+            assert_eq!(s.path, obj.display().to_string());
+            assert_eq!(*s.source, ball);
+        }
+        other => panic!("expected the header's surface, found {other:?}"),
+    }
+    // --tool-surface overrides the header; a missing file is named.
+    let missing = dir.join("missing.stl");
+    let out = replay_with(&["--tool-surface", missing.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("missing.stl"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

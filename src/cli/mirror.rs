@@ -303,7 +303,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
             };
             let mut h = Header::new(Some(mesh_spec), Some(note));
             h.ops = a.scene.ops.clone();
-            h.tool_surface = a.tool_surface.tool_surface.clone();
+            h.tool_surface = a.tool_surface.for_header();
             Some(PoseWriter::create(p, &h)?)
         }
         None => None,

@@ -22,6 +22,18 @@ impl ToolSurfaceArgs {
         self.tool_surface.as_deref().or(fallback)
     }
 
+    /// The option as a pose file's header records it: the file's path absolute, so
+    /// a replay finds it from any folder.
+    pub fn for_header(&self) -> Option<String> {
+        let spec = self.tool_surface.as_deref()?;
+        let (path, placement) = match spec.rsplit_once('@') {
+            Some((p, nums)) => (p, format!("@{nums}")),
+            None => (spec, String::new()),
+        };
+        let abs = std::path::absolute(path).map_or(path.to_string(), |p| p.display().to_string());
+        Some(format!("{abs}{placement}"))
+    }
+
     /// Reads and checks the surface `spec` names (none: `None`).
     pub fn load(spec: Option<&str>) -> Result<Option<SurfaceTool>> {
         let Some(spec) = spec else {
