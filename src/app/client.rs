@@ -44,6 +44,9 @@ const NO_PLAN_FILE: &str = "no plan file: start with --plan FILE or --save-plan 
 pub struct ClientOptions {
     /// The job threads.
     pub jobs: JobOptions,
+    /// The surface the palette's Surface button places (`--tool-surface`); without
+    /// one it places a geodesic sphere.
+    pub tool_surface: Option<crate::partition::tool::SurfaceTool>,
 }
 
 /// Where the panel is and where its pointer comes from.
@@ -98,6 +101,8 @@ pub struct Client {
     /// The head at the last frame that had one (Recentre puts the organ before it).
     head: Option<Pose>,
     bounds: crate::geom::Aabb,
+    /// What the palette's buttons make tools from.
+    palette: crate::interact::Palette,
     interaction: Interaction,
     panel: PanelDriver,
     job: JobStatus,
@@ -211,6 +216,10 @@ impl Client {
             world_from_mesh,
             head: None,
             bounds,
+            palette: crate::interact::Palette {
+                organ_box: bounds,
+                surface: options.tool_surface,
+            },
             interaction: Interaction::default(),
             panel: PanelDriver::default(),
             job: JobStatus::default(),
@@ -411,7 +420,7 @@ impl Client {
         let inside =
             |p: [f64; 3]| (0..3).all(|k| p[k] >= self.bounds.min[k] && p[k] <= self.bounds.max[k]);
         let at = pen_tip_mesh.filter(|&p| inside(p)).unwrap_or(centre);
-        kind.make(at, size)
+        kind.make(at, size, &self.palette)
     }
 
     fn poll_jobs(&mut self) {
@@ -654,6 +663,13 @@ impl Client {
             job: &self.job,
             preview: self.preview.as_ref(),
             undo_redo: self.history.can_undo_redo(),
+            falloff_cells: self
+                .history
+                .plan()
+                .pending
+                .as_ref()
+                .and_then(crate::interact::tools::as_grid)
+                .map(|_| self.interaction.falloff_cells()),
         };
         let (commands, mut ui_out) = self.panel.run(input.t, events, &model);
         let delta = &mut ui_out.textures_delta;
@@ -783,6 +799,7 @@ impl Client {
                 };
                 (tool_gizmo(tool, &self.bounds), color)
             })
+            .chain(self.dragged_point_marker())
             .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
@@ -839,6 +856,27 @@ impl Client {
         (scene, regions.iter().map(|r| r.key).collect())
     }
 }
+
+impl Client {
+    /// A larger marker on the grid's control point the pen holds, if any.
+    fn dragged_point_marker(&self) -> Option<(SurfaceMesh, [f32; 4])> {
+        let k = self.interaction.dragged_point()?;
+        let pending = self.history.plan().pending.as_ref()?;
+        let g = crate::interact::tools::as_grid(pending)?;
+        let p = g.points.get(k)?.map(|x| x as f32);
+        let size = crate::interact::tools::grid_cell(g) as f32 * DRAGGED_MARKER_OF_CELL;
+        Some((
+            gizmo::point_marker(Vec3::from(p), size),
+            DRAGGED_POINT_COLOR,
+        ))
+    }
+}
+
+/// Size of the held control point's marker, as a fraction of the grid's cell (the
+/// others are 0.15).
+const DRAGGED_MARKER_OF_CELL: f32 = 0.35;
+/// Colour of the held control point's marker.
+const DRAGGED_POINT_COLOR: [f32; 4] = [1.0, 0.45, 0.1, 0.9];
 
 /// Where a frame's panel is drawn.
 #[derive(Clone, Copy)]
