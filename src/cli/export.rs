@@ -76,7 +76,15 @@ fn stl_name(v: &ExportView, r: &ExportRegion) -> String {
 }
 
 /// The files of one format (`Png` is rendered by the caller).
-fn encode(f: ExportFormat, pp: &PlanPartition, m: &ExportModel, spacing: f64) -> Result<Staged> {
+/// `dir` is where the export goes: a tool without an `--op` form (a bent grid)
+/// is written there as OBJ for the `.vtu` legend to name.
+fn encode(
+    f: ExportFormat,
+    pp: &PlanPartition,
+    m: &ExportModel,
+    spacing: f64,
+    dir: &std::path::Path,
+) -> Result<Staged> {
     let err = |e: String| anyhow::anyhow!(e);
     Ok(match f {
         ExportFormat::Gltf => {
@@ -88,8 +96,14 @@ fn encode(f: ExportFormat, pp: &PlanPartition, m: &ExportModel, spacing: f64) ->
         }
         ExportFormat::Glb => vec![("plan.glb".into(), gltf::glb(m).map_err(err)?)],
         ExportFormat::Stl => stl_files(m)?,
-        ExportFormat::Msh => vec![("partition.msh".into(), tet_mesh(pp, io::TetFormat::Msh)?)],
-        ExportFormat::Vtu => vec![("partition.vtu".into(), tet_mesh(pp, io::TetFormat::Vtu)?)],
+        ExportFormat::Msh => vec![(
+            "partition.msh".into(),
+            tet_mesh(pp, io::TetFormat::Msh, &dir.join("partition.msh"))?,
+        )],
+        ExportFormat::Vtu => vec![(
+            "partition.vtu".into(),
+            tet_mesh(pp, io::TetFormat::Vtu, &dir.join("partition.vtu"))?,
+        )],
         ExportFormat::Nrrd => m
             .views
             .iter()
@@ -125,12 +139,13 @@ fn stl_files(m: &ExportModel) -> Result<Staged> {
 }
 
 /// The partitioned mesh with its codes (and, in a `.vtu`, the region legend).
-fn tet_mesh(pp: &PlanPartition, format: io::TetFormat) -> Result<Vec<u8>> {
+fn tet_mesh(pp: &PlanPartition, format: io::TetFormat, out: &std::path::Path) -> Result<Vec<u8>> {
     let legend = super::legend(
         &region_stats(&pp.part),
         &pp.plan.tools(),
         &Tolerances::default(),
-    );
+        out,
+    )?;
     let cells = io::CellData {
         code: Some(&pp.part.codes),
         ops: pp.part.ops.len(),
@@ -200,7 +215,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
     let mut files = Staged::new();
     for &f in &formats {
         files.extend(
-            encode(f, &pp, &model, a.spacing)
+            encode(f, &pp, &model, a.spacing, &a.to)
                 .with_context(|| format!("--format {f:?}").to_lowercase())?,
         );
     }

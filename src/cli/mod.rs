@@ -135,8 +135,11 @@ struct PartitionArgs {
     /// plane:PX,PY,PZ,NX,NY,NZ (inside is the side opposite the normal),
     /// sphere:CX,CY,CZ,R, ellipsoid:CX,CY,CZ,RX,RY,RZ[,QX,QY,QZ,QW] (rotation
     /// quaternion x,y,z,w; default identity), cylinder:AX,AY,AZ,BX,BY,BZ,R (capped,
-    /// axis from A to B). With --plan, added after the plan's operations, in its
-    /// active strategy.
+    /// axis from A to B), surface:FILE[@TX,TY,TZ,QX,QY,QZ,QW,S] (a closed or open
+    /// triangle surface, STL/OBJ/PLY/glTF, moved, turned by the quaternion and
+    /// scaled), grid:PX,PY,PZ,NX,NY,NZ,W,H[,N] (a flat N×N grid, default 32, of
+    /// W×H at P with normal N). With --plan, added after the plan's operations, in
+    /// its active strategy.
     #[arg(long = "op", required_unless_present = "plan")]
     ops: Vec<String>,
     #[command(flatten)]
