@@ -80,7 +80,14 @@ pub fn run(
             c[2] + 0.0037 * e[2],
         ];
         let ball = TriSurface::geodesic_sphere(centre, r, 10);
+        let pts = ball.triangle_points();
         let bvh_ms = median(
+            (0..reps)
+                .map(|_| time_ms(|| drop(resect::geom::bvh::Bvh::build(&pts))))
+                .collect(),
+        );
+        // The hierarchy with the topology and the self-intersection check.
+        let prep_ms = median(
             (0..reps)
                 .map(|_| time_ms(|| drop(ToolSurface::new(&ball))))
                 .collect(),
@@ -163,7 +170,7 @@ pub fn run(
             vtk_ms.map_or("-".into(), |v| format!("{:.3}", ball_part / v))
         );
         say!(
-            "{spec}: ball refine {:?}, bias {:?}; steps {:?}",
+            "{spec}: ball prepared in {prep_ms:.2} ms; refine {:?}, bias {:?}; steps {:?}",
             ball_st.refine,
             ball_st.bias,
             ball_st.timings_ms
@@ -175,7 +182,7 @@ pub fn run(
         );
         rows.push(json!({
             "mesh": spec, "tets": n, "reps": reps,
-            "bvh_build_ms": bvh_ms, "ball_triangles": ball.triangles.len(), "ball_radius": r,
+            "bvh_build_ms": bvh_ms, "tool_prepare_ms": prep_ms, "ball_triangles": ball.triangles.len(), "ball_radius": r,
             "ball_total_ms": ball_ms, "ball_partition_ms": ball_part,
             "ball_inside_volume": ball_st.inside_volume, "ball_volume": ball.volume(),
             "ball_volume_error": err, "ball_tets_split": ball_st.tets_split,

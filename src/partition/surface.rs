@@ -509,13 +509,28 @@ impl ToolSurface {
         out
     }
 
-    /// The tool grown by `d` along its vertices' normals (shrunk for `d < 0`).
+    /// The tool grown by `d` along its vertices' normals (shrunk for `d < 0`):
+    /// the same triangles and topology (and warnings), moved; the hierarchy is
+    /// built anew.
     pub fn offset(&self, d: f64) -> ToolSurface {
-        let mut s = self.surface.clone();
-        for (x, n) in s.positions.iter_mut().zip(&self.vertex_normal) {
+        let t0 = Instant::now();
+        let mut surface = self.surface.clone();
+        for (x, n) in surface.positions.iter_mut().zip(&self.vertex_normal) {
             *x = add(*x, scale(*n, d));
         }
-        ToolSurface::new(&s)
+        let tris = surface.triangle_points();
+        let bvh = Bvh::build(&tris);
+        ToolSurface {
+            surface,
+            tris,
+            bvh,
+            closed: self.closed,
+            neighbour: self.neighbour.clone(),
+            vertex_normal: self.vertex_normal.clone(),
+            edge: self.edge.clone(),
+            warnings: self.warnings.clone(),
+            build_ms: t0.elapsed().as_secs_f64() * 1e3,
+        }
     }
 
     /// Whether some triangle comes within `r` of box `b` (by boxes: may say yes
