@@ -157,6 +157,9 @@ pub struct RawTetMesh {
     /// Operations behind the codes when the file says (the length of the code
     /// strings in `.msh` group names and Medit comments), else 0.
     pub code_ops: usize,
+    /// The operations behind the codes in their `--op` form, when the file keeps
+    /// them (a partitioned `.vtu`'s legend; empty strings where it names none).
+    pub code_labels: Vec<String>,
     /// Elements that are not tets (points, lines, triangles) and were skipped.
     pub ignored_elements: usize,
     /// The cell array the materials came from (`.vtk`/`.vtu`).

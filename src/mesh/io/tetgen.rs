@@ -7,7 +7,7 @@
 //! first-line comment (`# resect attributes: material code`); only then is the
 //! second attribute read back as the code (an integer, exact to 64 bits).
 
-use super::common::{guard_count, perr, Lexer, PResult};
+use super::common::{code_width, guard_count, perr, Lexer, PResult};
 use super::{attach, CellData, IoError, RawTetMesh};
 use crate::geom::P3;
 use crate::mesh::TetMesh;
@@ -86,6 +86,18 @@ pub(crate) fn read_node(data: &[u8]) -> PResult<(Vec<P3>, u64)> {
 
 /// The comment that marks resect's second `.ele` attribute as the region code.
 const CODE_ATTRIBUTE: &[u8] = b"# resect attributes: material code";
+/// What follows [`CODE_ATTRIBUTE`] on its line: the operations behind the codes.
+const CODE_OPERATIONS: &str = "; operations: ";
+
+/// The operations the code comment gives (`…; operations: N`), else 0.
+fn code_ops(data: &[u8]) -> usize {
+    let line = data.split(|&b| b == b'\n').next().unwrap_or_default();
+    let rest = String::from_utf8_lossy(&line[CODE_ATTRIBUTE.len().min(line.len())..]).into_owned();
+    rest.trim()
+        .strip_prefix(CODE_OPERATIONS.trim_start())
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or(0)
+}
 
 /// Tets, materials and (when the file says it has them) codes of a `.ele`.
 type Ele = (Vec<[u64; 4]>, Vec<u32>, Option<Vec<u64>>);
@@ -202,6 +214,7 @@ fn parse(node: &[u8], ele: &[u8], np: &Path, ep: &Path) -> Result<RawTetMesh, Io
         positions,
         tets,
         materials,
+        code_ops: if codes.is_some() { code_ops(ele) } else { 0 },
         codes,
         ignored_elements: 0,
         ..Default::default()
@@ -232,9 +245,9 @@ pub fn to_bytes(mesh: &TetMesh, cells: CellData<'_>) -> (Vec<u8>, Vec<u8>) {
         let _ = writeln!(node, "{} {} {} {}", i + 1, p[0], p[1], p[2]);
     }
     let mut ele = String::with_capacity(mesh.tets.len() * 48 + 64);
-    if cells.code.is_some() {
+    if let Some(codes) = cells.code {
         ele.push_str(std::str::from_utf8(CODE_ATTRIBUTE).unwrap_or_default());
-        ele.push('\n');
+        let _ = writeln!(ele, "{CODE_OPERATIONS}{}", code_width(codes, cells.ops));
     }
     let _ = writeln!(
         ele,

@@ -6,7 +6,9 @@
 //! or `FIELD`) give the materials (the first of [`MATERIAL_ARRAYS`] present) and
 //! the region codes (`code`); other cell arrays are listed as ignored.
 
-use super::common::{finite, guard_count, perr, show, Cursor, Endian, Lexer, PErr, PResult};
+use super::common::{
+    code_width, finite, guard_count, perr, show, Cursor, Endian, Lexer, PErr, PResult,
+};
 use super::{CellData, Location, RawTetMesh};
 use crate::mesh::TetMesh;
 use std::fmt::Write as _;
@@ -264,7 +266,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             format!("found VTK file version {ver:?}, expected a legacy version 1.0 to 5.1"),
         );
     }
-    let _title = l.rest_of_line();
+    let title = l.rest_of_line();
     let enc = l.expect("ASCII or BINARY")?;
     let binary = if enc.eq_ignore_ascii_case(b"ascii") {
         false
@@ -573,7 +575,23 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
         );
     }
     pick.apply(&mut raw, &kept, ncells)?;
+    if raw.codes.is_some() {
+        raw.code_ops = title_code_ops(title);
+    }
     Ok(raw)
+}
+
+/// What resect's title line says after the mesh's name when the cells have codes.
+const TITLE_CODE_OPS: &str = "; code: ";
+
+/// The operations behind the codes that resect's title gives
+/// (`resect tetrahedral mesh; code: N operations`), else 0.
+fn title_code_ops(title: &[u8]) -> usize {
+    let title = String::from_utf8_lossy(title);
+    title
+        .split_once(TITLE_CODE_OPS)
+        .and_then(|(_, rest)| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
 }
 
 /// Names other tools give the per-cell material, best first: resect's own,
@@ -719,9 +737,16 @@ pub(crate) fn write(mesh: &TetMesh, cells: CellData<'_>, binary: bool) -> Vec<u8
         } + 512,
     );
     let mut s = String::new();
+    let title = match cells.code {
+        Some(c) => format!(
+            "resect tetrahedral mesh{TITLE_CODE_OPS}{} operations",
+            code_width(c, cells.ops)
+        ),
+        None => "resect tetrahedral mesh".into(),
+    };
     let _ = write!(
         s,
-        "# vtk DataFile Version 4.2\nresect tetrahedral mesh\n{}\nDATASET UNSTRUCTURED_GRID\nPOINTS {n} double\n",
+        "# vtk DataFile Version 4.2\n{title}\n{}\nDATASET UNSTRUCTURED_GRID\nPOINTS {n} double\n",
         if binary { "BINARY" } else { "ASCII" }
     );
     if binary {

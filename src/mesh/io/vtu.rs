@@ -139,6 +139,38 @@ struct Ctx<'a> {
     appended: Option<Appended<'a>>,
 }
 
+/// The NUL-terminated strings of a `UInt8` field-data array (the legend's texts).
+fn field_texts(cx: &Ctx<'_>, t: &Tag<'_>, name: &str) -> PResult<Vec<String>> {
+    let at = Location::Line(t.line);
+    let n = t.attr("NumberOfTuples").unwrap_or("0");
+    let n = n.trim().parse::<u64>().map_err(|_| PErr {
+        at,
+        msg: format!("found NumberOfTuples={n:?} in field data {name:?}, expected a count"),
+    })?;
+    let (bytes, _) = data_array(cx, t, n, name)?;
+    let bytes: Vec<u8> = (0..bytes.len())
+        .map(|i| match bytes.int(i) {
+            Some(b @ 0..=255) => Ok(b as u8),
+            _ => perr(
+                at,
+                format!(
+                    "field data {name:?}: value {} is not a byte; expected NUL-terminated text",
+                    i + 1
+                ),
+            ),
+        })
+        .collect::<PResult<_>>()?;
+    let mut texts: Vec<String> = bytes
+        .split(|&b| b == 0)
+        .map(|s| String::from_utf8_lossy(s).into_owned())
+        .collect();
+    // The last string's NUL leaves an empty tail.
+    if bytes.last() == Some(&0) {
+        texts.pop();
+    }
+    Ok(texts)
+}
+
 fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Nums, Locs)> {
     let at = Location::Line(t.line);
     let ty = t.attr("type").ok_or_else(|| PErr {
@@ -397,10 +429,14 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     let mut offsets = None;
     let mut types = None;
     let mut pick = CellPick::default();
+    // The legend's texts resect writes: (array name, strings).
+    let mut legend: Vec<(&str, Vec<String>)> = Vec::new();
     for t in &tags {
         match (t.name, t.closing) {
-            ("Points" | "Cells" | "CellData" | "PointData", false) => section = t.name,
-            ("Points" | "Cells" | "CellData" | "PointData", true) => section = "",
+            ("Points" | "Cells" | "CellData" | "PointData" | "FieldData", false) => {
+                section = t.name
+            }
+            ("Points" | "Cells" | "CellData" | "PointData" | "FieldData", true) => section = "",
             ("DataArray", false) if !t.self_closing || t.attr("format") == Some("appended") => {
                 let name = t.attr("Name").unwrap_or("");
                 match (section, name) {
@@ -435,6 +471,15 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                         pick.offer(name, comps, arr, at)?;
                     }
                     ("CellData", name) => pick.ignore(name),
+                    // The legend only names things: one that is not resect's
+                    // (another type, damaged) is passed over, not refused.
+                    ("FieldData", name @ ("operations" | "region_name"))
+                        if t.attr("type") == Some("UInt8") =>
+                    {
+                        if let Ok(texts) = field_texts(&cx, t, name) {
+                            legend.push((name, texts));
+                        }
+                    }
                     _ => {}
                 }
             }
@@ -527,6 +572,15 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
         );
     }
     pick.apply(&mut raw, &kept, nc as usize)?;
+    if raw.codes.is_some() {
+        for (name, texts) in legend {
+            match name {
+                "operations" => raw.code_labels = texts,
+                _ => raw.code_ops = texts.iter().map(|t| t.len()).max().unwrap_or(0),
+            }
+        }
+        raw.code_ops = raw.code_ops.max(raw.code_labels.len());
+    }
     Ok(raw)
 }
 
