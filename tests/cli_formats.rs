@@ -2,30 +2,17 @@
 //! region codes in every format, `mesh info` lists the regions exactly as the
 //! partition report does, and a mesh with duplicate tets is refused with the pair.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+#[path = "support/cli.rs"]
+mod cli;
 
-const EXE: &str = env!("CARGO_BIN_EXE_resect");
+use cli::{ok, resect};
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("resect-cli-fmt-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir
-}
-
-fn resect(args: &[&str]) -> Output {
-    Command::new(EXE).args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> Output {
-    let out = resect(args);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 fn s(p: &Path) -> &str {

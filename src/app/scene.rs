@@ -94,7 +94,7 @@ pub const TUMOUR_COLOR: [f32; 4] = [0.95, 0.85, 0.20, 1.0];
 pub const GIZMO_COLOR: [f32; 4] = [0.55, 0.85, 1.0, 0.35];
 
 /// The gizmo meshes of the tools of `p`'s applied operations, in operation order: one
-/// per operation. A plane's is clipped to the organ's box (a translucent polygon with
+/// per applied operation (stored ones have no tool). A plane's is clipped to the organ's box (a translucent polygon with
 /// an outline, not a sheet as wide as the box diagonal that fills the picture); the
 /// plane being placed keeps its sheet ([`tool_gizmo`]), which the pen grabs.
 pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
@@ -108,7 +108,11 @@ pub fn tool_gizmos(p: &Partition) -> Vec<SurfaceMesh> {
             tool_gizmo(tool, &bb)
         }
     };
-    p.ops.iter().map(|op| gizmo(&op.tool)).collect()
+    // An operation read from a file's codes has no tool, so no gizmo.
+    p.ops
+        .iter()
+        .filter_map(|op| op.tool.as_ref().map(gizmo))
+        .collect()
 }
 
 /// The gizmo of one tool (the match is exhaustive, so a new tool kind needs its

@@ -19,7 +19,9 @@ use resect::plan::{History, Plan, Visibility};
 use resect::render::{self, DesktopWindow, Renderer};
 
 use super::plan_args;
-use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
+use super::render::{
+    load_scene_base, renderer_options, visibility_patterns, SceneArgs, StoredRegions,
+};
 
 /// Arguments of `resect mirror`.
 #[derive(Args, Debug)]
@@ -266,7 +268,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     };
     // A typo in a tool fails before the mesh is loaded.
     let plan = Plan::from_tools(resect::partition::Tool::parse_all(&a.scene.ops)?)?;
-    let (base, vessels) = load_scene_base(&a.scene)?;
+    let (base, vessels) = load_scene_base(&a.scene, StoredRegions::Ignored)?;
     let mesh_spec = match &a.scene.mesh {
         Some(p) => plan_args::mesh_spec_of_path(p),
         None => format!("phantom:{}", a.scene.phantom_tets),

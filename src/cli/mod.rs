@@ -353,8 +353,8 @@ pub fn parse_size(option: &str, s: &str) -> Result<(u32, u32)> {
 /// Loads a mesh file, logging what was repaired, and reorders large meshes.
 /// Region codes in the file are not carried into a new partition: it says so.
 pub fn load_mesh(path: &Path) -> Result<TetMesh> {
-    let (mut m, codes) = load_mesh_cells(path)?;
-    if codes.is_some() {
+    let (mut m, stored) = load_mesh_codes(path)?;
+    if stored.is_some() {
         tracing::warn!(
             "{}: the file's region codes are ignored; the operations given here start from the whole mesh",
             path.display()
@@ -366,18 +366,33 @@ pub fn load_mesh(path: &Path) -> Result<TetMesh> {
     Ok(m)
 }
 
-/// Loads a mesh file in file order with its region codes, if it has them.
-pub fn load_mesh_cells(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>)> {
-    let (m, codes, _) = load_mesh_codes(path)?;
-    Ok((m, codes))
+/// The region codes a mesh file stores, with the operations behind them.
+pub struct StoredCodes {
+    /// Region code per tet, in file order.
+    pub codes: Vec<u64>,
+    /// Operations: the length of the file's code strings when it says, else as many
+    /// as the largest code needs.
+    pub ops: usize,
+    /// The operations' `--op` forms when the file keeps them (a partitioned `.vtu`'s
+    /// legend), else empty.
+    pub labels: Vec<String>,
 }
 
-/// [`load_mesh_cells`], with the number of operations the file's code strings
-/// have (0 when it does not say).
-fn load_mesh_codes(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>, usize)> {
+impl StoredCodes {
+    /// One label per operation (empty where the file names none).
+    fn labels_per_op(&self) -> Vec<String> {
+        let mut labels = self.labels.clone();
+        labels.resize(self.ops, String::new());
+        labels
+    }
+}
+
+/// Loads a mesh file in file order with its region codes, if it has them, the
+/// number of operations behind them and the operations' labels.
+fn load_mesh_codes(path: &Path) -> Result<(TetMesh, Option<StoredCodes>)> {
     let t = Instant::now();
     let raw = io::read_tet_mesh_raw(path)?;
-    let ops = raw.code_ops;
+    let (ops, labels) = (raw.code_ops, raw.code_labels.clone());
     let (m, rep, codes) = io::assemble(raw, path)?;
     if rep.flipped > 0 {
         tracing::info!(
@@ -393,7 +408,56 @@ fn load_mesh_codes(path: &Path) -> Result<(TetMesh, Option<Vec<u64>>, usize)> {
         m.tets.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    Ok((m, codes, ops))
+    let stored = codes.map(|codes| {
+        let needed = codes
+            .iter()
+            .map(|c| 64 - c.leading_zeros() as usize)
+            .max()
+            .unwrap_or(0);
+        let ops = if ops > 0 {
+            ops
+        } else {
+            needed.max(labels.len()).max(1)
+        };
+        StoredCodes { codes, ops, labels }
+    });
+    Ok((m, stored))
+}
+
+/// A mesh file as a partition: its stored regions when it has region codes (see
+/// [`stored_partition`]), else the whole mesh (reordered when large). Also says
+/// whether the regions came from the file.
+pub fn load_partition(path: &Path, tol: Tolerances) -> Result<(Partition, bool)> {
+    let (mut mesh, stored) = load_mesh_codes(path)?;
+    match stored {
+        Some(s) => Ok((stored_partition(path, mesh, s, tol)?, true)),
+        None => {
+            if mesh.tets.len() >= mesh::order::AUTO_REORDER_TETS {
+                mesh::order::reorder(&mut mesh);
+            }
+            Ok((Partition::new(mesh, tol)?, false))
+        }
+    }
+}
+
+/// The partition of `path`'s stored codes: one stored operation per character of
+/// its code strings (see [`Partition::from_stored_codes`]), in file order.
+fn stored_partition(
+    path: &Path,
+    mesh: TetMesh,
+    s: StoredCodes,
+    tol: Tolerances,
+) -> Result<Partition> {
+    let labels = s.labels_per_op();
+    let part = Partition::from_stored_codes(mesh, s.codes, labels, tol)
+        .with_context(|| path.display().to_string())?;
+    tracing::info!(
+        "{}: {} region(s) over {} operation(s) from the file's codes",
+        path.display(),
+        partition::region::region_stats(&part).len(),
+        part.ops.len()
+    );
+    Ok(part)
 }
 
 /// The built-in phantom's mesh.
@@ -482,10 +546,12 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         MeshCmd::Info { file, json } => {
-            let (mesh, codes, ops) = load_mesh_codes(&file)?;
+            let (mesh, stored) = load_mesh_codes(&file)?;
             let mut info = mesh_info(&mesh);
-            if let Some(c) = &codes {
-                info["regions"] = region_info(&mesh, c, ops);
+            if let Some(s) = stored {
+                let part = stored_partition(&file, mesh, s, Tolerances::default())?;
+                info["regions"] = region_info(&part);
+                info["operations"] = part.ops.iter().map(|o| o.label.clone()).collect();
             }
             if json {
                 say!("{}", serde_json::to_string_pretty(&info)?);
@@ -551,45 +617,43 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             encoding,
         } => {
             let options = encoding.options(&output)?;
-            let (mesh, codes, ops) = load_mesh_codes(&input)?;
-            let cells = io::CellData {
-                code: codes.as_deref(),
-                ops,
-                legend: None,
+            let (mesh, stored) = load_mesh_codes(&input)?;
+            let Some(s) = stored else {
+                io::write_tet_mesh_with(&output, &mesh, io::CellData::default(), &options)?;
+                say!("wrote {}", output.display());
+                return Ok(ExitCode::SUCCESS);
             };
-            io::write_tet_mesh_with(&output, &mesh, cells, &options)?;
-            match &codes {
-                Some(_) => say!("wrote {} (with region codes)", output.display()),
-                None => say!("wrote {}", output.display()),
-            }
+            // The regions and operations go on (a .vtu's legend; the others keep
+            // the number of operations).
+            let part = stored_partition(&input, mesh, s, Tolerances::default())?;
+            let stats = partition::region::region_stats(&part);
+            let labels = part.ops.iter().map(|o| o.label.clone()).collect();
+            let legend = legend(&stats, labels, None);
+            let cells = io::CellData {
+                code: Some(&part.codes),
+                ops: part.ops.len(),
+                legend: Some(&legend),
+            };
+            io::write_tet_mesh_with(&output, &part.mesh, cells, &options)?;
+            say!("wrote {} (with region codes)", output.display());
             Ok(ExitCode::SUCCESS)
         }
     }
 }
 
-/// Tets and volume per region code (strings as the report spells them: `ops`
-/// characters when the file says, else as many as the largest code needs).
-fn region_info(mesh: &TetMesh, codes: &[u64], ops: usize) -> serde_json::Value {
-    let needed = codes
-        .iter()
-        .map(|c| 64 - c.leading_zeros() as usize)
-        .max()
-        .unwrap_or(1)
-        .max(1);
-    let ops = if ops > 0 { ops } else { needed };
-    let mut by_code: std::collections::BTreeMap<u64, (usize, f64)> = Default::default();
-    for (t, &c) in codes.iter().enumerate() {
-        let e = by_code.entry(c).or_default();
-        e.0 += 1;
-        e.1 += mesh.tet_volume(t);
-    }
-    by_code
+/// Tets and volume per region of a partition read from a file's codes, as the
+/// partition report lists them (the report's code strings and volumes), and the
+/// operations' labels when the file keeps them.
+fn region_info(part: &Partition) -> serde_json::Value {
+    let ops = part.ops.len();
+    partition::region::region_stats(part)
         .into_iter()
-        .map(|(c, (tets, volume))| {
+        .map(|r| {
             serde_json::json!({
-                "code": partition::region::code_string(c, ops),
-                "tets": tets,
-                "volume": volume,
+                "code": partition::region::code_string(r.code, ops),
+                "tets": r.tets,
+                "volume": r.volume,
+                "volume_ml": r.volume / 1000.0,
             })
         })
         .collect()
@@ -678,6 +742,17 @@ fn print_info(file: &Path, v: &serde_json::Value) {
         v["boundary_area"].as_f64().unwrap_or(0.0)
     );
     say!("  materials (id, tets) {}", v["materials"]);
+    if let Some(ops) = v["operations"].as_array() {
+        for (k, op) in ops.iter().enumerate() {
+            let op = op.as_str().unwrap_or("");
+            let op = if op.is_empty() {
+                "(not named in the file)"
+            } else {
+                op
+            };
+            say!("  operation {k}           {op}");
+        }
+    }
     if let Some(regions) = v["regions"].as_array() {
         say!("  regions (code from the file: tets, volume)");
         for r in regions {
@@ -726,11 +801,11 @@ fn print_info(file: &Path, v: &serde_json::Value) {
 /// operations in their --op form and the tolerances.
 fn legend(
     stats: &[partition::region::RegionStats],
-    tools: &[Tool],
-    tol: &Tolerances,
+    ops: Vec<String>,
+    tol: Option<&Tolerances>,
 ) -> io::Legend {
-    let tolerances = serde_json::to_value(tol)
-        .ok()
+    let tolerances = tol
+        .and_then(|t| serde_json::to_value(t).ok())
         .and_then(|v| v.as_object().cloned())
         .unwrap_or_default()
         .into_iter()
@@ -745,7 +820,7 @@ fn legend(
                 volume: r.volume,
             })
             .collect(),
-        ops: tools.iter().map(Tool::cli_string).collect(),
+        ops,
         tolerances,
     }
 }
@@ -896,7 +971,11 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     }
     if let Some(out) = &a.out {
         let t = Instant::now();
-        let legend = legend(&stats, &tools, &tol);
+        let legend = legend(
+            &stats,
+            tools.iter().map(Tool::cli_string).collect(),
+            Some(&tol),
+        );
         let cells = io::CellData {
             code: Some(&part.codes),
             ops: part.ops.len(),

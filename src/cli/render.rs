@@ -1,6 +1,6 @@
 //! `resect render` (a headless still) and the scene options it shares with `resect mirror`.
 
-use super::load_mesh;
+use super::{load_mesh, load_partition};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use resect::app::legend::{legend_panel, legend_rows};
@@ -197,67 +197,100 @@ fn parse_look_from(s: &str) -> Result<([f32; 3], [f32; 3])> {
     Ok((direction, up))
 }
 
-/// The unpartitioned mesh of `a` and its vessel surfaces: the phantom's, or none for
-/// a mesh file; then the `--surface` files (read first: a bad one fails before a large
-/// mesh is loaded).
-pub(super) fn load_scene_base(a: &SceneArgs) -> Result<(Partition, Vec<TriSurface>)> {
+/// Whether a mesh file's region codes become the partition's first operations
+/// (`render`) or are ignored with a warning (the interactive modes, whose plans
+/// start from the whole mesh).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum StoredRegions {
+    /// The file's codes are the regions; further `--op`s cut on top.
+    Shown,
+    /// The whole mesh.
+    Ignored,
+}
+
+/// The mesh of `a` and its vessel surfaces: the phantom's, or none for a mesh file;
+/// then the `--surface` files (read first: a bad one fails before a large mesh is
+/// loaded). A mesh file's region codes are the partition's regions when `stored`
+/// says so.
+pub(super) fn load_scene_base(
+    a: &SceneArgs,
+    stored: StoredRegions,
+) -> Result<(Partition, Vec<TriSurface>)> {
     let surfaces = a
         .surfaces
         .iter()
         .map(|p| resect::mesh::io::read_surface(p).context("--surface"))
         .collect::<Result<Vec<_>>>()?;
-    let (mesh, mut vessels) = match &a.mesh {
-        Some(p) => (load_mesh(p)?, Vec::new()),
-        None => {
+    let (part, mut vessels) = match (&a.mesh, stored) {
+        (Some(p), StoredRegions::Shown) => {
+            (load_partition(p, Tolerances::default())?.0, Vec::new())
+        }
+        (Some(p), StoredRegions::Ignored) => (
+            Partition::new(load_mesh(p)?, Tolerances::default())?,
+            Vec::new(),
+        ),
+        (None, StoredRegions::Shown | StoredRegions::Ignored) => {
             let ph = resect::mesh::phantom::generate(&resect::mesh::phantom::PhantomParams {
                 target_tets: a.phantom_tets,
             })?;
-            (ph.mesh, ph.vessels)
+            (Partition::new(ph.mesh, Tolerances::default())?, ph.vessels)
         }
     };
     vessels.extend(surfaces);
-    Ok((Partition::new(mesh, Tolerances::default())?, vessels))
+    Ok((part, vessels))
 }
 
 /// A surface drawn with the organ, with its colour (vessels).
 type Extra = (TriSurface, [f32; 4]);
 
-/// What `a` asks to cut and to show, checked before anything is loaded.
+/// What `a` asks to cut and to show. The tools are checked before anything is
+/// loaded, and so are the patterns when there is no mesh file; a mesh file may hold
+/// region codes of its own, whose operations come first, so there the patterns are
+/// checked once it is loaded.
 struct Request {
     tools: Vec<Tool>,
-    view: View,
 }
 
 impl Request {
     fn parse(a: &SceneArgs) -> Result<Request> {
         let tools = Tool::parse_all(&a.ops)?;
-        let [hide, ghost] = visibility_patterns(a);
-        let view = View {
-            hidden: hide.parse(tools.len())?,
-            ghosted: ghost.parse(tools.len())?,
-            ..View::default()
-        };
-        Ok(Request { tools, view })
+        if a.mesh.is_none() {
+            view_of(a, tools.len())?;
+        }
+        Ok(Request { tools })
     }
 
-    /// Loads and partitions the mesh; returns it with its extra surfaces. A pattern
-    /// that matches no region is an error (the picture would not show what was asked).
-    fn prepare(&self, a: &SceneArgs) -> Result<(Partition, Vec<Extra>)> {
-        let (mut part, vessels) = load_scene_base(a)?;
+    /// Loads the mesh (with its stored regions) and cuts it; returns it with its
+    /// extra surfaces and the view. A pattern that matches no region is an error
+    /// (the picture would not show what was asked).
+    fn prepare(&self, a: &SceneArgs) -> Result<(Partition, Vec<Extra>, View)> {
+        let (mut part, vessels) = load_scene_base(a, StoredRegions::Shown)?;
         for t in &self.tools {
             part.apply(t)?;
         }
+        let ops = part.ops.len();
+        let view = view_of(a, ops)?;
         let codes: Vec<u64> = region_ids(&part).into_keys().collect();
         let unmatched: Vec<String> = visibility_patterns(a)
             .iter()
-            .flat_map(|p| p.unmatched(&codes, self.tools.len()))
+            .flat_map(|p| p.unmatched(&codes, ops))
             .collect();
         if !unmatched.is_empty() {
             bail!("{}", unmatched.join("; "));
         }
         let extras = vessels.into_iter().map(|s| (s, VESSEL_COLOR)).collect();
-        Ok((part, extras))
+        Ok((part, extras, view))
     }
+}
+
+/// The view `a`'s `--hide` and `--ghost` patterns ask for, over `ops` operations.
+fn view_of(a: &SceneArgs, ops: usize) -> Result<View> {
+    let [hide, ghost] = visibility_patterns(a);
+    Ok(View {
+        hidden: hide.parse(ops)?,
+        ghosted: ghost.parse(ops)?,
+        ..View::default()
+    })
 }
 
 /// The camera of the picture: `--camera`'s eye and target with near and far planes
@@ -320,11 +353,11 @@ pub fn render_cmd(a: RenderArgs) -> Result<ExitCode> {
     let mut r = render::Renderer::new(renderer_options(&a.scene.gpu))?;
     r.check_offscreen_size(w, h)
         .with_context(|| format!("--size {}", a.size))?;
-    let (part, extras) = request.prepare(&a.scene)?;
-    let mut scene = build_scene(&part, &request.view, &extras, None);
+    let (part, extras, view) = request.prepare(&a.scene)?;
+    let mut scene = build_scene(&part, &view, &extras, None);
     scene.camera = picture_camera(&a, (&part, &extras), &scene, (w, h))?;
     if !a.no_legend {
-        scene.panel = legend_panel(&legend_rows(&part, &request.view), (w, h));
+        scene.panel = legend_panel(&legend_rows(&part, &view), (w, h));
     }
     let frame = r.render_offscreen(&scene, w, h)?;
     frame.save_png(&a.out)?;

@@ -71,7 +71,15 @@ impl Snapshot {
 
     /// The tools applied, in order.
     pub fn tools(&self) -> Vec<Tool> {
-        self.partition.ops.iter().map(|o| o.tool.clone()).collect()
+        self.partition
+            .ops
+            .iter()
+            .map(|o| {
+                o.tool
+                    .clone()
+                    .expect("the worker's partitions are made by applying tools")
+            })
+            .collect()
     }
 }
 
@@ -311,7 +319,12 @@ impl PrefixCache {
             if k > tools.len() {
                 break;
             }
-            let same = s.partition.ops.iter().zip(tools).all(|(o, t)| o.tool == *t);
+            let same = s
+                .partition
+                .ops
+                .iter()
+                .zip(tools)
+                .all(|(o, t)| o.tool.as_ref() == Some(t));
             if same {
                 best = (k, s.clone());
             } else {

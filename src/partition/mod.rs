@@ -22,6 +22,7 @@ pub mod region;
 pub mod report;
 pub mod shape;
 mod steps;
+pub mod stored;
 pub mod tool;
 mod undo;
 
@@ -59,6 +60,10 @@ pub enum PartitionError {
     /// The input mesh is not a valid complex.
     #[error("the mesh is not a valid tetrahedral complex: {0}")]
     InvalidMesh(String),
+    /// Stored region codes do not fit the mesh or the operations
+    /// ([`Partition::from_stored_codes`]).
+    #[error("region codes: {0}")]
+    BadCodes(String),
     /// The subdivision could not produce positive tets (an internal invariant).
     #[error("could not subdivide tets {tets:?} into positive tets after {rounds} snapping rounds")]
     Unresolvable {
@@ -152,11 +157,15 @@ pub struct OpStats {
     pub timings_ms: Vec<(String, f64)>,
 }
 
-/// One applied operation.
+/// One operation of a partition.
 #[derive(Clone, Debug, Serialize)]
 pub struct OpRecord {
-    /// The tool.
-    pub tool: Tool,
+    /// The tool applied; `None` for an operation whose sides were read from a
+    /// file's region codes ([`Partition::from_stored_codes`]), which keeps no tool.
+    pub tool: Option<Tool>,
+    /// The operation's `--op` form (of the tool, or as the file gives it; empty
+    /// when the file does not say).
+    pub label: String,
     /// Its figures.
     pub stats: OpStats,
 }
@@ -351,7 +360,8 @@ impl Partition {
             }
         };
         self.ops.push(OpRecord {
-            tool: tool.clone(),
+            tool: Some(tool.clone()),
+            label: tool.cli_string(),
             stats,
         });
         Ok(&self.ops.last().expect("just pushed").stats)
@@ -511,7 +521,7 @@ impl Partition {
         self.adjacency.neighbours.hash(&mut h);
         self.candidates.hash(&mut h);
         for op in &self.ops {
-            format!("{:?}", op.tool).hash(&mut h);
+            (format!("{:?}", op.tool), &op.label).hash(&mut h);
         }
         (self.original_volume.to_bits(), self.original_tets).hash(&mut h);
         self.edge2_bound.to_bits().hash(&mut h);

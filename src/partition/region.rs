@@ -138,20 +138,27 @@ impl RegionSet {
 /// Leaf codes of arbitrary points (say, the centres of a vessel's triangles; not
 /// mesh vertices): bit k is set when the point is inside operation k's tool by the
 /// tool's own floating-point test (inside a shape, or on the side of a plane opposite
-/// its normal), so a point on a cut may fall either way.
+/// its normal), so a point on a cut may fall either way. An operation read from a
+/// file's codes has no tool: its bit is the one of the tet the point lies in (or of
+/// the nearest tet, for a point outside the organ).
 pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
     use super::tool::Tool;
     use crate::geom::{dot, sub};
     let mut codes = vec![0u64; points.len()];
+    let mut stored_bits = 0u64;
     for (k, op) in p.ops.iter().enumerate() {
         let inside: Box<dyn Fn(crate::geom::P3) -> bool + Sync> = match &op.tool {
-            Tool::Plane { point, normal } => {
+            Some(Tool::Plane { point, normal }) => {
                 let (point, normal) = (*point, *normal);
                 Box::new(move |x| dot(normal, sub(x, point)) < 0.0)
             }
-            Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
-                let shape = op.tool.shape().expect("shape tools have a shape");
+            Some(tool @ (Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. })) => {
+                let shape = tool.shape().expect("shape tools have a shape");
                 Box::new(move |x| shape.value(x) < 0.0)
+            }
+            None => {
+                stored_bits |= 1 << k;
+                continue;
             }
         };
         codes
@@ -162,6 +169,12 @@ pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
                     *c |= 1 << k;
                 }
             });
+    }
+    if stored_bits != 0 {
+        let located = super::stored::located_codes(p, points);
+        for (c, l) in codes.iter_mut().zip(located) {
+            *c |= l & stored_bits;
+        }
     }
     codes
 }
@@ -560,7 +573,11 @@ mod tests {
         assert!(codes.iter().zip(&p.codes).all(|(a, b)| a & 1 == b & 1));
         // The sphere's cut follows the sphere within its deviation: a tet whose
         // centre the sphere puts on the other side has it within that of the sphere.
-        let sphere = p.ops[1].tool.shape().expect("a sphere");
+        let sphere = p.ops[1]
+            .tool
+            .as_ref()
+            .and_then(Tool::shape)
+            .expect("a sphere");
         let dev = p
             .tolerances
             .shape_deviation(p.mesh.bounds().diagonal(), 0.3);

@@ -39,6 +39,7 @@ pub fn build(p: &Partition, input: (usize, usize, f64), timings: &[(String, f64)
             json!({
                 "index": k,
                 "tool": o.tool,
+                "op": o.label,
                 "tets_split": o.stats.tets_split,
                 "tets_created": o.stats.tets_created,
                 "vertices_created": o.stats.vertices_created,
