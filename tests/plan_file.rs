@@ -3,10 +3,11 @@
 //! 1 and 2 threads; the command line writes and reads plans, refuses one made on
 //! another mesh (unless --force) and one from a newer version, naming both.
 
+#[path = "support/cli.rs"]
+mod cli;
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use resect::geom::Tolerances;
 use resect::mesh::phantom::{generate, PhantomParams};
@@ -140,18 +141,8 @@ fn a_saved_plan_partitions_the_liver_bit_for_bit() {
 }
 
 fn resect(args: &[&str], dir: &Path) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_resect"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+    let (code, text) = cli::resect_in(dir, args);
+    (code == Some(0), text)
 }
 
 fn hash_line(text: &str) -> String {

@@ -3,6 +3,9 @@
 //! resected side is hidden. Volumes, tumour left in the remnant, R0, the smallest
 //! margin with where it is, and the cut area follow from the geometry by hand.
 
+#[path = "support/cli.rs"]
+mod cli;
+
 use resect::geom::Tolerances;
 use resect::mesh::grid::box_mesh;
 use resect::mesh::TetMesh;
@@ -212,11 +215,179 @@ fn the_command_line_reports_the_plans_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        text.contains("Strategy 1") && text.contains("tumour 3 margin"),
+        text.contains("Strategy 1") && text.contains("tumour material 3 margin"),
         "{text}"
     );
     let got: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
     assert_eq!(got, want);
     assert!(got[0]["resected_ml"].as_f64().unwrap() > 0.0);
+}
+
+/// A closed UV sphere of radius `r` about `c`, outward, with poles on the z axis.
+fn uv_sphere(c: [f64; 3], r: f64, rings: usize, segments: usize) -> resect::geom::TriSurface {
+    use std::f64::consts::PI;
+    let mut positions = vec![[c[0], c[1], c[2] + r]];
+    for i in 1..rings {
+        let theta = PI * i as f64 / rings as f64;
+        for j in 0..segments {
+            let phi = 2.0 * PI * j as f64 / segments as f64;
+            positions.push([
+                c[0] + r * theta.sin() * phi.cos(),
+                c[1] + r * theta.sin() * phi.sin(),
+                c[2] + r * theta.cos(),
+            ]);
+        }
+    }
+    positions.push([c[0], c[1], c[2] - r]);
+    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
+    let south = (positions.len() - 1) as u32;
+    let mut triangles = Vec::new();
+    for j in 0..segments {
+        triangles.push([0, ring(1, j), ring(1, j + 1)]);
+        triangles.push([south, ring(rings - 1, j + 1), ring(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segments {
+            let (a, b) = (ring(i, j), ring(i, j + 1));
+            let (d, e) = (ring(i + 1, j), ring(i + 1, j + 1));
+            triangles.push([a, d, e]);
+            triangles.push([a, e, b]);
+        }
+    }
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+/// The trunk's figures of a surface tumour after one plane, its inside hidden.
+fn cut_surface_tumour(plane: Tool, tumour: &resect::geom::TriSurface) -> ViewFigures {
+    use resect::plan::report::{figures_of, Tumour};
+    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let t = [Tumour::Surface {
+        name: "ball.stl",
+        surface: tumour,
+    }];
+    figures_of(&part, &plan, &t).remove(0)
+}
+
+#[test]
+fn a_sphere_surface_tumour_at_a_known_distance_from_a_plane() {
+    // Radius 4 about (10, 10, 10): its north pole (14) is 7.5 below the plane
+    // z = 21.5, and the whole ball is on the resected side (z < 21.5).
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 24, 48);
+    assert!(ball.edge_report().is_closed() && ball.volume() > 0.0);
+    let plane = |z: f64, nz: f64| Tool::Plane {
+        point: [0.0, 0.0, z],
+        normal: [0.0, 0.0, nz],
+    };
+    let v = cut_surface_tumour(plane(21.5, 1.0), &ball);
+    let t = &v.tumours[0];
+    assert_eq!((t.name.as_str(), t.material), ("ball.stl", None));
+    close(t.volume_ml, ball.volume() / 1000.0, "enclosed volume");
+    assert!(t.r0 && t.in_remnant_ml == 0.0, "{t:?}");
+    close(t.margin_mm.unwrap(), 7.5, "margin from the pole");
+    let [p, q] = t.margin_at.unwrap();
+    close(p[2], 14.0, "on the pole");
+    close(q[2], 21.5, "on the cut");
+    // The same ball on the kept side of z = 30 (its inside, z > 30, hidden): all of
+    // it left, 16 mm from the cut.
+    let v = cut_surface_tumour(plane(30.0, -1.0), &ball);
+    let t = &v.tumours[0];
+    assert!(!t.r0, "{t:?}");
+    close(t.in_remnant_ml, t.volume_ml, "all of it in the remnant");
+    close(t.margin_mm.unwrap(), 16.0, "margin");
+    // Cut at z = 11 (below resected): the cap above it, of height 3, is left:
+    // π h² (3r − h) / 3 = 27π mm³ for the ball, a little less for the facets.
+    let v = cut_surface_tumour(plane(11.0, 1.0), &ball);
+    let t = &v.tumours[0];
+    assert!(!t.r0 && t.margin_mm == Some(0.0), "{t:?}");
+    let cap = 27.0 * std::f64::consts::PI / 1000.0;
+    let rel = (t.in_remnant_ml - cap).abs() / cap;
+    assert!(rel < 0.04, "cap {} mL against {cap} mL", t.in_remnant_ml);
+}
+
+/// `--tumour` and `--vessels` files are stored in a saved plan by path and content
+/// hash, the report measures the tumour from them, and a changed file is refused
+/// unless `--force`.
+#[test]
+fn tumour_files_are_kept_in_the_plan_and_measured() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh_path = dir.join("box.vtu");
+    resect::mesh::io::write_tet_mesh(&mesh_path, &organ(10, |_| false), Default::default())
+        .unwrap();
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 16, 32);
+    let ball_path = dir.join("ball.ply");
+    resect::mesh::io::write_surface(&ball_path, &ball).unwrap();
+    let run = |args: &[&str]| cli::resect_in(&dir, args);
+    let (code, text) = run(&[
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--save-plan",
+        "p.json",
+        "--tumour",
+        "ball.ply",
+        "--vessels",
+        "ball.ply",
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    let hash =
+        resect::plan::hash::surface_hash(&resect::mesh::io::read_surface(&ball_path).unwrap());
+    for list in ["tumours", "vessels"] {
+        let refs = plan["anatomy"][list].as_array().unwrap();
+        let file = refs.iter().find(|r| r["source"] == "file").expect(list);
+        assert!(
+            file["path"].as_str().unwrap().ends_with("ball.ply"),
+            "{file}"
+        );
+        assert_eq!(file["hash"], hash.as_str(), "{list}");
+    }
+    let (code, text) = run(&["report", "p.json", "--json", "r.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("tumour ball.ply left"), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    let t = &r[0]["tumours"][0];
+    assert_eq!(t["name"], "ball.ply");
+    // Nothing is hidden in a plan made by partition: the whole ball is left, and
+    // there is no cut surface to measure a margin to.
+    assert_eq!(t["r0"], false);
+    assert_eq!(t["in_remnant_ml"], t["volume_ml"]);
+    let enclosed = ball.volume() / 1000.0;
+    assert!(
+        (t["volume_ml"].as_f64().unwrap() - enclosed).abs() < 1e-12,
+        "{t}"
+    );
+    assert!(t["margin_mm"].is_null(), "{t}");
+    // A changed file is refused, naming it and both hashes; --force uses it.
+    let moved = uv_sphere([10.0, 10.0, 11.0], 4.0, 16, 32);
+    resect::mesh::io::write_surface(&ball_path, &moved).unwrap();
+    let (code, text) = run(&["report", "p.json"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("ball.ply") && text.contains(&hash) && text.contains("--force"),
+        "{text}"
+    );
+    let (code, text) = run(&["report", "p.json", "--force"]);
+    assert_eq!(code, Some(0), "{text}");
+    // partition refuses the files without a plan to keep them in.
+    let (code, text) = run(&[
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--tumour",
+        "ball.ply",
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("--save-plan"), "{text}");
 }

@@ -132,6 +132,8 @@ struct PartitionArgs {
     ops: Vec<String>,
     #[command(flatten)]
     plan: plan_args::PlanArgs,
+    #[command(flatten)]
+    anatomy: plan_args::AnatomyArgs,
     /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node); a .vtu
     /// also carries a legend (regions, volumes, operations, tolerances) as field data.
     #[arg(long)]
@@ -867,6 +869,9 @@ fn partition_history(plan: Option<&plan_args::Loaded>, tools: Vec<Tool>) -> Resu
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
     let extra = Tool::parse_all(&a.ops)?;
+    if a.anatomy.any() && a.plan.save_plan.is_none() {
+        bail!("--tumour and --vessels are stored in the plan: give --save-plan FILE (resect report takes them too)");
+    }
     let loaded = a.plan.open()?;
     let history = partition_history(loaded.as_ref(), extra)?;
     let tools = history.plan().tools();
@@ -882,16 +887,15 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     if let Some(l) = &loaded {
         l.check_mesh(&spec, &mesh, a.plan.force)?;
     }
-    let plan_doc = a.plan.save_plan.as_ref().map(|p| {
-        (
-            p,
-            plan_args::document(
-                loaded.as_ref(),
-                &plan_args::MeshInfo::of(&spec, &mesh),
-                history,
-            ),
-        )
-    });
+    let plan_doc = match &a.plan.save_plan {
+        Some(p) => {
+            let info = plan_args::MeshInfo::of(&spec, &mesh);
+            let mut doc = plan_args::document(loaded.as_ref(), &info, history);
+            a.anatomy.add_to(&mut doc.header.anatomy)?;
+            Some((p, doc))
+        }
+        None => None,
+    };
     let load_ms = t0.elapsed().as_secs_f64() * 1e3;
     let mut tol = Tolerances::default();
     if let Some(s) = a.snap {

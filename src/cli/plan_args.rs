@@ -4,11 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 
 use resect::mesh::TetMesh;
-use resect::plan::file::{Anatomy, MeshRef, PlanDoc, PlanHeader};
+use resect::plan::file::{Anatomy, AnatomyRef, MeshRef, PlanDoc, PlanHeader};
 use resect::plan::journal::{self, Opened};
 use resect::plan::History;
 
@@ -179,4 +179,93 @@ pub fn start_autosave(
     );
     client.set_autosave(a);
     Ok(())
+}
+
+/// `--tumour FILE` and `--vessels FILE`: surface files given with a plan, stored in
+/// it by path and content hash.
+#[derive(Args, Debug, Clone, Default)]
+pub struct AnatomyArgs {
+    /// A tumour as a closed surface file (.stl, .obj, .ply, .gltf, .glb), measured as
+    /// the mesh's tumour materials are (volume left in the remnant, R0, margin to the
+    /// cut); a saved plan keeps its path and content hash. Repeatable.
+    #[arg(long = "tumour")]
+    pub tumours: Vec<PathBuf>,
+    /// A vessel surface file; the report lists where the cut crosses it. A saved plan
+    /// keeps its path and content hash. Repeatable.
+    #[arg(long = "vessels")]
+    pub vessels: Vec<PathBuf>,
+}
+
+/// A surface file the plan refers to, read.
+pub struct AnatomyFile {
+    /// How the report names it: the file's name.
+    pub name: String,
+    /// The surface.
+    pub surface: resect::geom::TriSurface,
+}
+
+impl AnatomyArgs {
+    /// Whether any file is given.
+    pub fn any(&self) -> bool {
+        !(self.tumours.is_empty() && self.vessels.is_empty())
+    }
+
+    /// `anatomy` with these files added (absolute paths and content hashes; a file
+    /// it already names is given its current hash).
+    pub fn add_to(&self, anatomy: &mut Anatomy) -> Result<()> {
+        let refer = |p: &PathBuf| -> Result<AnatomyRef> {
+            let s = resect::mesh::io::read_surface(p)?;
+            Ok(AnatomyRef::File {
+                path: mesh_spec_of_path(p),
+                hash: Some(resect::plan::hash::surface_hash(&s)),
+            })
+        };
+        let add = |list: &mut Vec<AnatomyRef>, r: AnatomyRef| {
+            let same = |x: &AnatomyRef| match (x, &r) {
+                (AnatomyRef::File { path: a, .. }, AnatomyRef::File { path: b, .. }) => a == b,
+                _ => false,
+            };
+            match list.iter_mut().find(|x| same(x)) {
+                Some(x) => *x = r,
+                None => list.push(r),
+            }
+        };
+        for p in &self.tumours {
+            add(&mut anatomy.tumours, refer(p).context("--tumour")?);
+        }
+        for p in &self.vessels {
+            add(&mut anatomy.vessels, refer(p).context("--vessels")?);
+        }
+        Ok(())
+    }
+}
+
+/// Reads the surface files among `refs`, refusing one whose content hash is not the
+/// one recorded unless `force`.
+pub fn read_anatomy_files(refs: &[AnatomyRef], force: bool) -> Result<Vec<AnatomyFile>> {
+    let mut out = Vec::new();
+    for r in refs {
+        let AnatomyRef::File { path, hash } = r else {
+            continue;
+        };
+        let surface = resect::mesh::io::read_surface(Path::new(path))?;
+        let now = resect::plan::hash::surface_hash(&surface);
+        if let Some(h) = hash.as_ref().filter(|h| **h != now) {
+            if force {
+                tracing::warn!(
+                    "{path}: content hash {now}, the plan recorded {h}; used anyway (--force)"
+                );
+            } else {
+                anyhow::bail!(
+                    "{path}: the file changed since the plan recorded it (content hash {now}, the plan has {h}); \
+                     give --force to use it as it is"
+                );
+            }
+        }
+        let name = Path::new(path)
+            .file_name()
+            .map_or(path.clone(), |n| n.to_string_lossy().into_owned());
+        out.push(AnatomyFile { name, surface });
+    }
+    Ok(out)
 }

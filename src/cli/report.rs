@@ -10,9 +10,9 @@ use clap::Args;
 use resect::geom::Tolerances;
 use resect::partition::Partition;
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures, ViewFigures};
+use resect::plan::report::{figures_of, Tumour, ViewFigures};
 
-use super::plan_args::{mesh_spec_of_path, PlanArgs};
+use super::plan_args::{mesh_spec_of_path, read_anatomy_files, AnatomyArgs, PlanArgs};
 
 /// Arguments of `resect report`.
 #[derive(Args, Debug)]
@@ -27,29 +27,26 @@ pub struct ReportArgs {
     /// Also write the figures as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub anatomy: AnatomyArgs,
 }
 
-/// The tumour materials the plan names (all the mesh's when it names none); tumour
-/// surface files are listed as not measured.
+/// The tumour materials the plan names (all the mesh's when it names none).
 fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
-    let named = if anatomy.tumours.is_empty() {
-        Anatomy::from_materials(mesh).tumours
-    } else {
-        anatomy.tumours.clone()
-    };
-    named
+    let named: Vec<u32> = anatomy
+        .tumours
         .iter()
-        .filter_map(|t| {
-            let m = t.material();
-            if m.is_none() {
-                tracing::warn!(
-                    "tumour {}: not measured (only mesh materials are, so far)",
-                    t.describe()
-                );
-            }
-            m
-        })
-        .collect()
+        .filter_map(|t| t.material())
+        .collect();
+    if named.is_empty() {
+        Anatomy::from_materials(mesh)
+            .tumours
+            .iter()
+            .filter_map(|t| t.material())
+            .collect()
+    } else {
+        named
+    }
 }
 
 /// `resect report`.
@@ -60,20 +57,32 @@ pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
         force: a.force,
     };
     let loaded = args.open()?.expect("--plan was given");
+    // The plan's surface files, and those given here (read before the mesh).
+    let mut anatomy = loaded.opened.doc.header.anatomy.clone();
+    a.anatomy.add_to(&mut anatomy)?;
+    let tumour_files = read_anatomy_files(&anatomy.tumours, a.force)?;
     let spec = match &a.mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
     };
     let mesh = super::spec_mesh(&spec)?;
     loaded.check_mesh(&spec, &mesh, a.force)?;
-    let tumours = tumour_materials(&loaded.opened.doc.header.anatomy, &mesh);
+    let materials = tumour_materials(&anatomy, &mesh);
     let plan = loaded.opened.doc.history.plan();
     let mut part = Partition::new(mesh, Tolerances::default())?;
     for (k, tool) in plan.tools().iter().enumerate() {
         part.apply(tool)
             .with_context(|| format!("operation {k} ({})", tool.describe()))?;
     }
-    let views = figures(&part, plan, &tumours);
+    let tumours: Vec<Tumour<'_>> = materials
+        .iter()
+        .map(|&m| Tumour::Material(m))
+        .chain(tumour_files.iter().map(|f| Tumour::Surface {
+            name: &f.name,
+            surface: &f.surface,
+        }))
+        .collect();
+    let views = figures_of(&part, plan, &tumours);
     print_table(&views);
     if let Some(j) = &a.json {
         std::fs::write(j, serde_json::to_string_pretty(&views)?)
@@ -97,7 +106,7 @@ fn print_table(views: &[ViewFigures]) {
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
     let Some(first) = views.first() else { return };
     for (k, t) in first.tumours.iter().enumerate() {
-        let label = format!("tumour {} left (mL)", t.material);
+        let label = format!("tumour {} left (mL)", t.name);
         row(&label, &|v| {
             let t = &v.tumours[k];
             format!(
@@ -106,7 +115,7 @@ fn print_table(views: &[ViewFigures]) {
                 if t.r0 { " (R0)" } else { " (not R0)" }
             )
         });
-        let label = format!("tumour {} margin (mm)", t.material);
+        let label = format!("tumour {} margin (mm)", t.name);
         row(
             &label,
             &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {

@@ -56,13 +56,18 @@ impl Fnv64 {
     }
 }
 
+/// Feeds a point count and each point's coordinates.
+fn feed_points(h: &mut Fnv64, points: &[crate::geom::P3]) {
+    h.u64(points.len() as u64);
+    for p in points {
+        p.iter().for_each(|&x| h.f64(x));
+    }
+}
+
 /// Feeds the mesh's arrays (positions, tets, materials) after the tag `resect-mesh`.
 fn feed_mesh(h: &mut Fnv64, mesh: &TetMesh) {
     h.write(b"resect-mesh\0");
-    h.u64(mesh.positions.len() as u64);
-    for p in &mesh.positions {
-        p.iter().for_each(|&x| h.f64(x));
-    }
+    feed_points(h, &mesh.positions);
     h.u64(mesh.tets.len() as u64);
     for t in &mesh.tets {
         t.iter().for_each(|&v| h.u32(v));
@@ -75,6 +80,20 @@ fn feed_mesh(h: &mut Fnv64, mesh: &TetMesh) {
 pub fn mesh_hash(mesh: &TetMesh) -> String {
     let mut h = Fnv64::default();
     feed_mesh(&mut h, mesh);
+    h.text()
+}
+
+/// The content hash of a triangle surface (a tumour or vessel file): the tag
+/// `resect-surface`, the vertex count and each vertex's coordinates, the triangle
+/// count and each triangle's three vertex indices.
+pub fn surface_hash(s: &crate::geom::TriSurface) -> String {
+    let mut h = Fnv64::default();
+    h.write(b"resect-surface\0");
+    feed_points(&mut h, &s.positions);
+    h.u64(s.triangles.len() as u64);
+    for t in &s.triangles {
+        t.iter().for_each(|&v| h.u32(v));
+    }
     h.text()
 }
 

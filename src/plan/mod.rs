@@ -12,6 +12,7 @@
 //! remnant.
 #![forbid(unsafe_code)]
 
+pub mod anatomy;
 pub mod file;
 pub mod hash;
 pub mod journal;

@@ -8,20 +8,48 @@
 //! surface is every tet face between a resected and a remnant tet; a tumour's
 //! surface is every face of its tets that borders another material or the outside.
 //! Figures come from the partitioned mesh's own tets and faces: no new geometry.
+//! Tumours given as surface files are measured against the same cut surface (see
+//! [`super::anatomy`]).
 
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{Plan, Visibility};
-use crate::geom::{cross, distance, norm, sub, KahanSum, P3};
+use crate::geom::{cross, distance, norm, sub, KahanSum, TriSurface, P3};
 use crate::mesh::TET_FACES;
 use crate::partition::Partition;
+
+/// A tumour to measure: the tets of a mesh material, or a closed surface.
+#[derive(Clone, Copy, Debug)]
+pub enum Tumour<'a> {
+    /// The tets of this material.
+    Material(u32),
+    /// A closed, outward-oriented surface (from `--tumour FILE`), with its name.
+    Surface {
+        /// How the report names it (the file).
+        name: &'a str,
+        /// The surface.
+        surface: &'a TriSurface,
+    },
+}
+
+impl Tumour<'_> {
+    /// How the report names it: `material N`, or the surface's name.
+    pub fn name(&self) -> String {
+        match self {
+            Tumour::Material(m) => format!("material {m}"),
+            Tumour::Surface { name, .. } => name.to_string(),
+        }
+    }
+}
 
 /// One tumour's figures in one view.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TumourFigures {
-    /// Its material id.
-    pub material: u32,
+    /// How it is named (`material N`, or its file).
+    pub name: String,
+    /// Its material id (`None` for a surface tumour).
+    pub material: Option<u32>,
     /// Its whole volume (mL).
     pub volume_ml: f64,
     /// Its volume left in the remnant (mL).
@@ -57,6 +85,12 @@ pub struct ViewFigures {
 /// The figures of every view of `plan` over its partition `part`: the trunk, then
 /// each strategy. `tumours`: the tumour materials.
 pub fn figures(part: &Partition, plan: &Plan, tumours: &[u32]) -> Vec<ViewFigures> {
+    let tumours: Vec<Tumour<'_>> = tumours.iter().map(|&m| Tumour::Material(m)).collect();
+    figures_of(part, plan, &tumours)
+}
+
+/// [`figures`] of tumours given as materials or surfaces.
+pub fn figures_of(part: &Partition, plan: &Plan, tumours: &[Tumour<'_>]) -> Vec<ViewFigures> {
     let views = std::iter::once(None).chain((0..plan.strategies.len()).map(Some));
     views
         .map(|s| view_figures(part, plan, s, tumours))
@@ -102,15 +136,39 @@ fn faces_where(part: &Partition, border: impl Fn(usize, Option<usize>) -> bool) 
     out
 }
 
+/// Volume of each material tumour in the view, and of it in the remnant (mm³).
+fn material_volumes(
+    part: &Partition,
+    resected: &[bool],
+    tumours: &[Tumour<'_>],
+) -> Vec<(f64, f64)> {
+    let mut vol = vec![(KahanSum::default(), KahanSum::default()); tumours.len()];
+    for (t, &out) in resected.iter().enumerate() {
+        let m = part.mesh.materials[t];
+        if let Some(k) = tumours
+            .iter()
+            .position(|x| matches!(x, Tumour::Material(id) if *id == m))
+        {
+            let v = part.mesh.tet_volume(t);
+            vol[k].0.add(v);
+            if !out {
+                vol[k].1.add(v);
+            }
+        }
+    }
+    vol.into_iter()
+        .map(|(a, b)| (a.value(), b.value()))
+        .collect()
+}
+
 fn view_figures(
     part: &Partition,
     plan: &Plan,
     strategy: Option<usize>,
-    tumours: &[u32],
+    tumours: &[Tumour<'_>],
 ) -> ViewFigures {
     let resected = resected_tets(part, plan, strategy);
     let (mut res, mut rem) = (KahanSum::default(), KahanSum::default());
-    let mut tumour_vol = vec![(KahanSum::default(), KahanSum::default()); tumours.len()];
     for (t, &out) in resected.iter().enumerate() {
         let v = part.mesh.tet_volume(t);
         if out {
@@ -118,18 +176,13 @@ fn view_figures(
         } else {
             rem.add(v)
         }
-        if let Some(k) = tumours.iter().position(|&m| m == part.mesh.materials[t]) {
-            tumour_vol[k].0.add(v);
-            if !out {
-                tumour_vol[k].1.add(v);
-            }
-        }
     }
     let cut = faces_where(part, |t, n| n.is_some_and(|u| resected[t] != resected[u]));
     let mut cut_area = KahanSum::default();
     cut.iter().for_each(|t| cut_area.add(area(t)));
     let (res, rem) = (res.value(), rem.value());
     let total = res + rem;
+    let volumes = material_volumes(part, &resected, tumours);
     ViewFigures {
         strategy,
         name: strategy.map_or("Trunk".to_string(), |s| plan.strategies[s].name.clone()),
@@ -143,23 +196,44 @@ fn view_figures(
         cut_area_cm2: cut_area.value() / 100.0,
         tumours: tumours
             .iter()
-            .zip(tumour_vol)
-            .map(|(&material, (all, left))| {
-                let surface = faces_where(part, |t, n| {
-                    let m = |x: usize| part.mesh.materials[x] == material;
-                    n.map_or(m(t), |u| m(t) != m(u))
-                });
-                let closest = closest_pair(&surface, &cut);
-                TumourFigures {
-                    material,
-                    volume_ml: all.value() / 1000.0,
-                    in_remnant_ml: left.value() / 1000.0,
-                    r0: left.value() == 0.0,
-                    margin_mm: closest.map(|c| c.0),
-                    margin_at: closest.map(|c| [c.1, c.2]),
-                }
-            })
+            .zip(volumes)
+            .map(|(tumour, vols)| tumour_figures(part, (&resected, &cut), tumour, vols))
             .collect(),
+    }
+}
+
+/// One tumour's figures, given whether each tet is resected, the cut surface and
+/// (for a material tumour) its volumes whole and in the remnant.
+fn tumour_figures(
+    part: &Partition,
+    (resected, cut): (&[bool], &[[P3; 3]]),
+    tumour: &Tumour<'_>,
+    (all, left): (f64, f64),
+) -> TumourFigures {
+    let (material, surface, volume, left, r0, crossed) = match tumour {
+        Tumour::Material(material) => {
+            let surface = faces_where(part, |t, n| {
+                let m = |x: usize| part.mesh.materials[x] == *material;
+                n.map_or(m(t), |u| m(t) != m(u))
+            });
+            (Some(*material), surface, all, left, left == 0.0, false)
+        }
+        Tumour::Surface { surface, .. } => {
+            let tris = super::anatomy::triangles(surface);
+            let crossed = super::anatomy::surfaces_cross(&tris, cut);
+            let (left, r0) = super::anatomy::left_in_remnant(part, resected, surface, crossed);
+            (None, tris, surface.volume().abs(), left, r0, crossed)
+        }
+    };
+    let closest = closest_pair(&surface, cut).map(|c| if crossed { (0.0, c.1, c.2) } else { c });
+    TumourFigures {
+        name: tumour.name(),
+        material,
+        volume_ml: volume / 1000.0,
+        in_remnant_ml: left / 1000.0,
+        r0,
+        margin_mm: closest.map(|c| c.0),
+        margin_at: closest.map(|c| [c.1, c.2]),
     }
 }
 

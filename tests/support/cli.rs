@@ -23,3 +23,20 @@ pub fn ok(args: &[&str]) -> Output {
     );
     out
 }
+
+/// Runs `resect` with `args` in `dir` (logs at `warn`): its exit code and its
+/// stdout followed by its stderr.
+pub fn resect_in(dir: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(EXE)
+        .args(args)
+        .current_dir(dir)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code(), text)
+}
