@@ -272,7 +272,7 @@ fn cut_surface_tumour(plane: Tool, tumour: &resect::geom::TriSurface) -> ViewFig
         name: "ball.stl",
         surface: tumour,
     }];
-    figures_of(&part, &plan, &t).remove(0)
+    figures_of(&part, &plan, &t, &[]).remove(0)
 }
 
 #[test]
@@ -390,4 +390,95 @@ fn tumour_files_are_kept_in_the_plan_and_measured() {
     ]);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("--save-plan"), "{text}");
+}
+
+/// An open tube of radius `r` (`segments` sides) from `a` to `b`.
+fn tube(a: [f64; 3], b: [f64; 3], r: f64, segments: usize) -> resect::geom::TriSurface {
+    let axis = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let len = resect::geom::norm(axis);
+    let w = axis.map(|x| x / len);
+    let helper = if w[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let u = resect::geom::unit(resect::geom::cross(w, helper)).unwrap();
+    let v = resect::geom::cross(w, u);
+    let mut positions = Vec::new();
+    for end in [a, b] {
+        for j in 0..segments {
+            let phi = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
+            let (c, s) = (r * phi.cos(), r * phi.sin());
+            positions.push(std::array::from_fn(|k| end[k] + c * u[k] + s * v[k]));
+        }
+    }
+    let n = segments as u32;
+    let triangles = (0..n)
+        .flat_map(|j| {
+            let k = (j + 1) % n;
+            [[j, k, n + k], [j, n + k, n + j]]
+        })
+        .collect();
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+#[test]
+fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
+    use resect::plan::report::{figures_of, Vessel};
+    // The cut z = 21.5 across the box organ; a tube of radius 1.5 through
+    // (9, 11, 21.5), its axis 50° from the plane (40° from the normal), in the xz plane.
+    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
+    let plane = Tool::Plane {
+        point: [0.0, 0.0, 21.5],
+        normal: [0.0, 0.0, 1.0],
+    };
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let at = [9.0, 11.0, 21.5];
+    let tilt = 40f64.to_radians();
+    let dir = [tilt.sin(), 0.0, tilt.cos()];
+    let end = |s: f64| std::array::from_fn(|k| at[k] + s * dir[k]);
+    let (r, sides) = (1.5, 64);
+    let vessel = tube(end(-6.0), end(7.0), r, sides);
+    // A second tube that stays below the cut is not crossed.
+    let below = tube([4.0, 4.0, 2.0], [4.0, 4.0, 12.0], 1.0, 16);
+    let vessels = [
+        Vessel {
+            name: "tube.ply",
+            surface: &vessel,
+        },
+        Vessel {
+            name: "below.ply",
+            surface: &below,
+        },
+    ];
+    let v = figures_of(&part, &plan, &[], &vessels).remove(0);
+    assert_eq!(v.vessels.len(), 1, "{:?}", v.vessels);
+    let c = &v.vessels[0];
+    assert_eq!(c.vessel, "tube.ply");
+    for (got, want) in c.point.iter().zip(at) {
+        close(*got, want, "the crossing's centre");
+    }
+    // The polygon's apothem and vertex radius bound the tube's radius.
+    let apothem = r * (std::f64::consts::PI / sides as f64).cos();
+    assert!(
+        c.radius_mm >= apothem - 1e-9 && c.radius_mm <= r + 1e-9,
+        "radius {}",
+        c.radius_mm
+    );
+    assert!((c.angle_deg - 50.0).abs() < 0.5, "angle {}", c.angle_deg);
+    // The loop is the ellipse of semi-axes r and r / sin 50°.
+    let (a, b) = (r / 50f64.to_radians().sin(), r);
+    let h = ((a - b) / (a + b)).powi(2);
+    let ellipse =
+        std::f64::consts::PI * (a + b) * (1.0 + 3.0 * h / (10.0 + (4.0 - 3.0 * h).sqrt()));
+    assert!(
+        (c.loop_mm - ellipse).abs() < 0.01 * ellipse,
+        "loop {} against {ellipse}",
+        c.loop_mm
+    );
 }

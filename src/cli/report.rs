@@ -10,7 +10,7 @@ use clap::Args;
 use resect::geom::Tolerances;
 use resect::partition::Partition;
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures_of, Tumour, ViewFigures};
+use resect::plan::report::{figures_of, Tumour, Vessel, ViewFigures};
 
 use super::plan_args::{mesh_spec_of_path, read_anatomy_files, AnatomyArgs, PlanArgs};
 
@@ -61,6 +61,7 @@ pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
     let mut anatomy = loaded.opened.doc.header.anatomy.clone();
     a.anatomy.add_to(&mut anatomy)?;
     let tumour_files = read_anatomy_files(&anatomy.tumours, a.force)?;
+    let vessel_files = read_anatomy_files(&anatomy.vessels, a.force)?;
     let spec = match &a.mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
@@ -82,14 +83,40 @@ pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
             surface: &f.surface,
         }))
         .collect();
-    let views = figures_of(&part, plan, &tumours);
+    let vessels: Vec<Vessel<'_>> = vessel_files
+        .iter()
+        .map(|f| Vessel {
+            name: &f.name,
+            surface: &f.surface,
+        })
+        .collect();
+    let views = figures_of(&part, plan, &tumours, &vessels);
     print_table(&views);
+    print_crossings(&views);
     if let Some(j) = &a.json {
         std::fs::write(j, serde_json::to_string_pretty(&views)?)
             .with_context(|| j.display().to_string())?;
         say!("wrote {}", j.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The crossings of each view, one line each: where, the radius and the angle.
+fn print_crossings(views: &[ViewFigures]) {
+    for v in views {
+        for c in &v.vessels {
+            say!(
+                "{}: cut crosses {} at {:.1},{:.1},{:.1}: radius {:.2} mm, at {:.0}° to the cut",
+                v.name,
+                c.vessel,
+                c.point[0],
+                c.point[1],
+                c.point[2],
+                c.radius_mm,
+                c.angle_deg
+            );
+        }
+    }
 }
 
 fn print_table(views: &[ViewFigures]) {
@@ -104,6 +131,7 @@ fn print_table(views: &[ViewFigures]) {
         format!("{:.1}", v.remnant_percent)
     });
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
+    row("vessels crossed", &|v| v.vessels.len().to_string());
     let Some(first) = views.first() else { return };
     for (k, t) in first.tumours.iter().enumerate() {
         let label = format!("tumour {} left (mL)", t.name);

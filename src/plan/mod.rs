@@ -17,6 +17,7 @@ pub mod file;
 pub mod hash;
 pub mod journal;
 pub mod report;
+pub mod vessels;
 
 use serde::{Deserialize, Serialize};
 

@@ -14,6 +14,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::vessels::VesselCrossing;
 use super::{Plan, Visibility};
 use crate::geom::{cross, distance, norm, sub, KahanSum, TriSurface, P3};
 use crate::mesh::TET_FACES;
@@ -80,20 +81,37 @@ pub struct ViewFigures {
     pub cut_area_cm2: f64,
     /// Per tumour.
     pub tumours: Vec<TumourFigures>,
+    /// Where the cut crosses a vessel surface, per vessel in order.
+    pub vessels: Vec<VesselCrossing>,
+}
+
+/// A vessel surface (from `--vessels FILE`) with its name.
+#[derive(Clone, Copy, Debug)]
+pub struct Vessel<'a> {
+    /// How the report names it (the file).
+    pub name: &'a str,
+    /// The surface.
+    pub surface: &'a TriSurface,
 }
 
 /// The figures of every view of `plan` over its partition `part`: the trunk, then
 /// each strategy. `tumours`: the tumour materials.
 pub fn figures(part: &Partition, plan: &Plan, tumours: &[u32]) -> Vec<ViewFigures> {
     let tumours: Vec<Tumour<'_>> = tumours.iter().map(|&m| Tumour::Material(m)).collect();
-    figures_of(part, plan, &tumours)
+    figures_of(part, plan, &tumours, &[])
 }
 
-/// [`figures`] of tumours given as materials or surfaces.
-pub fn figures_of(part: &Partition, plan: &Plan, tumours: &[Tumour<'_>]) -> Vec<ViewFigures> {
+/// [`figures`] of tumours given as materials or surfaces, and of the vessels the
+/// cut crosses.
+pub fn figures_of(
+    part: &Partition,
+    plan: &Plan,
+    tumours: &[Tumour<'_>],
+    vessels: &[Vessel<'_>],
+) -> Vec<ViewFigures> {
     let views = std::iter::once(None).chain((0..plan.strategies.len()).map(Some));
     views
-        .map(|s| view_figures(part, plan, s, tumours))
+        .map(|s| view_figures(part, plan, s, (tumours, vessels)))
         .collect()
 }
 
@@ -165,7 +183,7 @@ fn view_figures(
     part: &Partition,
     plan: &Plan,
     strategy: Option<usize>,
-    tumours: &[Tumour<'_>],
+    (tumours, vessels): (&[Tumour<'_>], &[Vessel<'_>]),
 ) -> ViewFigures {
     let resected = resected_tets(part, plan, strategy);
     let (mut res, mut rem) = (KahanSum::default(), KahanSum::default());
@@ -198,6 +216,10 @@ fn view_figures(
             .iter()
             .zip(volumes)
             .map(|(tumour, vols)| tumour_figures(part, (&resected, &cut), tumour, vols))
+            .collect(),
+        vessels: vessels
+            .iter()
+            .flat_map(|v| super::vessels::crossings(&cut, v.name, v.surface))
             .collect(),
     }
 }
