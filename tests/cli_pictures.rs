@@ -534,3 +534,102 @@ fn errors_say_each_cause_once_and_logs_have_no_colour_in_a_pipe() {
         "no ANSI escapes off a terminal: {stderr:?}"
     );
 }
+
+/// The cut surface takes the colour of its distance to the nearest tumour: a box
+/// organ 40 mm wide with a ball tumour of radius 6 mm whose centre lies 9 mm below
+/// the cut z = 23, seen from above with bands at 10 and 20 mm. The face is red over
+/// the ball (3 to 5 mm away, by the ball's tets), yellow around it and green in the
+/// corners (24 mm and more); the id buffer counts the face as its region either way.
+#[test]
+fn the_cut_surface_is_coloured_by_its_distance_to_the_tumour() {
+    if !gpu() {
+        return;
+    }
+    let dir = scratch("cut-colors");
+    let mut mesh = resect::mesh::grid::box_mesh([20, 20, 20], [0.0; 3], [40.0; 3]);
+    for t in 0..mesh.tets.len() {
+        let inside = mesh.tets[t]
+            .iter()
+            .all(|&v| resect::geom::dist(mesh.positions[v as usize], [20.0, 20.0, 14.0]) <= 6.0);
+        if inside {
+            mesh.materials[t] = 2;
+        }
+    }
+    let file = dir.join("ball.vtu");
+    resect::mesh::io::write_tet_mesh(&file, &mesh, Default::default()).unwrap();
+    let view = [
+        file.to_str().unwrap(),
+        "--op",
+        "plane:0,0,23,0,0,1",
+        "--hide",
+        "0",
+        "--camera",
+        "20,20,95,20,20,23",
+        "--size",
+        "300x300",
+        "--no-legend",
+    ];
+    let (png, ids) = render_to(
+        &dir,
+        "bands",
+        &[&view[..], &["--cut-colors", "10,20"]].concat(),
+    );
+    let (plain_png, plain_ids) =
+        render_to(&dir, "plain", &[&view[..], &["--no-cut-colors"]].concat());
+    assert_eq!(ids, plain_ids, "the bands count as their region");
+    // Pixels of each band, by colour (under the plane's translucent gizmo), with
+    // their mean distance from the image centre.
+    let band_of = |[r, g, b]: [f64; 3]| {
+        if r > g + 20.0 && r > b + 5.0 {
+            Some(0)
+        } else if r > 150.0 && g > r && r > b + 10.0 {
+            Some(1)
+        } else if g > r + 50.0 && g > b + 10.0 {
+            Some(2)
+        } else {
+            None
+        }
+    };
+    let bands = |path: &std::path::Path| {
+        let (w, h, rgba) = read_png(path);
+        let mut out = [(0usize, 0.0f64); 3];
+        for (i, px) in rgba.chunks_exact(4).enumerate() {
+            let Some(band) = band_of([px[0], px[1], px[2]].map(f64::from)) else {
+                continue;
+            };
+            let (x, y) = ((i as u32 % w) as f64, (i as u32 / w) as f64);
+            let d = ((x - w as f64 / 2.0).powi(2) + (y - h as f64 / 2.0).powi(2)).sqrt();
+            out[band].0 += 1;
+            out[band].1 += d;
+        }
+        out.map(|(n, d)| (n, if n > 0 { d / n as f64 } else { 0.0 }))
+    };
+    let [red, yellow, green] = bands(&png);
+    assert!(
+        red.0 > 500 && yellow.0 > 500 && green.0 > 50,
+        "{red:?} {yellow:?} {green:?}"
+    );
+    assert!(
+        red.1 < yellow.1 && yellow.1 < green.1,
+        "bands out of order: {red:?} {yellow:?} {green:?}"
+    );
+    // Just off the centre (where the plane's gizmo marks its point): red.
+    let (w, h, rgba) = read_png(&png);
+    let near = &rgba[4 * (w * (h / 2 - h / 10) + w / 2) as usize..][..3];
+    let near = [near[0], near[1], near[2]].map(f64::from);
+    assert_eq!(
+        band_of(near),
+        Some(0),
+        "the face over the ball is red: {near:?}"
+    );
+    let plain = bands(&plain_png);
+    assert_eq!(
+        plain.map(|b| b.0)[..],
+        [0, 0, 0],
+        "no bands without cut colours"
+    );
+    // Thresholds are checked before any work.
+    let out = resect(&["render", "--cut-colors", "10,5"]);
+    assert_fails_saying(&out, &["--cut-colors 10,5", "0 < NEAR < FAR"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

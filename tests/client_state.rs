@@ -53,7 +53,19 @@ fn client_with(n: usize, plan: Plan, fault: Option<FaultHook>) -> Client {
 /// and names them in the view's order.
 fn assert_scene_matches_view(client: &Client, out: &FrameOut) {
     let regions = client.regions();
-    let drawn: BTreeSet<u32> = out.scene.organ.tri_region.iter().copied().collect();
+    // A cut face coloured by its tumour distance has a style of its own that counts
+    // as its region.
+    let counts_as = |id: u32| {
+        let style = out.scene.styles.iter().find(|s| s.id == id);
+        style.and_then(|s| s.counts_as).unwrap_or(id)
+    };
+    let drawn: BTreeSet<u32> = out
+        .scene
+        .organ
+        .tri_region
+        .iter()
+        .map(|&id| counts_as(id))
+        .collect();
     let want: BTreeSet<u32> = regions
         .iter()
         .enumerate()

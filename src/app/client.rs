@@ -11,6 +11,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 
+use super::cut_colors::{colour_cut, CutColors};
 use super::gizmo;
 use super::scene::{
     compact, draw_mode, organ_part, region_color, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
@@ -119,6 +120,8 @@ pub struct Client {
     pub log: Vec<String>,
     /// The plan document every completed change is journaled to.
     autosave: Option<Autosave>,
+    /// How the cut surface is coloured by tumour distance (`None`: not).
+    cut_colors: Option<CutColors>,
 }
 
 impl Client {
@@ -227,7 +230,15 @@ impl Client {
             preview_ms: Vec::new(),
             log: Vec::new(),
             autosave: None,
+            cut_colors: Some(CutColors::default()),
         }
+    }
+
+    /// Colours the cut surface by its distance to the nearest tumour in these bands
+    /// (the default), or not (`None`).
+    pub fn set_cut_colors(&mut self, colors: Option<CutColors>) {
+        self.cut_colors = colors;
+        self.organ = None;
     }
 
     /// The plan.
@@ -748,7 +759,19 @@ impl Client {
                 .iter()
                 .map(|r| (r.key, draw_mode(r.visibility, GHOST_ALPHA)))
                 .collect();
-            let OrganPart { mesh, styles } = organ_part(&self.snapshot.partition, mask, &view);
+            let p = &self.snapshot.partition;
+            let mut part = organ_part(p, mask, &view);
+            if let Some(colors) = &self.cut_colors {
+                let tumours: Vec<[crate::geom::P3; 3]> = self
+                    .snapshot
+                    .tumours
+                    .iter()
+                    .flat_map(|t| t.triangles.iter())
+                    .map(|t| t.map(|v| p.mesh.positions[v as usize]))
+                    .collect();
+                colour_cut(p, &mut part, &tumours, colors);
+            }
+            let OrganPart { mesh, styles } = part;
             self.organ = Some(OrganCache {
                 key,
                 organ: mesh,

@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 pub mod client;
+pub mod cut_colors;
 pub mod frames;
 pub mod gizmo;
 pub mod legend;

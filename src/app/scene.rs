@@ -7,6 +7,7 @@
 //! shown), in `resect render` and in the client alike. Tool gizmos are not inside a
 //! region and stay whatever is hidden: they show where the cuts are.
 
+use super::cut_colors::{colour_cut, CutColors};
 use crate::geom::TriSurface;
 use crate::partition::interface::{self, material_surface, MaterialSurface};
 use crate::partition::region::{point_codes, RegionSet};
@@ -29,6 +30,9 @@ pub struct View {
     pub tumours: bool,
     /// Draw a ghosted gizmo ([`GIZMO_COLOR`]) for the tool of every applied operation.
     pub gizmos: bool,
+    /// Colour the cut surface by its distance to the nearest tumour (`None`: in its
+    /// region's colour).
+    pub cut_colors: Option<CutColors>,
 }
 
 impl Default for View {
@@ -39,6 +43,7 @@ impl Default for View {
             ghost_alpha: 0.3,
             tumours: true,
             gizmos: true,
+            cut_colors: Some(CutColors::default()),
         }
     }
 }
@@ -331,9 +336,24 @@ pub fn organ_part(p: &Partition, mask: u64, regions: &[(u64, DrawMode)]) -> Orga
             id: i as u32,
             color: region_color(i),
             mode,
+            counts_as: None,
         })
         .collect();
     OrganPart { mesh, styles }
+}
+
+/// The triangles of the tumour surfaces `tumours`, in mesh coordinates.
+pub fn tumour_triangles<'a>(
+    tumours: impl IntoIterator<Item = &'a SurfaceMesh>,
+) -> Vec<[crate::geom::P3; 3]> {
+    tumours
+        .into_iter()
+        .flat_map(|m| {
+            m.indices
+                .chunks_exact(3)
+                .map(|t| std::array::from_fn(|c| m.positions[t[c] as usize].map(f64::from)))
+        })
+        .collect()
 }
 
 /// Builds the scene of a partition. `extras` (vessels) lie inside the organ: each
@@ -362,10 +382,15 @@ pub fn build_scene_with(
         .into_keys()
         .map(|code| (code, view.mode_of(code)))
         .collect();
+    let mut part = organ_part(p, u64::MAX, &regions);
+    if let Some(colors) = &view.cut_colors {
+        let tumours = tumour_triangles(parts.tumours.iter().map(|t| &t.mesh));
+        colour_cut(p, &mut part, &tumours, colors);
+    }
     let OrganPart {
         mesh: organ,
         styles,
-    } = organ_part(p, u64::MAX, &regions);
+    } = part;
     let mut extra = Vec::new();
     if view.tumours {
         for t in &parts.tumours {

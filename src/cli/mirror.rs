@@ -281,6 +281,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         .as_ref()
         .map_or_else(|| History::new(plan), |l| l.opened.doc.history.clone());
     let mut client = Client::with_history(base, history, ClientOptions::default());
+    client.set_cut_colors(a.scene.cut.colors()?);
     let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
     plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {

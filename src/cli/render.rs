@@ -3,6 +3,7 @@
 use super::{load_mesh, load_partition};
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use resect::app::cut_colors::CutColors;
 use resect::app::legend::{legend_panel, legend_rows};
 use resect::app::scene::{build_scene, region_ids, View, VESSEL_COLOR};
 use resect::geom::{Tolerances, TriSurface};
@@ -45,6 +46,32 @@ pub struct SceneArgs {
     /// Default (`render`): a three-quarter view that frames the organ (see --look-from).
     #[arg(long)]
     pub camera: Option<String>,
+    #[command(flatten)]
+    pub cut: CutColorArgs,
+}
+
+/// `--cut-colors NEAR,FAR` and `--no-cut-colors` (render, mirror, record, xr).
+#[derive(Args, Debug, Clone)]
+pub struct CutColorArgs {
+    /// Colour the cut surface by its distance to the nearest tumour: red nearer than
+    /// NEAR mm, yellow nearer than FAR mm, green beyond.
+    #[arg(long, value_name = "NEAR,FAR", default_value = "5,10")]
+    pub cut_colors: String,
+    /// Draw the cut surface in its region's colour instead.
+    #[arg(long)]
+    pub no_cut_colors: bool,
+}
+
+impl CutColorArgs {
+    /// The cut surface's colour bands, or `None` with --no-cut-colors.
+    pub fn colors(&self) -> Result<Option<CutColors>> {
+        if self.no_cut_colors {
+            return Ok(None);
+        }
+        CutColors::parse(&self.cut_colors)
+            .map(Some)
+            .map_err(|e| anyhow::anyhow!("--cut-colors {e}"))
+    }
 }
 
 /// Arguments of `resect render`.
@@ -254,6 +281,7 @@ struct Request {
 impl Request {
     fn parse(a: &SceneArgs) -> Result<Request> {
         let tools = Tool::parse_all(&a.ops)?;
+        a.cut.colors()?;
         if a.mesh.is_none() {
             view_of(a, tools.len())?;
         }
@@ -289,6 +317,7 @@ fn view_of(a: &SceneArgs, ops: usize) -> Result<View> {
     Ok(View {
         hidden: hide.parse(ops)?,
         ghosted: ghost.parse(ops)?,
+        cut_colors: a.cut.colors()?,
         ..View::default()
     })
 }

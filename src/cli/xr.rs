@@ -50,6 +50,8 @@ pub struct XrArgs {
     /// The plan to start from and to autosave to (--save-plan defaults to --plan).
     #[command(flatten)]
     pub plan: super::plan_args::PlanArgs,
+    #[command(flatten)]
+    pub cut: super::render::CutColorArgs,
 }
 
 /// The plan, the view patterns and the client, checked before anything is loaded
@@ -87,6 +89,7 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
         |l| l.opened.doc.history.clone(),
     );
     let mut client = Client::with_history(base, history, ClientOptions::default());
+    client.set_cut_colors(a.cut.colors()?);
     let target = a.plan.save_plan.as_ref().or(a.plan.plan.as_ref());
     super::plan_args::start_autosave_opt(
         &mut client,

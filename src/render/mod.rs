@@ -1048,11 +1048,12 @@ impl Renderer {
         {
             items.push(DrawItem { key, style_base: 0 });
             for &region in &self.meshes.get(key).regions {
-                let (color, mode) = match by_id.get(&region) {
-                    Some(style) => (style.color, style.mode),
-                    None => (DEFAULT_REGION_COLOR, DrawMode::Opaque),
+                let (color, mode, counts_as) = match by_id.get(&region) {
+                    Some(style) => (style.color, style.mode, style.counts_as),
+                    None => (DEFAULT_REGION_COLOR, DrawMode::Opaque, None),
                 };
-                styles.push(style_gpu(color, mode, encode_region_id(region)));
+                let id = counts_as.unwrap_or(region);
+                styles.push(style_gpu(color, mode, encode_region_id(id)));
             }
         }
         for (k, (mesh, color)) in scene.extra.iter().enumerate() {

@@ -111,6 +111,10 @@ pub struct RegionStyle {
     pub color: [f32; 4],
     /// How the region is drawn.
     pub mode: DrawMode,
+    /// The region id its pixels count as in the id buffer, when it is a part of
+    /// another region drawn in its own colour (the cut surface coloured by distance
+    /// to a tumour); `None`: its own `id`.
+    pub counts_as: Option<u32>,
 }
 
 /// Opacity of an x-ray mesh's hidden parts relative to its visible ones.

@@ -145,7 +145,12 @@ pub const BLUE: [f32; 4] = [0.2, 0.4, 0.9, 1.0];
 pub const GREEN: [f32; 4] = [0.2, 0.85, 0.3, 1.0];
 
 pub fn style(id: u32, color: [f32; 4], mode: DrawMode) -> RegionStyle {
-    RegionStyle { id, color, mode }
+    RegionStyle {
+        id,
+        color,
+        mode,
+        counts_as: None,
+    }
 }
 
 /// Two boxes side by side: region 1 on the left, region 2 on the right.
