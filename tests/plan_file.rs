@@ -3,6 +3,8 @@
 //! 1 and 2 threads; the command line writes and reads plans, refuses one made on
 //! another mesh (unless --force) and one from a newer version, naming both.
 
+#[path = "support/cli.rs"]
+mod cli;
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -133,7 +135,8 @@ fn a_saved_plan_partitions_the_liver_bit_for_bit() {
 }
 
 fn resect(args: &[&str], dir: &Path) -> (bool, String) {
-    common::run_resect(args, dir)
+    let (code, text) = cli::resect_in(dir, args);
+    (code == Some(0), text)
 }
 
 fn hash_line(text: &str) -> String {

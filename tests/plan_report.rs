@@ -3,6 +3,9 @@
 //! resected side is hidden. Volumes, tumour left in the remnant, R0, the smallest
 //! margin with where it is, and the cut area follow from the geometry by hand.
 
+#[path = "support/cli.rs"]
+mod cli;
+
 use resect::geom::Tolerances;
 use resect::mesh::grid::box_mesh;
 use resect::mesh::TetMesh;
@@ -212,11 +215,270 @@ fn the_command_line_reports_the_plans_figures() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(
-        text.contains("Strategy 1") && text.contains("tumour 3 margin"),
+        text.contains("Strategy 1") && text.contains("tumour material 3 margin"),
         "{text}"
     );
     let got: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
     assert_eq!(got, want);
     assert!(got[0]["resected_ml"].as_f64().unwrap() > 0.0);
+}
+
+/// A closed UV sphere of radius `r` about `c`, outward, with poles on the z axis.
+fn uv_sphere(c: [f64; 3], r: f64, rings: usize, segments: usize) -> resect::geom::TriSurface {
+    use std::f64::consts::PI;
+    let mut positions = vec![[c[0], c[1], c[2] + r]];
+    for i in 1..rings {
+        let theta = PI * i as f64 / rings as f64;
+        for j in 0..segments {
+            let phi = 2.0 * PI * j as f64 / segments as f64;
+            positions.push([
+                c[0] + r * theta.sin() * phi.cos(),
+                c[1] + r * theta.sin() * phi.sin(),
+                c[2] + r * theta.cos(),
+            ]);
+        }
+    }
+    positions.push([c[0], c[1], c[2] - r]);
+    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
+    let south = (positions.len() - 1) as u32;
+    let mut triangles = Vec::new();
+    for j in 0..segments {
+        triangles.push([0, ring(1, j), ring(1, j + 1)]);
+        triangles.push([south, ring(rings - 1, j + 1), ring(rings - 1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segments {
+            let (a, b) = (ring(i, j), ring(i, j + 1));
+            let (d, e) = (ring(i + 1, j), ring(i + 1, j + 1));
+            triangles.push([a, d, e]);
+            triangles.push([a, e, b]);
+        }
+    }
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+/// The trunk's figures of a surface tumour after one plane, its inside hidden.
+fn cut_surface_tumour(plane: Tool, tumour: &resect::geom::TriSurface) -> ViewFigures {
+    use resect::plan::report::{figures_of, Tumour};
+    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let t = [Tumour::Surface {
+        name: "ball.stl",
+        surface: tumour,
+    }];
+    figures_of(&part, &plan, &t, &[]).remove(0)
+}
+
+#[test]
+fn a_sphere_surface_tumour_at_a_known_distance_from_a_plane() {
+    // Radius 4 about (10, 10, 10): its north pole (14) is 7.5 below the plane
+    // z = 21.5, and the whole ball is on the resected side (z < 21.5).
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 24, 48);
+    assert!(ball.edge_report().is_closed() && ball.volume() > 0.0);
+    let plane = |z: f64, nz: f64| Tool::Plane {
+        point: [0.0, 0.0, z],
+        normal: [0.0, 0.0, nz],
+    };
+    let v = cut_surface_tumour(plane(21.5, 1.0), &ball);
+    let t = &v.tumours[0];
+    assert_eq!((t.name.as_str(), t.material), ("ball.stl", None));
+    close(t.volume_ml, ball.volume() / 1000.0, "enclosed volume");
+    assert!(t.r0 && t.in_remnant_ml == 0.0, "{t:?}");
+    close(t.margin_mm.unwrap(), 7.5, "margin from the pole");
+    let [p, q] = t.margin_at.unwrap();
+    close(p[2], 14.0, "on the pole");
+    close(q[2], 21.5, "on the cut");
+    // The same ball on the kept side of z = 30 (its inside, z > 30, hidden): all of
+    // it left, 16 mm from the cut.
+    let v = cut_surface_tumour(plane(30.0, -1.0), &ball);
+    let t = &v.tumours[0];
+    assert!(!t.r0, "{t:?}");
+    close(t.in_remnant_ml, t.volume_ml, "all of it in the remnant");
+    close(t.margin_mm.unwrap(), 16.0, "margin");
+    // Cut at z = 11 (below resected): the cap above it, of height 3, is left:
+    // π h² (3r − h) / 3 = 27π mm³ for the ball, a little less for the facets.
+    let v = cut_surface_tumour(plane(11.0, 1.0), &ball);
+    let t = &v.tumours[0];
+    assert!(!t.r0 && t.margin_mm == Some(0.0), "{t:?}");
+    let cap = 27.0 * std::f64::consts::PI / 1000.0;
+    let rel = (t.in_remnant_ml - cap).abs() / cap;
+    assert!(rel < 0.04, "cap {} mL against {cap} mL", t.in_remnant_ml);
+}
+
+/// `--tumour` and `--vessels` files are stored in a saved plan by path and content
+/// hash, the report measures the tumour from them, and a changed file is refused
+/// unless `--force`.
+#[test]
+fn tumour_files_are_kept_in_the_plan_and_measured() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mesh_path = dir.join("box.vtu");
+    resect::mesh::io::write_tet_mesh(&mesh_path, &organ(10, |_| false), Default::default())
+        .unwrap();
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 16, 32);
+    let ball_path = dir.join("ball.ply");
+    resect::mesh::io::write_surface(&ball_path, &ball).unwrap();
+    let run = |args: &[&str]| cli::resect_in(&dir, args);
+    let (code, text) = run(&[
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--save-plan",
+        "p.json",
+        "--tumour",
+        "ball.ply",
+        "--vessels",
+        "ball.ply",
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    let hash =
+        resect::plan::hash::surface_hash(&resect::mesh::io::read_surface(&ball_path).unwrap());
+    for list in ["tumours", "vessels"] {
+        let refs = plan["anatomy"][list].as_array().unwrap();
+        let file = refs.iter().find(|r| r["source"] == "file").expect(list);
+        assert!(
+            file["path"].as_str().unwrap().ends_with("ball.ply"),
+            "{file}"
+        );
+        assert_eq!(file["hash"], hash.as_str(), "{list}");
+    }
+    let (code, text) = run(&["report", "p.json", "--json", "r.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("tumour ball.ply left"), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    let t = &r[0]["tumours"][0];
+    assert_eq!(t["name"], "ball.ply");
+    // Nothing is hidden in a plan made by partition: the whole ball is left, and
+    // there is no cut surface to measure a margin to.
+    assert_eq!(t["r0"], false);
+    assert_eq!(t["in_remnant_ml"], t["volume_ml"]);
+    let enclosed = ball.volume() / 1000.0;
+    assert!(
+        (t["volume_ml"].as_f64().unwrap() - enclosed).abs() < 1e-12,
+        "{t}"
+    );
+    assert!(t["margin_mm"].is_null(), "{t}");
+    // A changed file is refused, naming it and both hashes; --force uses it.
+    let moved = uv_sphere([10.0, 10.0, 11.0], 4.0, 16, 32);
+    resect::mesh::io::write_surface(&ball_path, &moved).unwrap();
+    let (code, text) = run(&["report", "p.json"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("ball.ply") && text.contains(&hash) && text.contains("--force"),
+        "{text}"
+    );
+    let (code, text) = run(&["report", "p.json", "--force"]);
+    assert_eq!(code, Some(0), "{text}");
+    // partition refuses the files without a plan to keep them in.
+    let (code, text) = run(&[
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--tumour",
+        "ball.ply",
+    ]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("--save-plan"), "{text}");
+}
+
+/// An open tube of radius `r` (`segments` sides) from `a` to `b`.
+fn tube(a: [f64; 3], b: [f64; 3], r: f64, segments: usize) -> resect::geom::TriSurface {
+    let axis = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let len = resect::geom::norm(axis);
+    let w = axis.map(|x| x / len);
+    let helper = if w[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let u = resect::geom::unit(resect::geom::cross(w, helper)).unwrap();
+    let v = resect::geom::cross(w, u);
+    let mut positions = Vec::new();
+    for end in [a, b] {
+        for j in 0..segments {
+            let phi = 2.0 * std::f64::consts::PI * j as f64 / segments as f64;
+            let (c, s) = (r * phi.cos(), r * phi.sin());
+            positions.push(std::array::from_fn(|k| end[k] + c * u[k] + s * v[k]));
+        }
+    }
+    let n = segments as u32;
+    let triangles = (0..n)
+        .flat_map(|j| {
+            let k = (j + 1) % n;
+            [[j, k, n + k], [j, n + k, n + j]]
+        })
+        .collect();
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+#[test]
+fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
+    use resect::plan::report::{figures_of, Vessel};
+    // The cut z = 21.5 across the box organ; a tube of radius 1.5 through
+    // (9, 11, 21.5), its axis 50° from the plane (40° from the normal), in the xz plane.
+    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
+    let plane = Tool::Plane {
+        point: [0.0, 0.0, 21.5],
+        normal: [0.0, 0.0, 1.0],
+    };
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let at = [9.0, 11.0, 21.5];
+    let tilt = 40f64.to_radians();
+    let dir = [tilt.sin(), 0.0, tilt.cos()];
+    let end = |s: f64| std::array::from_fn(|k| at[k] + s * dir[k]);
+    let (r, sides) = (1.5, 64);
+    let vessel = tube(end(-6.0), end(7.0), r, sides);
+    // A second tube that stays below the cut is not crossed.
+    let below = tube([4.0, 4.0, 2.0], [4.0, 4.0, 12.0], 1.0, 16);
+    let vessels = [
+        Vessel {
+            name: "tube.ply",
+            surface: &vessel,
+        },
+        Vessel {
+            name: "below.ply",
+            surface: &below,
+        },
+    ];
+    let v = figures_of(&part, &plan, &[], &vessels).remove(0);
+    assert_eq!(v.vessels.len(), 1, "{:?}", v.vessels);
+    let c = &v.vessels[0];
+    assert_eq!(c.vessel, "tube.ply");
+    for (got, want) in c.point.iter().zip(at) {
+        close(*got, want, "the crossing's centre");
+    }
+    // The polygon's apothem and vertex radius bound the tube's radius.
+    let apothem = r * (std::f64::consts::PI / sides as f64).cos();
+    assert!(
+        c.radius_mm >= apothem - 1e-9 && c.radius_mm <= r + 1e-9,
+        "radius {}",
+        c.radius_mm
+    );
+    assert!((c.angle_deg - 50.0).abs() < 0.5, "angle {}", c.angle_deg);
+    // The loop is the ellipse of semi-axes r and r / sin 50°.
+    let (a, b) = (r / 50f64.to_radians().sin(), r);
+    let h = ((a - b) / (a + b)).powi(2);
+    let ellipse =
+        std::f64::consts::PI * (a + b) * (1.0 + 3.0 * h / (10.0 + (4.0 - 3.0 * h).sqrt()));
+    assert!(
+        (c.loop_mm - ellipse).abs() < 0.01 * ellipse,
+        "loop {} against {ellipse}",
+        c.loop_mm
+    );
 }

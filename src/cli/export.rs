@@ -13,7 +13,6 @@ use resect::geom::Tolerances;
 use resect::mesh::io;
 use resect::partition::region::region_stats;
 use resect::plan::export::{csv::report_csv, gltf, nrrd, ExportModel, ExportRegion, ExportView};
-use resect::plan::report::figures;
 
 use super::report::{open_plan_partition, report_json, PlanPartition};
 
@@ -113,11 +112,11 @@ fn encode(
             })
             .collect::<Result<_>>()?,
         ExportFormat::Json => {
-            let views = figures(&pp.part, &pp.plan, &pp.tumours);
+            let views = pp.views();
             vec![("report.json".into(), report_json(&views)?.into_bytes())]
         }
         ExportFormat::Csv => {
-            let views = figures(&pp.part, &pp.plan, &pp.tumours);
+            let views = pp.views();
             let text = report_csv(&views, m).map_err(err)?;
             vec![("report.csv".into(), text.into_bytes())]
         }
@@ -140,12 +139,11 @@ fn stl_files(m: &ExportModel) -> Result<Staged> {
 
 /// The partitioned mesh with its codes (and, in a `.vtu`, the region legend).
 fn tet_mesh(pp: &PlanPartition, format: io::TetFormat, out: &std::path::Path) -> Result<Vec<u8>> {
-    let legend = super::legend(
-        &region_stats(&pp.part),
+    let ops = resect::plan::op_forms::op_forms(
         &pp.plan.tools(),
-        &Tolerances::default(),
-        out,
+        &resect::plan::op_forms::OpFiles::beside(out),
     )?;
+    let legend = super::legend(&region_stats(&pp.part), ops, Some(&Tolerances::default()));
     let cells = io::CellData {
         code: Some(&pp.part.codes),
         ops: pp.part.ops.len(),
@@ -210,7 +208,12 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
             a.spacing
         );
     }
-    let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force)?;
+    let pp = open_plan_partition(
+        &a.plan,
+        a.mesh.as_deref(),
+        a.force,
+        &super::plan_args::AnatomyArgs::default(),
+    )?;
     let model = ExportModel::build(&pp.part, &pp.plan);
     let mut files = Staged::new();
     for &f in &formats {

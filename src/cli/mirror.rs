@@ -19,7 +19,9 @@ use resect::plan::{History, Plan, Visibility};
 use resect::render::{self, DesktopWindow, Renderer};
 
 use super::plan_args;
-use super::render::{load_scene_base, renderer_options, visibility_patterns, SceneArgs};
+use super::render::{
+    load_scene_base, renderer_options, visibility_patterns, SceneArgs, StoredRegions,
+};
 
 /// Arguments of `resect mirror`.
 #[derive(Args, Debug)]
@@ -270,7 +272,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
     let plan = Plan::from_tools(resect::partition::Tool::parse_all(&a.scene.ops)?)?;
     let tool_surface = super::tool_surface::ToolSurfaceArgs::load(a.tool_surface.spec(None))?;
-    let (base, vessels) = load_scene_base(&a.scene)?;
+    let (base, vessels) = load_scene_base(&a.scene, StoredRegions::Ignored)?;
     let mesh_spec = match &a.scene.mesh {
         Some(p) => plan_args::mesh_spec_of_path(p),
         None => format!("phantom:{}", a.scene.phantom_tets),
@@ -287,6 +289,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
         ..ClientOptions::default()
     };
     let mut client = Client::with_history(base, history, options);
+    client.set_cut_colors(a.scene.cut.colors()?);
     let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
     plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {

@@ -10,9 +10,9 @@ use clap::Args;
 use resect::geom::Tolerances;
 use resect::partition::Partition;
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures, ViewFigures};
+use resect::plan::report::{figures_of, Tumour, Vessel, ViewFigures};
 
-use super::plan_args::{mesh_spec_of_path, PlanArgs};
+use super::plan_args::{mesh_spec_of_path, read_anatomy_files, AnatomyArgs, PlanArgs};
 
 /// Arguments of `resect report`.
 #[derive(Args, Debug)]
@@ -27,29 +27,26 @@ pub struct ReportArgs {
     /// Also write the figures as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub anatomy: AnatomyArgs,
 }
 
-/// The tumour materials the plan names (all the mesh's when it names none); tumour
-/// surface files are listed as not measured.
+/// The tumour materials the plan names (all the mesh's when it names none).
 fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
-    let named = if anatomy.tumours.is_empty() {
-        Anatomy::from_materials(mesh).tumours
-    } else {
-        anatomy.tumours.clone()
-    };
-    named
+    let named: Vec<u32> = anatomy
+        .tumours
         .iter()
-        .filter_map(|t| {
-            let m = t.material();
-            if m.is_none() {
-                tracing::warn!(
-                    "tumour {}: not measured (only mesh materials are, so far)",
-                    t.describe()
-                );
-            }
-            m
-        })
-        .collect()
+        .filter_map(|t| t.material())
+        .collect();
+    if named.is_empty() {
+        Anatomy::from_materials(mesh)
+            .tumours
+            .iter()
+            .filter_map(|t| t.material())
+            .collect()
+    } else {
+        named
+    }
 }
 
 /// A plan opened on its mesh and partitioned with its operations.
@@ -60,14 +57,20 @@ pub struct PlanPartition {
     pub plan: resect::plan::Plan,
     /// The tumour materials measured.
     pub tumours: Vec<u32>,
+    /// Tumours given as surface files (the plan's and the command's).
+    pub tumour_files: Vec<super::plan_args::AnatomyFile>,
+    /// Vessels given as surface files.
+    pub vessel_files: Vec<super::plan_args::AnatomyFile>,
 }
 
 /// Opens `plan` (with its journal) on `mesh` or the plan's own mesh, refusing another
-/// mesh unless `force`, and applies its operations.
+/// mesh (or a changed surface file) unless `force`, and applies its operations;
+/// `extra` adds tumour and vessel files to the plan's.
 pub fn open_plan_partition(
     plan: &std::path::Path,
     mesh: Option<&std::path::Path>,
     force: bool,
+    extra: &AnatomyArgs,
 ) -> Result<PlanPartition> {
     let args = PlanArgs {
         plan: Some(plan.to_path_buf()),
@@ -75,13 +78,18 @@ pub fn open_plan_partition(
         force,
     };
     let loaded = args.open()?.expect("--plan was given");
+    // The plan's surface files, and those given here (read before the mesh).
+    let mut anatomy = loaded.opened.doc.header.anatomy.clone();
+    extra.add_to(&mut anatomy)?;
+    let tumour_files = read_anatomy_files(&anatomy.tumours, force)?;
+    let vessel_files = read_anatomy_files(&anatomy.vessels, force)?;
     let spec = match mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
     };
     let mesh = super::spec_mesh(&spec)?;
     loaded.check_mesh(&spec, &mesh, force)?;
-    let tumours = tumour_materials(&loaded.opened.doc.header.anatomy, &mesh);
+    let tumours = tumour_materials(&anatomy, &mesh);
     let plan = loaded.opened.doc.history.plan().clone();
     let mut part = Partition::new(mesh, Tolerances::default())?;
     for (k, tool) in plan.tools().iter().enumerate() {
@@ -92,14 +100,41 @@ pub fn open_plan_partition(
         part,
         plan,
         tumours,
+        tumour_files,
+        vessel_files,
     })
+}
+
+impl PlanPartition {
+    /// The clinical figures of every view (trunk, then each strategy).
+    pub fn views(&self) -> Vec<ViewFigures> {
+        let tumours: Vec<Tumour<'_>> = self
+            .tumours
+            .iter()
+            .map(|&m| Tumour::Material(m))
+            .chain(self.tumour_files.iter().map(|f| Tumour::Surface {
+                name: &f.name,
+                surface: &f.surface,
+            }))
+            .collect();
+        let vessels: Vec<Vessel<'_>> = self
+            .vessel_files
+            .iter()
+            .map(|f| Vessel {
+                name: &f.name,
+                surface: &f.surface,
+            })
+            .collect();
+        figures_of(&self.part, &self.plan, &tumours, &vessels)
+    }
 }
 
 /// `resect report`.
 pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
-    let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force)?;
-    let views = figures(&pp.part, &pp.plan, &pp.tumours);
+    let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force, &a.anatomy)?;
+    let views = pp.views();
     print_table(&views);
+    print_crossings(&views);
     if let Some(j) = &a.json {
         std::fs::write(j, report_json(&views)?).with_context(|| j.display().to_string())?;
         say!("wrote {}", j.display());
@@ -110,6 +145,24 @@ pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
 /// The figures as `resect report --json` writes them.
 pub fn report_json(views: &[ViewFigures]) -> Result<String> {
     Ok(serde_json::to_string_pretty(views)?)
+}
+
+/// The crossings of each view, one line each: where, the radius and the angle.
+fn print_crossings(views: &[ViewFigures]) {
+    for v in views {
+        for c in &v.vessels {
+            say!(
+                "{}: cut crosses {} at {:.1},{:.1},{:.1}: radius {:.2} mm, at {:.0}° to the cut",
+                v.name,
+                c.vessel,
+                c.point[0],
+                c.point[1],
+                c.point[2],
+                c.radius_mm,
+                c.angle_deg
+            );
+        }
+    }
 }
 
 fn print_table(views: &[ViewFigures]) {
@@ -124,9 +177,10 @@ fn print_table(views: &[ViewFigures]) {
         format!("{:.1}", v.remnant_percent)
     });
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
+    row("vessels crossed", &|v| v.vessels.len().to_string());
     let Some(first) = views.first() else { return };
     for (k, t) in first.tumours.iter().enumerate() {
-        let label = format!("tumour {} left (mL)", t.material);
+        let label = format!("tumour {} left (mL)", t.name);
         row(&label, &|v| {
             let t = &v.tumours[k];
             format!(
@@ -135,7 +189,7 @@ fn print_table(views: &[ViewFigures]) {
                 if t.r0 { " (R0)" } else { " (not R0)" }
             )
         });
-        let label = format!("tumour {} margin (mm)", t.material);
+        let label = format!("tumour {} margin (mm)", t.name);
         row(
             &label,
             &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {

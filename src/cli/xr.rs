@@ -53,6 +53,8 @@ pub struct XrArgs {
     /// The Surface button's surface.
     #[command(flatten)]
     pub tool_surface: super::tool_surface::ToolSurfaceArgs,
+    #[command(flatten)]
+    pub cut: super::render::CutColorArgs,
 }
 
 /// The plan, the view patterns and the client, checked before anything is loaded
@@ -95,6 +97,7 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
         ..ClientOptions::default()
     };
     let mut client = Client::with_history(base, history, options);
+    client.set_cut_colors(a.cut.colors()?);
     let target = a.plan.save_plan.as_ref().or(a.plan.plan.as_ref());
     super::plan_args::start_autosave_opt(
         &mut client,

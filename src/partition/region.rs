@@ -138,11 +138,20 @@ impl RegionSet {
 /// Leaf codes of arbitrary points (say, the centres of a vessel's triangles; not
 /// mesh vertices): bit k is set when the point is inside operation k's tool by the
 /// tool's own floating-point test (inside a shape, or on the side of a plane opposite
-/// its normal), so a point on a cut may fall either way.
+/// its normal), so a point on a cut may fall either way. An operation read from a
+/// file's codes has no tool: its bit is the one of the tet the point lies in (or of
+/// the nearest tet, for a point outside the organ).
 pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
     let mut codes = vec![0u64; points.len()];
+    let mut stored_bits = 0u64;
     for (k, op) in p.ops.iter().enumerate() {
-        let inside = op.tool.inside_test();
+        let inside = match &op.tool {
+            Some(tool) => tool.inside_test(),
+            None => {
+                stored_bits |= 1 << k;
+                continue;
+            }
+        };
         codes
             .par_iter_mut()
             .zip(points.par_iter())
@@ -151,6 +160,12 @@ pub fn point_codes(p: &Partition, points: &[crate::geom::P3]) -> Vec<u64> {
                     *c |= 1 << k;
                 }
             });
+    }
+    if stored_bits != 0 {
+        let located = super::stored::located_codes(p, points);
+        for (c, l) in codes.iter_mut().zip(located) {
+            *c |= l & stored_bits;
+        }
     }
     codes
 }
@@ -549,7 +564,11 @@ mod tests {
         assert!(codes.iter().zip(&p.codes).all(|(a, b)| a & 1 == b & 1));
         // The sphere's cut follows the sphere within its deviation: a tet whose
         // centre the sphere puts on the other side has it within that of the sphere.
-        let sphere = p.ops[1].tool.shape().expect("a sphere");
+        let sphere = p.ops[1]
+            .tool
+            .as_ref()
+            .and_then(Tool::shape)
+            .expect("a sphere");
         let dev = p
             .tolerances
             .shape_deviation(p.mesh.bounds().diagonal(), 0.3);

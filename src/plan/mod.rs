@@ -12,6 +12,7 @@
 //! remnant.
 #![forbid(unsafe_code)]
 
+pub mod anatomy;
 pub mod colors;
 pub mod export;
 pub mod file;
@@ -19,6 +20,7 @@ pub mod hash;
 pub mod journal;
 pub mod op_forms;
 pub mod report;
+pub mod vessels;
 
 use serde::{Deserialize, Serialize};
 
