@@ -35,14 +35,14 @@ struct Case {
 }
 
 /// Distance from `c` to the boundary triangles `tris`.
-fn boundary_distance(tris: &[[P3; 3]], c: P3) -> f64 {
+pub(super) fn boundary_distance(tris: &[[P3; 3]], c: P3) -> f64 {
     tris.iter()
         .map(|t| dist_to_simplex(c, t))
         .fold(f64::INFINITY, f64::min)
 }
 
 /// The mesh's boundary triangles and its longest boundary edge.
-fn boundary(m: &TetMesh) -> (Vec<[P3; 3]>, f64) {
+pub(super) fn boundary(m: &TetMesh) -> (Vec<[P3; 3]>, f64) {
     let (adj, _) = Adjacency::build(m);
     let tris: Vec<[P3; 3]> = adj
         .boundary_faces()
@@ -58,7 +58,7 @@ fn boundary(m: &TetMesh) -> (Vec<[P3; 3]>, f64) {
 
 /// Candidate centres: the point, then tet centroids picked by a fixed
 /// pseudo-random walk, each with its distance to the boundary.
-fn candidates(m: &TetMesh, tris: &[[P3; 3]], n: usize) -> Vec<(P3, f64)> {
+pub(super) fn candidates(m: &TetMesh, tris: &[[P3; 3]], n: usize) -> Vec<(P3, f64)> {
     let mut out = vec![(LIVER_POINT, boundary_distance(tris, LIVER_POINT))];
     let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
     for _ in 0..n {

@@ -72,13 +72,25 @@ pub fn run(
         let bb = mesh.bounds();
         let (c, e) = (bb.center(), bb.extent());
         let base = Partition::new(mesh.clone(), Tolerances::default())?;
-        // A closed ball of 2,000 triangles, as the analytic sphere benchmark's.
+        // A closed ball of 2,000 triangles, as the analytic sphere benchmark's
+        // (radius 0.3 × the smallest extent, just off the centre) where the mesh
+        // holds it, else the largest the deepest sampled point holds (a liver).
         let r = 0.3 * e[0].min(e[1]).min(e[2]);
         let centre = [
             c[0] + 0.0123 * e[0],
             c[1] - 0.0071 * e[1],
             c[2] + 0.0037 * e[2],
         ];
+        let (tris, _) = super::bench_accuracy::boundary(mesh);
+        let (centre, r) = if super::bench_accuracy::boundary_distance(&tris, centre) > 1.1 * r {
+            (centre, r)
+        } else {
+            let (p, d) = super::bench_accuracy::candidates(mesh, &tris, 400)
+                .into_iter()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .expect("candidates");
+            (p, r.min(0.8 * d))
+        };
         let ball = TriSurface::geodesic_sphere(centre, r, 10);
         let pts = ball.triangle_points();
         let bvh_ms = median(
