@@ -192,7 +192,13 @@ pub fn run(
             drag_st.refine,
             drag_st.timings_ms
         );
+        let segments = if spec.starts_with("phantom:") {
+            Vec::new()
+        } else {
+            segment_rows(&base, spec)?
+        };
         rows.push(json!({
+            "segments": segments,
             "mesh": spec, "tets": n, "reps": reps,
             "bvh_build_ms": bvh_ms, "tool_prepare_ms": prep_ms, "ball_triangles": ball.triangles.len(), "ball_radius": r,
             "ball_total_ms": ball_ms, "ball_partition_ms": ball_part,
@@ -207,4 +213,53 @@ pub fn run(
         }));
     }
     Ok(json!({ "surface": rows }))
+}
+
+/// Couinaud segments VII and I of the repository's liver sample cut alone, against
+/// an independent estimate of the part of each inside the mesh (the generalized
+/// winding number, whole tets where the segment does not cross, 32 uniform
+/// samples with their binomial error elsewhere).
+fn segment_rows(base: &Partition, spec: &str) -> Result<Vec<serde_json::Value>> {
+    use resect::geom::winding::{inside_volume_estimate, Winding};
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/liver-spl/segments");
+    let mut out = Vec::new();
+    for name in ["VII", "I"] {
+        let file = dir.join(format!("segment_{name}.ply"));
+        let s = resect::mesh::io::read_surface(&file)?;
+        let w = Winding::new(&s);
+        let m = &base.mesh;
+        let (want, se) = inside_volume_estimate(
+            &m.positions,
+            &m.tets,
+            &|x| w.at(x) > 0.5,
+            &|b| w.touches(b),
+            32,
+        );
+        let tool = Tool::Surface(SurfaceTool::new(
+            file.display().to_string(),
+            Placement::IDENTITY,
+            s,
+        ));
+        let mut p = base.clone();
+        let ms = time_ms(|| {
+            p.apply(&tool).expect("the segment cuts");
+        });
+        let st = &p.ops[0].stats;
+        let err = (st.inside_volume - want) / want;
+        say!(
+            "{spec}: segment {name}: cut {:.2} mL, estimate {:.2} ± {:.2} mL ({:+.3} %), {ms:.0} ms, {} tets split, {} refine rounds",
+            st.inside_volume / 1e3,
+            want / 1e3,
+            se / 1e3,
+            err * 100.0,
+            st.tets_split,
+            st.refine.rounds
+        );
+        out.push(json!({
+            "segment": name, "cut_ml": st.inside_volume / 1e3, "estimate_ml": want / 1e3,
+            "estimate_se_ml": se / 1e3, "error": err, "ms": ms,
+            "tets_split": st.tets_split, "refine": st.refine,
+        }));
+    }
+    Ok(out)
 }

@@ -20,6 +20,10 @@ use rayon::prelude::*;
 /// Rounds of extra snapping allowed to make every child positive.
 pub const MAX_REPAIR_ROUNDS: usize = 16;
 
+/// Rounds of those that also snap away children flatter than the tool's
+/// `Classifier::flat_child_rel`.
+pub const MAX_FLAT_REPAIR_ROUNDS: usize = 4;
+
 /// One bit per tet.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub(super) struct TetBits(Vec<u64>);
@@ -449,8 +453,15 @@ impl Cut {
         }
     }
 
-    /// The straddling tets with a child that is not positive by the exact predicate.
-    pub(super) fn non_positive(&self, mesh: &TetMesh, kids: &Children) -> Vec<u32> {
+    /// The straddling tets with a child that is not positive by the exact
+    /// predicate, and those with a positive child flatter than `flat_rel` ×
+    /// its longest edge cubed (volume; 0 tests none).
+    pub(super) fn non_positive(
+        &self,
+        mesh: &TetMesh,
+        kids: &Children,
+        flat_rel: f64,
+    ) -> (Vec<u32>, Vec<u32>) {
         let base_v = mesh.positions.len() as u32;
         let point = |v: u32| -> P3 {
             if v < base_v {
@@ -460,17 +471,35 @@ impl Cut {
             }
         };
         let straddling = &self.sides.straddling;
-        (0..straddling.len())
+        // 0: fine, 1: flat, 2: not positive.
+        let worst: Vec<u8> = (0..straddling.len())
             .into_par_iter()
-            .filter(|&i| {
+            .map(|i| {
                 kids.tets[kids.offsets[i] as usize..kids.offsets[i + 1] as usize]
                     .iter()
-                    .any(|(c, _)| {
-                        orient(point(c[0]), point(c[1]), point(c[2]), point(c[3])) != Sign::Positive
+                    .map(|(c, _)| {
+                        let p = c.map(point);
+                        if orient(p[0], p[1], p[2], p[3]) != Sign::Positive {
+                            2
+                        } else if flat_rel > 0.0 {
+                            let l = super::longest_edge2(&p).sqrt();
+                            let v = crate::geom::tet_volume(p[0], p[1], p[2], p[3]);
+                            u8::from(v <= flat_rel * l * l * l)
+                        } else {
+                            0
+                        }
                     })
+                    .max()
+                    .unwrap_or(0)
             })
-            .map(|i| straddling[i])
-            .collect()
+            .collect();
+        let pick = |w: u8| -> Vec<u32> {
+            (0..straddling.len())
+                .filter(|&i| worst[i] == w)
+                .map(|i| straddling[i])
+                .collect()
+        };
+        (pick(2), pick(1))
     }
 
     /// For each tet in `bad`, the end nearest its crossing on its most lopsided
@@ -577,8 +606,11 @@ pub(super) fn resolve(
 ) -> Result<Children, PartitionError> {
     loop {
         let kids = cut.subdivide(mesh);
-        let bad = cut.non_positive(mesh, &kids);
-        if bad.is_empty() {
+        let (bad, flat) = cut.non_positive(mesh, &kids, tool.flat_child_rel());
+        // Flat children are snapped away for a few rounds, then kept (they
+        // are positive); children that are not positive must go.
+        let flat_rounds = cut.repair_rounds < MAX_FLAT_REPAIR_ROUNDS;
+        if bad.is_empty() && (flat.is_empty() || !flat_rounds) {
             return Ok(kids);
         }
         cut.repair_rounds += 1;
@@ -587,6 +619,11 @@ pub(super) fn resolve(
                 tets: bad,
                 rounds: cut.repair_rounds,
             });
+        }
+        let mut bad = bad;
+        if flat_rounds {
+            bad.extend(flat);
+            bad.sort_unstable();
         }
         let to_snap = cut.repair_snaps(mesh, &bad);
         cut.snap(mesh, tool, to_snap);

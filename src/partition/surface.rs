@@ -663,6 +663,13 @@ impl Classifier for SurfaceClassifier<'_> {
     fn may_snap(&self, p: P3) -> bool {
         self.tool.distance(p) <= 0.5 * self.deviation
     }
+    /// A tool triangle's plane can hold a tet face (the liver's flat bottom
+    /// and a segment's): crossings on the other edges then make children
+    /// flat to rounding, whose near-crossing edges a later cut would split
+    /// into coincident vertices.
+    fn flat_child_rel(&self) -> f64 {
+        1e-9
+    }
     fn box_sign(&self, b: &Aabb) -> Option<Sign> {
         self.tool.box_side(b)
     }

@@ -528,6 +528,11 @@ pub trait Classifier: Sync {
     fn may_break_on_snap(&self) -> bool {
         false
     }
+    /// Children with a volume at or below this × their longest edge cubed are
+    /// snapped away when a few more snaps can (0: only non-positive ones).
+    fn flat_child_rel(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Classifier of an analytic shape: the sign of its value per vertex, and the
