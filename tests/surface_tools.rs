@@ -166,6 +166,45 @@ fn segments_vii_and_i_cut_the_part_of_them_inside_the_liver() {
     }
 }
 
+#[test]
+fn nine_segments_one_after_another_cover_and_overlap_as_estimated() {
+    let m = sample_liver();
+    let segs = segments();
+    let reference = Reference::new(&segs);
+    let mut p = Partition::new(m.clone(), Tolerances::default()).unwrap();
+    for (name, s) in &segs {
+        p.apply(&surface_tool(name, s.clone())).unwrap();
+    }
+    check_invariants(&p, &m);
+    let whole = p.original_volume;
+    let covered = resect::partition::region::volume_where(&p, |c| c != 0);
+    let overlap = resect::partition::region::volume_where(&p, |c| c.count_ones() >= 2);
+    let (cov_est, cov_se) = reference.estimate(&m, |mask| mask != 0);
+    let (ovl_est, ovl_se) = reference.estimate(&m, |mask| mask.count_ones() >= 2);
+    eprintln!(
+        "nine segments cover {:.3} % of the liver (estimate {:.3} ± {:.3} %), overlap {:.3} % (estimate {:.3} ± {:.3} %); {} tets",
+        100.0 * covered / whole,
+        100.0 * cov_est / whole,
+        100.0 * cov_se / whole,
+        100.0 * overlap / whole,
+        100.0 * ovl_est / whole,
+        100.0 * ovl_se / whole,
+        p.mesh.tets.len()
+    );
+    assert!(
+        covered < 0.999 * whole && overlap > 1e-4 * whole,
+        "gaps and overlaps are not zero"
+    );
+    assert!(
+        (covered - cov_est).abs() < 3e-3 * whole,
+        "coverage {covered} vs {cov_est} ± {cov_se}"
+    );
+    assert!(
+        (overlap - ovl_est).abs() < 3e-3 * whole,
+        "overlap {overlap} vs {ovl_est} ± {ovl_se}"
+    );
+}
+
 /// The ball's triangles whose centroid lies above `z`: an open cup.
 fn cup(c: [f64; 3], r: f64, z: f64) -> TriSurface {
     let ball = TriSurface::geodesic_sphere(c, r, 10);

@@ -39,8 +39,9 @@
 //! Edges are taken greedily,
 //! longest first (ties by vertex ids), when none of the tets around them is already taken, so
 //! no tet has two split edges in one round and the mesh stays conforming. Every
-//! child is checked with the exact `orient` predicate; an edge whose split would
-//! make a non-positive tet is never proposed again. Only tets created in a round
+//! child is checked with the exact `orient` predicate, and refused when flat to
+//! rounding ([`FLAT_SPLIT_REL`]); an edge whose split would make such a tet is
+//! never proposed again. Only tets created in a round
 //! (and flagged tets not yet split) are re-tested in the next one, and interface
 //! candidates are updated once at the end, so a round costs in proportion to
 //! the tets it touches. The first round reads only the tets whose chunk (and
@@ -446,6 +447,22 @@ fn edge_ring(p: &Partition, a: u32, b: u32, start: u32) -> Vec<u32> {
     ring
 }
 
+/// Children flatter than this × their longest edge cubed are refused: a split
+/// through a tet that an earlier cut left flat to rounding would put the new
+/// vertex within rounding of an old one (and a later split of the next edge
+/// onto the same coordinates).
+pub const FLAT_SPLIT_REL: f64 = 1e-12;
+
+/// Whether a child is positive by the exact predicate and not flat to
+/// rounding ([`FLAT_SPLIT_REL`]).
+fn not_flat(p: &[P3; 4]) -> bool {
+    if orient(p[0], p[1], p[2], p[3]) != Sign::Positive {
+        return false;
+    }
+    let l = super::longest_edge2(p).sqrt();
+    crate::geom::tet_volume(p[0], p[1], p[2], p[3]) > FLAT_SPLIT_REL * l * l * l
+}
+
 /// An edge's order for longest-edge bisection: squared length, then smaller
 /// vertex ids first (stored as `u32::MAX − id`), a strict total order.
 type Rank = (u64, u32, u32);
@@ -646,7 +663,7 @@ pub(super) fn refine(
                 let ok = ring.iter().all(|&r| {
                     halves(mesh.tets[r as usize], a, b, base_v)
                         .iter()
-                        .all(|c| orient(pt(c[0]), pt(c[1]), pt(c[2]), pt(c[3])) == Sign::Positive)
+                        .all(|c| not_flat(&c.map(pt)))
                 });
                 ok.then_some(ring)
             })
