@@ -9,6 +9,8 @@
 //!
 //! The export runs once per test binary (shared by the tests through a `OnceLock`).
 
+#[path = "support/cli.rs"]
+mod cli;
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -82,7 +84,8 @@ fn history() -> History {
 }
 
 fn resect(args: &[&str], dir: &Path) -> (bool, String) {
-    common::run_resect(args, dir)
+    let (code, text) = cli::resect_in(dir, args);
+    (code == Some(0), text)
 }
 
 /// Writes the plan into a scratch folder; returns the folder.

@@ -182,6 +182,13 @@ impl Bvh {
         self.visit(|n| n.overlaps(b), f);
     }
 
+    /// Whether some triangle's box may overlap box `b` (stops at the first).
+    pub fn any_overlapping(&self, b: &Aabb) -> bool {
+        let hit = std::cell::Cell::new(false);
+        self.visit(|n| !hit.get() && n.overlaps(b), |_| hit.set(true));
+        hit.get()
+    }
+
     /// Triangles whose box the closed segment `a → b` may meet.
     pub fn along_segment(&self, a: P3, b: P3, f: impl FnMut(u32)) {
         let seg = Aabb::from_points(&[a, b]);
@@ -223,14 +230,6 @@ impl Bvh {
             }
         }
         best
-    }
-
-    /// A lower bound on the squared distance from `p` to any triangle: the
-    /// root box's (infinite for no triangles).
-    pub fn lower_bound2(&self, p: P3) -> f64 {
-        self.nodes
-            .first()
-            .map_or(f64::INFINITY, |n| box_dist2(p, &n.bounds))
     }
 }
 
@@ -274,7 +273,7 @@ fn segment_may_meet(a: P3, b: P3, n: &Aabb) -> bool {
 mod tests {
     use super::*;
     use crate::geom::distance::closest_on_triangle;
-    use crate::geom::{dist, sub};
+    use crate::geom::sub;
 
     fn soup(n: usize) -> Vec<[P3; 3]> {
         // A deterministic scatter of small triangles.
@@ -321,17 +320,28 @@ mod tests {
         // A superset (a leaf's box may overlap where some of its triangles do not).
         assert!(want.iter().all(|t| got.binary_search(t).is_ok()));
         assert!(got.len() < 700 && !want.is_empty());
-        // Every triangle whose box a segment passes through is visited.
-        let (a, z) = ([0.0, 0.0, 0.0], [100.0, 100.0, 100.0]);
+        // Every triangle the segment meets (by the exact test) is visited:
+        // a segment from the origin through triangle 0's centroid and on.
+        let t0 = tris[0];
+        let c0 = [0, 1, 2].map(|k| (t0[0][k] + t0[1][k] + t0[2][k]) / 3.0);
+        let (a, z) = ([0.0, 0.0, 0.0], crate::geom::scale(c0, 2.0));
         let mut seen = Vec::new();
         bvh.along_segment(a, z, |t| seen.push(t));
-        for t in 0..700u32 {
-            let c = closest_on_triangle(a, &tris[t as usize]);
-            if dist(c, a) < 1e-12 {
-                assert!(seen.contains(&t));
-            }
-        }
-        assert!(!seen.is_empty() && seen.len() < 700);
+        let met: Vec<u32> = (0..700u32)
+            .filter(|&t| {
+                !matches!(
+                    crate::geom::predicates::segment_triangle(a, z, tris[t as usize]),
+                    crate::geom::predicates::SegmentHit::Miss
+                )
+            })
+            .collect();
+        assert!(met.contains(&0), "the segment meets triangle 0");
+        assert!(
+            met.iter().all(|t| seen.contains(t)),
+            "{met:?} not all in {seen:?}"
+        );
+        assert!(seen.len() < 700);
+        assert_eq!(bvh.any_overlapping(&b), !want.is_empty());
         assert!(Bvh::build(&[]).nearest(a, |_| 0.0).is_none());
     }
 }

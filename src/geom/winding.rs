@@ -106,9 +106,7 @@ impl Winding {
 
     /// Whether a triangle's box may touch box `b`.
     pub fn touches(&self, b: &Aabb) -> bool {
-        let mut hit = false;
-        self.bvh.overlapping(b, |_| hit = true);
-        hit
+        self.bvh.any_overlapping(b)
     }
 
     /// The winding number at `p`.

@@ -536,13 +536,10 @@ impl ToolSurface {
     /// Whether some triangle comes within `r` of box `b` (by boxes: may say yes
     /// for a triangle slightly farther).
     fn within(&self, b: &Aabb, r: f64) -> bool {
-        let mut hit = false;
-        let grown = Aabb {
+        self.bvh.any_overlapping(&Aabb {
             min: b.min.map(|x| x - r),
             max: b.max.map(|x| x + r),
-        };
-        self.bvh.overlapping(&grown, |_| hit = true);
-        hit
+        })
     }
 }
 

@@ -107,23 +107,6 @@ pub fn run_in_pool(threads: usize, f: impl FnOnce() -> Partition + Send) -> Part
         .install(f)
 }
 
-/// Runs the `resect` binary with `args` in `dir` (warnings only in the log): whether
-/// it succeeded, and its stdout and stderr.
-pub fn run_resect(args: &[&str], dir: &std::path::Path) -> (bool, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_resect"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_LOG", "warn")
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
-}
-
 /// Adds `t` as the next operation of the plan's active strategy, as one undo step.
 pub fn add_operation(h: &mut resect::plan::History, t: resect::partition::Tool) {
     h.edit(|p| {
