@@ -69,6 +69,11 @@ impl std::fmt::Debug for Prepared {
 }
 
 impl Prepared {
+    /// Drops this tool's hold on the built surface (other clones keep theirs).
+    fn forget(&mut self) {
+        *self = Prepared::default();
+    }
+
     fn get(&self, make: impl FnOnce() -> TriSurface) -> Arc<ToolSurface> {
         self.0
             .get_or_init(|| Arc::new(ToolSurface::new(&make())))
@@ -261,9 +266,20 @@ impl SurfaceTool {
         self.prepared.get(|| self.placed())
     }
 
+    /// Lets go of the prepared surface (rebuilt on next use): what an undo step
+    /// keeps is the tool's value, not its BVH.
+    pub fn forget_prepared(&mut self) {
+        self.prepared.forget();
+    }
+
     /// The same file moved: `placement` replaced.
     pub fn with_placement(&self, placement: Placement) -> SurfaceTool {
-        SurfaceTool::new(self.path.clone(), placement, (*self.source).clone())
+        SurfaceTool {
+            path: self.path.clone(),
+            placement,
+            source: self.source.clone(),
+            prepared: Prepared::default(),
+        }
     }
 
     /// The numbers to check for range, and the scale.
@@ -482,6 +498,12 @@ impl GridTool {
     /// The prepared surface (built once).
     pub fn prepared(&self) -> Arc<ToolSurface> {
         self.prepared.get(|| self.surface())
+    }
+
+    /// Lets go of the prepared surface (rebuilt on next use): what an undo step
+    /// keeps is the tool's value, not its BVH.
+    pub fn forget_prepared(&mut self) {
+        self.prepared.forget();
     }
 
     /// Writes the grid's triangles as OBJ (exact coordinates), so that

@@ -270,6 +270,19 @@ impl Tool {
         }
     }
 
+    /// Lets go of a surface or grid tool's prepared surface (nothing for the
+    /// others): the value stays, the BVH is rebuilt on next use.
+    pub fn forget_prepared(&mut self) {
+        match self {
+            Tool::Plane { .. }
+            | Tool::Sphere { .. }
+            | Tool::Ellipsoid { .. }
+            | Tool::Cylinder { .. } => {}
+            Tool::Surface(t) => t.forget_prepared(),
+            Tool::Grid(g) => g.forget_prepared(),
+        }
+    }
+
     /// [`Tool::inside_test`] for many points at once (a surface or grid tool
     /// answers whole boxes of consecutive points where it can: the same answers).
     pub fn inside_all(&self, points: &[P3]) -> Vec<bool> {

@@ -435,9 +435,23 @@ pub fn volumes(regions: &[ViewRegion]) -> Volumes {
 }
 
 /// Undo steps kept; older ones are dropped. A step is a [`Plan`] (tools and
-/// visibility, never mesh data), at most [`MAX_OPS`] operations of a few hundred
-/// bytes: 50 steps stay well under 2 MB whatever the mesh size, 1M tets included.
+/// visibility, never mesh data), so its size does not depend on the mesh, 1M tets
+/// included: about 130 bytes an operation (50 steps of a full plan: 0.43 MB), plus
+/// 24 bytes per control point of a grid (a 32 × 32 grid: 25 kB a step). A surface
+/// tool's triangles are shared by the steps that place it. Steps keep no prepared
+/// surfaces ([`held`]). tests/undo_memory.rs measures all of it.
 pub const MAX_UNDO_STEPS: usize = 50;
+
+/// A plan as an undo or redo step keeps it: its surface and grid tools let go of
+/// their prepared surfaces (0.36 MB for a 32 × 32 grid, growing with its cells),
+/// which the tool rebuilds when the step comes back and is used.
+fn held(mut plan: Plan) -> Plan {
+    let tools = plan.ops.iter_mut().map(|o| &mut o.tool);
+    for t in tools.chain(plan.pending.as_mut()) {
+        t.forget_prepared();
+    }
+    plan
+}
 
 /// The plan with undo and redo. Every change goes through [`History::edit`] (one
 /// undo step) or, for a drag, [`History::begin_drag`], then
@@ -474,8 +488,8 @@ impl History {
         undo.drain(..extra);
         History {
             current,
-            undo,
-            redo,
+            undo: undo.into_iter().map(held).collect(),
+            redo: redo.into_iter().map(held).collect(),
             drag_redo: None,
         }
     }
@@ -498,7 +512,7 @@ impl History {
 
     /// Pushes an undo step, dropping the oldest beyond [`MAX_UNDO_STEPS`].
     fn push_undo(&mut self, plan: Plan) {
-        self.undo.push(plan);
+        self.undo.push(held(plan));
         if self.undo.len() > MAX_UNDO_STEPS {
             self.undo.remove(0);
         }
@@ -567,7 +581,8 @@ impl History {
         self.end_drag();
         match self.undo.pop() {
             Some(p) => {
-                self.redo.push(std::mem::replace(&mut self.current, p));
+                self.redo
+                    .push(held(std::mem::replace(&mut self.current, p)));
                 true
             }
             None => false,
