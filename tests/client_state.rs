@@ -25,6 +25,7 @@ use resect::jobs::{Fault, FaultHook, JobOptions};
 use resect::mesh::phantom::{generate, PhantomParams};
 use resect::partition::tool::Tool;
 use resect::partition::Partition;
+use resect::plan::colors::{region_color, Rgb};
 use resect::plan::{Plan, Visibility};
 use resect::render::DrawMode;
 
@@ -88,6 +89,11 @@ fn assert_scene_matches_view(client: &Client, out: &FrameOut) {
             ok,
             "region {} is {:?}, drawn {:?}",
             r.name, r.visibility, style.mode
+        );
+        assert_eq!(
+            style.color, r.color,
+            "region {} drawn in another colour",
+            r.name
         );
     }
 }
@@ -303,6 +309,38 @@ fn partition_during_a_drag_commits_the_tool_once() {
 }
 
 #[test]
+fn a_region_colour_is_drawn_kept_by_the_plan_and_undone() {
+    let plan = Plan::from_tools(vec![Tool::Plane {
+        point: [0.0; 3],
+        normal: [1.0, 0.0, 0.0],
+    }])
+    .unwrap();
+    let mut d = Driver::new(client_with(5000, plan, None));
+    let out = d.settle();
+    let colors = |out: &FrameOut| -> Vec<[f32; 4]> {
+        (0..2u32)
+            .map(|id| out.scene.styles.iter().find(|s| s.id == id).unwrap().color)
+            .collect()
+    };
+    assert_eq!(colors(&out), vec![region_color(0), region_color(1)]);
+    let key = d.client.regions()[1].key;
+    let teal = Rgb([0x20, 0xa0, 0x90]);
+    d.command(Command::SetRegionColor {
+        key,
+        color: Some(teal),
+    });
+    let out = d.settle();
+    assert_eq!(colors(&out), vec![region_color(0), teal.linear()]);
+    assert_eq!(d.client.plan().color_of(key), Some(teal));
+    assert_scene_matches_view(&d.client, &out);
+    d.command(Command::Undo);
+    let out = d.settle();
+    assert_eq!(colors(&out), vec![region_color(0), region_color(1)]);
+    d.command(Command::Redo);
+    assert_eq!(colors(&d.settle())[1], teal.linear());
+}
+
+#[test]
 fn a_full_plan_refuses_the_next_partition_and_keeps_the_tool() {
     let tools: Vec<Tool> = (0..64)
         .map(|k| Tool::Plane {
@@ -433,6 +471,7 @@ enum Step {
     NewStrategy,
     Strategy(Option<usize>),
     Visibility(usize, usize),
+    Color(usize, u8),
 }
 
 fn step() -> impl Strategy<Value = Step> {
@@ -449,6 +488,7 @@ fn step() -> impl Strategy<Value = Step> {
         1 => Just(Step::NewStrategy),
         2 => prop::option::of(0usize..3).prop_map(Step::Strategy),
         3 => (0usize..8, 0usize..3).prop_map(|(r, m)| Step::Visibility(r, m)),
+        1 => (0usize..8, any::<u8>()).prop_map(|(r, c)| Step::Color(r, c)),
     ]
 }
 
@@ -506,6 +546,13 @@ fn apply(d: &mut Driver, s: &Step) {
             let key = regions[*r % regions.len()].key;
             let mode = [Visibility::Shown, Visibility::Ghosted, Visibility::Hidden][*m];
             d.command(Command::SetVisibility { key, mode });
+        }
+        Step::Color(r, c) => {
+            let regions = d.client.regions();
+            let key = regions[*r % regions.len()].key;
+            // 0: back to the palette's colour.
+            let color = (*c > 0).then_some(Rgb([*c, 255 - *c, 40]));
+            d.command(Command::SetRegionColor { key, color });
         }
     }
 }

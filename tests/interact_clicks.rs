@@ -315,7 +315,6 @@ fn model<'a>(plan: &'a Plan, job: &'a JobStatus) -> PanelModel<'a> {
     PanelModel {
         plan,
         regions: &[],
-        colors: &[],
         volumes: Volumes::default(),
         job,
         preview: None,

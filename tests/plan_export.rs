@@ -18,6 +18,7 @@ use std::sync::OnceLock;
 
 use resect::mesh::phantom::{generate, PhantomParams};
 use resect::partition::Tool;
+use resect::plan::colors::Rgb;
 use resect::plan::file::{self, Anatomy, MeshRef, PlanDoc, PlanHeader};
 use resect::plan::{History, Plan, Visibility};
 use serde_json::Value;
@@ -36,6 +37,9 @@ fn scratch(name: &str) -> PathBuf {
 /// A trunk plane z = 0 with its inside (z < 0) hidden; strategy "Sphere" adds a
 /// sphere around the right lobe and hides what is inside both; strategy "Left"
 /// adds the plane x = -20, ghosts one side and hides another.
+/// The colour the surgeon gave the trunk's remnant (its region `0xx`).
+const TRUNK_REMNANT: Rgb = Rgb([0x2a, 0x9d, 0x8f]);
+
 fn history() -> History {
     let mut h = History::new(Plan::default());
     let add = common::add_operation;
@@ -48,6 +52,7 @@ fn history() -> History {
     );
     h.edit(|p| {
         p.set_visibility(1, Visibility::Hidden);
+        p.set_color(0, Some(TRUNK_REMNANT));
         p.new_strategy();
         p.strategies[0].name = "Sphere".into();
         Ok::<_, ()>(())
@@ -198,8 +203,13 @@ fn gltf_has_a_node_per_region_and_cut_with_the_reports_volumes() {
         let name = view["name"].as_str().unwrap();
         close(sum(true), view["resected_ml"].as_f64().unwrap(), 1e-9, name);
         close(sum(false), view["remnant_ml"].as_f64().unwrap(), 1e-9, name);
-        // Colours: the client's palette by the region's place in the view.
+        // Colours: the one the plan gives a region, else the client's palette by
+        // the region's place in the view.
         for (i, n) in mine.iter().enumerate() {
+            let want = match (s, i) {
+                (0, 0) => TRUNK_REMNANT.linear(),
+                _ => resect::plan::colors::region_color(i),
+            };
             let mesh = &doc["meshes"][n["mesh"].as_u64().unwrap() as usize];
             let material =
                 &doc["materials"][mesh["primitives"][0]["material"].as_u64().unwrap() as usize];
@@ -209,11 +219,7 @@ fn gltf_has_a_node_per_region_and_cut_with_the_reports_volumes() {
                 .iter()
                 .map(|c| c.as_f64().unwrap() as f32)
                 .collect();
-            assert_eq!(
-                color,
-                resect::plan::colors::region_color(i).to_vec(),
-                "{name} {n}"
-            );
+            assert_eq!(color, want.to_vec(), "{name} {n}");
         }
     }
     // The GLB holds the same document.
@@ -427,14 +433,13 @@ fn png_summary_shows_every_strategy_and_the_chart() {
             .count();
         assert!(drawn > 480 * 400 / 5, "panel {panel}: {drawn} pixels drawn");
     }
-    // The chart: the first bar's bottom segment is region 0's colour (sRGB).
+    // The chart: the first bar's bottom segment is the trunk's region 0, in the
+    // colour the plan gives it (sRGB).
     let chart: Vec<[u8; 3]> = (400..760)
         .flat_map(|y| (0..480).map(move |x| (x, y)))
         .map(|(x, y)| px(x, y))
         .collect();
-    let c = resect::plan::colors::region_color(0);
-    let srgb = |x: f32| (255.0 * (1.055 * x.powf(1.0 / 2.4) - 0.055)).round() as i32;
-    let want = [srgb(c[0]), srgb(c[1]), srgb(c[2])];
+    let want = TRUNK_REMNANT.0.map(i32::from);
     let bar = chart
         .iter()
         .filter(|p| (0..3).all(|k| (p[k] as i32 - want[k]).abs() <= 1))

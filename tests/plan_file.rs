@@ -208,11 +208,12 @@ fn the_command_line_saves_opens_and_refuses_plans() {
     // A newer version: refused naming both versions.
     let newer = std::fs::read_to_string(d.join("p.json"))
         .unwrap()
-        .replace("\"version\": 1", "\"version\": 3");
+        .replace(&format!("\"version\": {}", file::VERSION), "\"version\": 9");
     std::fs::write(d.join("n.json"), newer).unwrap();
     let (ok, text) = resect(&["partition", "--plan", "n.json"], &d);
+    let ours = format!("version {}", file::VERSION);
     assert!(
-        !ok && text.contains("version 3") && text.contains("version 1"),
+        !ok && text.contains("version 9") && text.contains(&ours),
         "{text}"
     );
     // A truncated file: the line where it ends.

@@ -14,7 +14,7 @@ use glam::Vec3;
 use super::cut_colors::{colour_cut, CutColors};
 use super::gizmo;
 use super::scene::{
-    compact, draw_mode, organ_part, region_color, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
+    compact, draw_mode, organ_part, recolor, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
     TUMOUR_COLOR,
 };
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
@@ -367,6 +367,10 @@ impl Client {
                 }
                 Ok(())
             }),
+            Command::SetRegionColor { key, color } => self.history.edit(|p| {
+                p.set_color(*key, *color);
+                Ok(())
+            }),
             Command::SetStrategy(s) => self
                 .history
                 .edit(|p| p.set_active(*s))
@@ -665,11 +669,9 @@ impl Client {
         events: &[crate::interact::PanelEvent],
     ) -> (Vec<Command>, egui::FullOutput) {
         let regions = self.regions();
-        let colors: Vec<[f32; 4]> = (0..regions.len()).map(region_color).collect();
         let model = PanelModel {
             plan: self.history.plan(),
             regions: &regions,
-            colors: &colors,
             volumes: volumes(&regions),
             job: &self.job,
             preview: self.preview.as_ref(),
@@ -868,9 +870,13 @@ impl Client {
             .organ
             .as_ref()
             .expect("the organ cache is filled above");
+        // Colours are applied here, not cached: a new colour rebuilds nothing.
+        let mut styles = cache.styles.clone();
+        let colors: Vec<[f32; 4]> = regions.iter().map(|r| r.color).collect();
+        recolor(&mut styles, &colors);
         let scene = Scene {
             organ: cache.organ.clone(),
-            styles: cache.styles.clone(),
+            styles,
             extra,
             xray,
             camera: self.camera(input.head.as_ref()),

@@ -351,6 +351,17 @@ pub fn organ_part(p: &Partition, mask: u64, regions: &[(u64, DrawMode)]) -> Orga
     OrganPart { mesh, styles }
 }
 
+/// Gives each region's style its colour: `colors[i]` for region id `i` (a plan's
+/// region colours, [`crate::plan::ViewRegion::color`]). The cut-surface styles that
+/// [`super::cut_colors::colour_cut`] adds keep theirs.
+pub fn recolor(styles: &mut [RegionStyle], colors: &[[f32; 4]]) {
+    for s in styles.iter_mut().filter(|s| s.counts_as.is_none()) {
+        if let Some(&c) = colors.get(s.id as usize) {
+            s.color = c;
+        }
+    }
+}
+
 /// The triangles of the tumour surfaces `tumours`, in mesh coordinates.
 pub fn tumour_triangles<'a>(
     tumours: impl IntoIterator<Item = &'a SurfaceMesh>,

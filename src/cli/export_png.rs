@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use resect::app::scene::{organ_part, snapshot_parts, OrganPart};
+use resect::app::scene::{organ_part, recolor, snapshot_parts, OrganPart};
 use resect::plan::export::{ExportModel, ExportView};
 use resect::plan::Visibility;
 use resect::render::{self, Camera, Scene};
@@ -42,7 +42,9 @@ fn view_scene(pp: &PlanPartition, v: &ExportView, aspect: f32) -> Scene {
         Visibility::Ghosted | Visibility::Hidden => DrawMode::Ghost { alpha: GHOST_ALPHA },
     };
     let regions: Vec<(u64, DrawMode)> = v.regions.iter().map(|r| (r.key, mode(r))).collect();
-    let OrganPart { mesh, styles } = organ_part(&pp.part, v.mask, &regions);
+    let OrganPart { mesh, mut styles } = organ_part(&pp.part, v.mask, &regions);
+    let colors: Vec<[f32; 4]> = v.regions.iter().map(|r| r.color).collect();
+    recolor(&mut styles, &colors);
     let mode_of = |code: u64| {
         regions
             .iter()

@@ -34,6 +34,13 @@ pub enum Command {
         /// How to draw them.
         mode: Visibility,
     },
+    /// Give a region of the view a colour (`None`: back to the palette's).
+    SetRegionColor {
+        /// The region's key in the view.
+        key: u64,
+        /// Its colour.
+        color: Option<crate::plan::colors::Rgb>,
+    },
     /// Switch the view to a strategy (`None`: the trunk).
     SetStrategy(Option<usize>),
     /// Start a new strategy (and switch to it).

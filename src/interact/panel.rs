@@ -1,5 +1,6 @@
 //! The panel's UI (egui): tool palette, Partition, job progress, strategies, undo and
-//! redo, the volumes table and the region list with show / ghost / hide toggles.
+//! redo, the volumes table and the region list with colour swatches and show / ghost /
+//! hide toggles.
 //!
 //! [`PanelDriver`] runs egui headless on the panel's pixel size; the pen's
 //! [`PanelEvent`]s are its pointer. Every widget that takes a click is recorded by
@@ -40,10 +41,8 @@ pub struct JobStatus {
 pub struct PanelModel<'a> {
     /// The plan.
     pub plan: &'a Plan,
-    /// The view's regions.
+    /// The view's regions (with their colours, as drawn).
     pub regions: &'a [ViewRegion],
-    /// Their colours (linear RGBA, as drawn).
-    pub colors: &'a [[f32; 4]],
     /// Volumes table.
     pub volumes: Volumes,
     /// Jobs.
@@ -96,16 +95,8 @@ fn ml(mm3: f64) -> String {
 
 /// The sRGB bytes of a linear colour, as the panel image stores them.
 pub fn srgb(c: [f32; 4]) -> Color32 {
-    let e = |x: f32| {
-        let x = x.clamp(0.0, 1.0);
-        let s = if x <= 0.003_130_8 {
-            12.92 * x
-        } else {
-            1.055 * x.powf(1.0 / 2.4) - 0.055
-        };
-        (s * 255.0).round() as u8
-    };
-    Color32::from_rgb(e(c[0]), e(c[1]), e(c[2]))
+    let [r, g, b] = crate::plan::colors::Rgb::of_linear(c).0;
+    Color32::from_rgb(r, g, b)
 }
 
 impl PanelDriver {
@@ -372,9 +363,20 @@ fn contents(
         ml(v.tumour_in_remnant)
     ));
     egui::Grid::new("regions").striped(true).show(ui, |ui| {
-        for (i, r) in m.regions.iter().take(MAX_ROWS).enumerate() {
-            let color = m.colors.get(i).copied().unwrap_or([0.7, 0.7, 0.7, 1.0]);
-            ui.label(RichText::new("■").color(srgb(color)));
+        for r in m.regions.iter().take(MAX_ROWS) {
+            let color = r.color;
+            // The swatch is a label that takes clicks: it lays out as before.
+            button(
+                ui,
+                &format!("region.{}.color", r.name),
+                egui::Label::new(RichText::new("■").color(srgb(color))).sense(egui::Sense::click()),
+                Command::SetRegionColor {
+                    key: r.key,
+                    color: Some(crate::plan::colors::next_color(color)),
+                },
+                commands,
+                layout,
+            );
             ui.label(if r.name.is_empty() {
                 "organ"
             } else {
@@ -447,7 +449,6 @@ mod tests {
         PanelModel {
             plan,
             regions,
-            colors: &[],
             volumes: Volumes::default(),
             job,
             preview: None,
@@ -491,6 +492,7 @@ mod tests {
                 volume: 1000.0,
                 tumour_volume: 10.0,
                 visibility: Visibility::Shown,
+                color: crate::plan::colors::region_color(key as usize),
             })
             .collect();
         let m = model(&plan, &regions, &job);
@@ -571,6 +573,7 @@ mod tests {
             volume: 1000.0,
             tumour_volume: 0.0,
             visibility: Visibility::Shown,
+            color: crate::plan::colors::region_color(0),
         }];
         let job = JobStatus::default();
         let m = model(&plan, &regions, &job);
@@ -591,6 +594,16 @@ mod tests {
             vec![Command::SetVisibility {
                 key: 0,
                 mode: Visibility::Hidden
+            }]
+        );
+        // The swatch gives the region the palette's next colour.
+        assert_eq!(
+            click(&mut d, 3.5, "region.0.color", &m),
+            vec![Command::SetRegionColor {
+                key: 0,
+                color: Some(crate::plan::colors::Rgb::of_linear(
+                    crate::plan::colors::region_color(1)
+                )),
             }]
         );
         assert_eq!(click(&mut d, 4.0, "undo", &m), vec![Command::Undo]);

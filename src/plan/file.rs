@@ -14,13 +14,15 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::{History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_OPS};
+use super::colors::Rgb;
+use super::{ColorEntry, History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_OPS};
 use crate::partition::tool::Tool;
 
 /// The `format` field of every plan file.
 pub const FORMAT: &str = "resect-plan";
-/// The plan file version this resect writes and the newest it reads.
-pub const VERSION: u32 = 1;
+/// The plan file version this resect writes and the newest it reads. Version 2
+/// added region colours (`colors`); version 1 files are read as they are.
+pub const VERSION: u32 = 2;
 
 /// Why a plan file could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -309,6 +311,16 @@ struct VisibilityOnDisk {
     mode: Visibility,
 }
 
+/// A region's colour as written: the region by its stable id.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ColorOnDisk {
+    #[serde(default)]
+    strategy: Option<usize>,
+    region: String,
+    color: Rgb,
+}
+
 /// A plan (the current one, or an undo/redo step) as written.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -320,6 +332,8 @@ pub(crate) struct PlanOnDisk {
     active: Option<usize>,
     #[serde(default)]
     visibility: Vec<VisibilityOnDisk>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    colors: Vec<ColorOnDisk>,
     #[serde(default)]
     pending: Option<Tool>,
     next_op_id: u64,
@@ -346,6 +360,15 @@ impl PlanOnDisk {
                     strategy: e.strategy,
                     region: plan.region_id(e.strategy, e.key),
                     mode: e.mode,
+                })
+                .collect(),
+            colors: plan
+                .colors
+                .iter()
+                .map(|e| ColorOnDisk {
+                    strategy: e.strategy,
+                    region: plan.region_id(e.strategy, e.key),
+                    color: e.color,
                 })
                 .collect(),
             pending: plan.pending.clone(),
@@ -400,6 +423,7 @@ impl PlanOnDisk {
             strategies: self.strategies,
             active: self.active,
             visibility: Vec::new(),
+            colors: Vec::new(),
             pending: self.pending,
             next_op_id: self.next_op_id,
         };
@@ -422,8 +446,43 @@ impl PlanOnDisk {
         }
         visibility.sort_by_key(|e| (e.strategy, e.key));
         plan.visibility = visibility;
+        plan.colors = colors_of(&plan, self.colors, at)?;
         Ok(plan)
     }
+}
+
+/// The colour entries of `plan` (its operations and strategies read), checked:
+/// each names a region of an existing view, once.
+fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<ColorEntry>, String> {
+    let strategies = plan.strategies.len();
+    let mut colors: Vec<ColorEntry> = Vec::with_capacity(on_disk.len());
+    for (k, e) in on_disk.into_iter().enumerate() {
+        if e.strategy.is_some_and(|s| s >= strategies) {
+            return Err(format!(
+                "{at}.colors[{k}]: strategy {:?} does not exist",
+                e.strategy
+            ));
+        }
+        let key = plan
+            .key_of_region_id(e.strategy, &e.region)
+            .map_err(|m| format!("{at}.colors[{k}]: {m}"))?;
+        if colors
+            .iter()
+            .any(|c| c.strategy == e.strategy && c.key == key)
+        {
+            return Err(format!(
+                "{at}.colors[{k}]: region '{}' has a colour already",
+                e.region
+            ));
+        }
+        colors.push(ColorEntry {
+            strategy: e.strategy,
+            key,
+            color: e.color,
+        });
+    }
+    colors.sort_by_key(|e| (e.strategy, e.key));
+    Ok(colors)
 }
 
 /// The history's steps as written (in journals and plan files).
@@ -638,6 +697,7 @@ mod tests {
         });
         plan.commit_pending().unwrap();
         plan.set_visibility(0b11, Visibility::Hidden);
+        plan.set_color(0b10, Some(Rgb([0x12, 0xab, 0xef])));
         let mut history = History::new(Plan::default());
         history
             .edit(|p| {
@@ -672,16 +732,60 @@ mod tests {
         assert_eq!(back.journal_seq, 3);
         assert_eq!(to_text(&back), text);
         assert!(text.contains("\"region\": \"o0+o1+\""), "{text}");
+        assert!(text.contains("\"color\": \"#12abef\""), "{text}");
+        assert_eq!(
+            back.history.plan().color_of(0b10),
+            Some(Rgb([0x12, 0xab, 0xef]))
+        );
+    }
+
+    #[test]
+    fn version_1_files_without_colours_are_read() {
+        let text = to_text(&doc());
+        let start = text.find("\"colors\"").expect("the plan has colours");
+        let end = start + text[start..].find(']').unwrap() + 1;
+        let v1 = format!("{}{}", &text[..start], &text[end..].trim_start_matches(','))
+            .replace(&format!("\"version\": {VERSION}"), "\"version\": 1");
+        let back = from_text(Path::new("p.json"), &v1).unwrap_or_else(|e| panic!("{e}\n{v1}"));
+        assert!(back.history.plan().colors.is_empty());
+        assert_eq!(back.history.plan().ops, doc().history.plan().ops);
+    }
+
+    #[test]
+    fn bad_colours_are_named() {
+        let text = to_text(&doc());
+        let e = from_text(Path::new("p.json"), &text.replace("#12abef", "#12abeg"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("#12abeg") && e.contains("#rrggbb") && e.contains("line"),
+            "{e}"
+        );
+        let twice = text.replace(
+            "\"colors\": [",
+            "\"colors\": [{\"strategy\": 0, \"region\": \"o0-o1+\", \"color\": \"#000000\"},",
+        );
+        let e = from_text(Path::new("p.json"), &twice)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("plan.colors[1]") && e.contains("o0-o1+"), "{e}");
+        let no_op = text.replace("\"region\": \"o0-o1+\"", "\"region\": \"o0-o7+\"");
+        let e = from_text(Path::new("p.json"), &no_op)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("plan.colors[0]") && e.contains("id 7"), "{e}");
     }
 
     #[test]
     fn newer_versions_and_other_documents_are_refused_by_name() {
-        let text = to_text(&doc()).replace("\"version\": 1", "\"version\": 7");
+        let text = to_text(&doc()).replace(&format!("\"version\": {VERSION}"), "\"version\": 7");
         let e = from_text(Path::new("p.json"), &text)
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("p.json") && e.contains("version 7") && e.contains("version 1"),
+            e.contains("p.json")
+                && e.contains("version 7")
+                && e.contains(&format!("version {VERSION}")),
             "{e}"
         );
         let e = from_text(Path::new("p.json"), "{\"format\": \"x\"}")

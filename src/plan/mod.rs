@@ -73,6 +73,18 @@ pub struct VisibilityEntry {
     pub mode: Visibility,
 }
 
+/// The colour the surgeon gave one region in one strategy's view (regions without
+/// one take the palette's colour of their place in the view).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ColorEntry {
+    /// The view (`None`: trunk only).
+    pub strategy: Option<usize>,
+    /// The region: a leaf code masked by that view's active bits.
+    pub key: u64,
+    /// Its colour.
+    pub color: colors::Rgb,
+}
+
 /// The plan document.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Plan {
@@ -84,6 +96,11 @@ pub struct Plan {
     pub active: Option<usize>,
     /// Non-default visibilities.
     pub visibility: Vec<VisibilityEntry>,
+    /// Colours given to regions, sorted by view and key. A region split by a later
+    /// operation keeps its colour on its outside half (whose key is unchanged); the
+    /// inside half takes the palette's.
+    #[serde(default)]
+    pub colors: Vec<ColorEntry>,
     /// The tool being placed (not yet partitioned).
     pub pending: Option<Tool>,
     /// The id the next operation gets (greater than every id in `ops`).
@@ -172,6 +189,30 @@ impl Plan {
                 mode,
             });
             self.visibility.sort_by_key(|e| (e.strategy, e.key));
+        }
+    }
+
+    /// The colour given to the region with view key `key` in the current view.
+    pub fn color_of(&self, key: u64) -> Option<colors::Rgb> {
+        self.colors
+            .iter()
+            .find(|e| e.strategy == self.active && e.key == key)
+            .map(|e| e.color)
+    }
+
+    /// Gives the region with view key `key` in the current view a colour (`None`:
+    /// back to the palette's).
+    pub fn set_color(&mut self, key: u64, color: Option<colors::Rgb>) {
+        let active = self.active;
+        self.colors
+            .retain(|e| !(e.strategy == active && e.key == key));
+        if let Some(color) = color {
+            self.colors.push(ColorEntry {
+                strategy: active,
+                key,
+                color,
+            });
+            self.colors.sort_by_key(|e| (e.strategy, e.key));
         }
     }
 
@@ -313,6 +354,12 @@ impl Plan {
         }
         kept.sort_by_key(|e| (e.strategy, e.key));
         self.visibility = kept;
+        // Colours as visibility: the outside half's colour is the merged region's.
+        self.colors.retain(|e| e.key >> k & 1 == 0);
+        for e in &mut self.colors {
+            e.key = drop_bit(e.key);
+        }
+        self.colors.sort_by_key(|e| (e.strategy, e.key));
         self.active = op.strategy;
         op.tool
     }
@@ -360,13 +407,17 @@ impl Plan {
             }
         }
         out.into_iter()
-            .map(|(key, tets, v, t)| ViewRegion {
+            .enumerate()
+            .map(|(i, (key, tets, v, t))| ViewRegion {
                 key,
                 name: self.region_name(key),
                 tets,
                 volume: v.value(),
                 tumour_volume: t.value(),
                 visibility: self.visibility_of(key),
+                color: self
+                    .color_of(key)
+                    .map_or(colors::region_color(i), |c| c.linear()),
             })
             .collect()
     }
@@ -387,6 +438,9 @@ pub struct ViewRegion {
     pub tumour_volume: f64,
     /// How it is drawn.
     pub visibility: Visibility,
+    /// Its colour (linear RGBA): the one the surgeon gave it, or the palette's
+    /// colour of its place in the view.
+    pub color: [f32; 4],
 }
 
 /// The volumes table: resected (hidden regions) and remnant (the rest).
@@ -727,6 +781,55 @@ mod tests {
         p.pending = Some(sphere(3.0));
         p.commit_pending().unwrap();
         assert_eq!(p.visibility.len(), 2);
+    }
+
+    #[test]
+    fn region_colours_follow_the_view_splits_and_removals() {
+        let red = colors::Rgb([200, 20, 20]);
+        let blue = colors::Rgb([20, 20, 200]);
+        let mut p = Plan {
+            pending: Some(sphere(1.0)),
+            ..Plan::default()
+        };
+        p.commit_pending().unwrap(); // bit 0
+        p.set_color(0b1, Some(red));
+        p.set_color(0b0, Some(blue));
+        let leaves = [leaf(0b00, 5.0, 0.0), leaf(0b01, 3.0, 0.0)];
+        let r = p.regions(&leaves);
+        assert_eq!((r[0].color, r[1].color), (blue.linear(), red.linear()));
+        // Split by a new operation: the outside halves keep their colours, the
+        // inside halves take the palette's colour of their place.
+        p.pending = Some(sphere(2.0));
+        p.commit_pending().unwrap(); // bit 1
+        let leaves = [0b00, 0b01, 0b10, 0b11].map(|c| leaf(c, 1.0, 0.0));
+        let r = p.regions(&leaves);
+        assert_eq!(r[0].color, blue.linear());
+        assert_eq!(r[1].color, red.linear());
+        assert_eq!(r[2].color, colors::region_color(2));
+        assert_eq!(r[3].color, colors::region_color(3));
+        // Another view has colours of its own.
+        p.new_strategy();
+        assert_eq!(p.color_of(0b01), None);
+        p.set_color(0b10, Some(blue));
+        p.set_active(None).unwrap();
+        assert_eq!(p.color_of(0b01), Some(red));
+        assert_eq!(p.color_of(0b10), None);
+        // Removing bit 0 merges its halves: the outside half's colour stays.
+        p.set_color(0b11, Some(blue));
+        p.remove_op(0);
+        p.set_active(None).unwrap();
+        assert_eq!(p.color_of(0b0), Some(blue), "{:?}", p.colors);
+        assert_eq!(p.color_of(0b1), None, "{:?}", p.colors);
+        // Back to the palette.
+        p.set_color(0b0, None);
+        assert_eq!(p.color_of(0b0), None);
+        // The strategy's colour moved down with bit 1.
+        let kept = [ColorEntry {
+            strategy: Some(0),
+            key: 0b1,
+            color: blue,
+        }];
+        assert_eq!(p.colors, kept);
     }
 
     #[test]

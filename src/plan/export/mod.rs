@@ -173,8 +173,7 @@ fn build_view(
     let regions = grouped
         .iter()
         .zip(per_region)
-        .enumerate()
-        .map(|(i, (r, tris))| ExportRegion {
+        .map(|(r, tris)| ExportRegion {
             key: r.key,
             code: if r.name.is_empty() {
                 "*".into()
@@ -186,7 +185,7 @@ fn build_view(
             visibility: r.visibility,
             tets: r.tets,
             volume_ml: r.volume / 1000.0,
-            color: super::colors::region_color(i),
+            color: r.color,
             surface: compact_surface(&p.mesh.positions, &tris),
         })
         .collect();
