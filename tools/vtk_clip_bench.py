@@ -7,14 +7,14 @@ machine.
 
 Setup (once; the system Python or a venv both work, the project uses a venv):
 
-    python3 -m venv /work/venv-peer
-    /work/venv-peer/bin/pip install -r tools/requirements-peer.txt   # vtk, meshio, numpy
+    python3 -m venv .venv-peer
+    .venv-peer/bin/pip install -r tools/requirements-peer.txt   # vtk, meshio, numpy
 
 Use:
 
-    /work/venv-peer/bin/python tools/vtk_clip_bench.py --mesh liver.msh \\
+    .venv-peer/bin/python tools/vtk_clip_bench.py --mesh liver.msh \\
         --plane centre,1,0.31,0.17 [--reps 7] [--smp stdthread --threads 2]
-    /work/venv-peer/bin/python tools/vtk_clip_bench.py --mesh liver.msh --sphere centre,30
+    .venv-peer/bin/python tools/vtk_clip_bench.py --mesh liver.msh --sphere centre,30
 
 A tool is ``--plane PX,PY,PZ,NX,NY,NZ`` (a point and a normal),
 ``--sphere CX,CY,CZ,R`` or ``--surface FILE`` (a triangle surface, clipped by its
