@@ -232,7 +232,7 @@ pub fn scaled(t: &Tool, s: f64) -> Tool {
         }
         Tool::Surface(st) => {
             // About the placed surface's centre: the translation moves with it.
-            let c = dv(st.prepared().bounds().center());
+            let c = dv(st.placed().bounds().center());
             let tr = c + (dv(st.placement.translation) - c) * s;
             Tool::Surface(st.with_placement(Placement {
                 translation: tr.to_array(),
@@ -300,8 +300,8 @@ pub fn extent(t: &Tool) -> Option<(f64, f64)> {
             let half = (dv(*b) - dv(*a)).length() * 0.5;
             Some((radius.min(half), radius.max(half)))
         }
-        Tool::Surface(_) => {
-            let e = t.surface().expect("a surface tool").bounds().extent();
+        Tool::Surface(st) => {
+            let e = st.placed().bounds().extent();
             let e = e.map(|x| 0.5 * x);
             Some((
                 e.iter().copied().fold(f64::INFINITY, f64::min),
@@ -323,10 +323,14 @@ pub fn hovers(tool: &Tool, tip: [f64; 3]) -> bool {
         Tool::Sphere { .. } | Tool::Ellipsoid { .. } | Tool::Cylinder { .. } => {
             tool.shape().is_some_and(|s| s.value(tip) < HOVER_MM)
         }
-        Tool::Surface(_) | Tool::Grid(_) => {
-            let s = tool.surface().expect("a surface or grid tool");
-            s.distance(tip) < HOVER_MM
-                || (s.closed && s.side(tip) == crate::geom::predicates::Sign::Negative)
+        Tool::Surface(st) => {
+            // In the file's frame: its surface is prepared once per file.
+            let (s, at) = (st.source_prepared(), st.placement.unapply(tip));
+            s.distance(at) * st.placement.scale < HOVER_MM || inside_closed(&s, at)
+        }
+        Tool::Grid(g) => {
+            let s = g.prepared();
+            s.distance(tip) < HOVER_MM || inside_closed(&s, tip)
         }
     }
 }
@@ -352,13 +356,23 @@ pub fn segment_meets(tool: &Tool, a: DVec3, b: DVec3, organ_box: &Aabb) -> bool 
             .shape()
             .and_then(|s| s.inside_interval(a.to_array(), b.to_array()))
             .is_some_and(|(t0, t1)| t1 >= 0.0 && t0 <= 1.0),
-        Tool::Surface(_) | Tool::Grid(_) => {
-            let s = tool.surface().expect("a surface or grid tool");
+        Tool::Surface(st) => {
+            let s = st.source_prepared();
+            let p = &st.placement;
+            let (a, b) = (p.unapply(a.to_array()), p.unapply(b.to_array()));
+            !s.hits(a, b, None).is_empty() || inside_closed(&s, a)
+        }
+        Tool::Grid(g) => {
+            let s = g.prepared();
             let (a, b) = (a.to_array(), b.to_array());
-            !s.hits(a, b, None).is_empty()
-                || (s.closed && s.side(a) == crate::geom::predicates::Sign::Negative)
+            !s.hits(a, b, None).is_empty() || inside_closed(&s, a)
         }
     }
+}
+
+/// Whether `p` lies inside `s`, a closed surface (never for an open one).
+fn inside_closed(s: &crate::partition::surface::ToolSurface, p: [f64; 3]) -> bool {
+    s.closed && s.side(p) == crate::geom::predicates::Sign::Negative
 }
 
 /// A pen pose in mesh space: the tip's position in mesh units, the same orientation.
@@ -539,6 +553,8 @@ impl Grab {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geom::predicates::Sign;
+    use std::sync::Arc;
 
     const WIDE: SizeBounds = SizeBounds {
         min: 1e-3,
@@ -687,6 +703,48 @@ mod tests {
         assert!(!hovers(&s, [17.0, 0.0, 0.0]));
         let p = ToolKind::Plane.make([0.0; 3], 1.0, &palette());
         assert!(hovers(&p, [5.0, 100.0, 0.0]) && !hovers(&p, [-7.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn a_moved_surface_is_hovered_in_its_files_frame_as_where_it_is_placed() {
+        let sphere = TriSurface::geodesic_sphere([1.0, 2.0, 3.0], 8.0, 4);
+        let file = SurfaceTool::new("s.obj".into(), Placement::IDENTITY, sphere);
+        let q = glam::DQuat::from_euler(glam::EulerRot::XYZ, 0.4, -1.1, 0.7);
+        let moved = file.with_placement(Placement {
+            translation: [20.0, -5.0, 9.0],
+            rotation: [q.x, q.y, q.z, q.w],
+            scale: 1.7,
+        });
+        // One file-frame surface for every placement: moving builds nothing.
+        assert!(Arc::ptr_eq(
+            &file.source_prepared(),
+            &moved.source_prepared()
+        ));
+        let placed = moved.prepared();
+        let tool = Tool::Surface(moved.clone());
+        let organ = Aabb {
+            min: [-100.0; 3],
+            max: [100.0; 3],
+        };
+        let c = dv(placed.bounds().center());
+        let mut hovered = 0;
+        for k in 0..400 {
+            let t = k as f64 * 0.618_034;
+            let dir = DVec3::new(t.sin() * t.cos(), (1.3 * t).cos(), (0.7 * t).sin());
+            let p = c + dir.normalize() * (k % 40) as f64 * 0.9;
+            let want = placed.distance(p.to_array()) < HOVER_MM
+                || (placed.closed && placed.side(p.to_array()) == Sign::Negative);
+            assert_eq!(hovers(&tool, p.to_array()), want, "at {p:?}");
+            hovered += usize::from(want);
+            let b = p + DVec3::new(3.0, -2.0, 1.0) * (k % 7) as f64;
+            let meets = !placed.hits(p.to_array(), b.to_array(), None).is_empty()
+                || (placed.closed && placed.side(p.to_array()) == Sign::Negative);
+            assert_eq!(segment_meets(&tool, p, b, &organ), meets, "{p:?} → {b:?}");
+        }
+        assert!(
+            (100..300).contains(&hovered),
+            "{hovered} of 400 points hover"
+        );
     }
 
     #[test]

@@ -50,6 +50,18 @@ impl Placement {
         add(self.translation, [0, 1, 2].map(|i| dot(r[i], s)))
     }
 
+    /// The point of the organ's frame in the file's frame (the inverse of
+    /// [`Placement::apply`], up to rounding).
+    pub fn unapply(&self, x: P3) -> P3 {
+        if *self == Placement::IDENTITY {
+            return x;
+        }
+        let r = super::shape::quat_matrix(self.rotation);
+        let v = sub(x, self.translation);
+        let back = [0, 1, 2].map(|j| r[0][j] * v[0] + r[1][j] * v[1] + r[2][j] * v[2]);
+        scale(back, 1.0 / self.scale)
+    }
+
     fn numbers(&self) -> [f64; 8] {
         let (t, q) = (self.translation, self.rotation);
         [t[0], t[1], t[2], q[0], q[1], q[2], q[3], self.scale]
@@ -102,6 +114,8 @@ pub struct SurfaceTool {
     /// The triangles as read (file frame).
     pub source: Arc<TriSurface>,
     prepared: Prepared,
+    /// The triangles as read, prepared: shared by every placement of this file.
+    source_prepared: Prepared,
 }
 
 impl PartialEq for SurfaceTool {
@@ -194,6 +208,7 @@ impl SurfaceTool {
             placement,
             source: Arc::new(source),
             prepared: Prepared::default(),
+            source_prepared: Prepared::default(),
         }
     }
 
@@ -266,6 +281,14 @@ impl SurfaceTool {
         self.prepared.get(|| self.placed())
     }
 
+    /// The file's triangles prepared in the file's frame, built once per file and
+    /// kept by every placement of it: the pen's tests map their points into the
+    /// file's frame ([`Placement::unapply`]) rather than build the placed surface
+    /// on the frame thread each time the surface moves.
+    pub fn source_prepared(&self) -> Arc<ToolSurface> {
+        self.source_prepared.get(|| (*self.source).clone())
+    }
+
     /// Lets go of the prepared surface (rebuilt on next use): what an undo step
     /// keeps is the tool's value, not its BVH.
     pub fn forget_prepared(&mut self) {
@@ -279,6 +302,7 @@ impl SurfaceTool {
             placement,
             source: self.source.clone(),
             prepared: Prepared::default(),
+            source_prepared: self.source_prepared.clone(),
         }
     }
 
