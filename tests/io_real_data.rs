@@ -6,7 +6,7 @@
 mod common;
 
 use common::sample_dir;
-use resect::mesh::io::{read_surface, read_tet_mesh, read_tet_mesh_raw};
+use resect::mesh::io::{read_centerline, read_surface, read_tet_mesh, read_tet_mesh_raw};
 use resect::mesh::validate::validate;
 use std::path::Path;
 
@@ -201,5 +201,49 @@ fn vessel_surfaces_and_centerlines_are_all_there() {
         let line = sample_dir().join(entry["centerline"].as_str().unwrap());
         let text = std::fs::read_to_string(&line).unwrap();
         assert!(text.contains("<PolyData>"), "{}", line.display());
+    }
+}
+
+/// The count attribute `key` of the `<Piece>` in a VTK XML header.
+fn piece_count(text: &str, key: &str) -> usize {
+    let piece = &text[text.find("<Piece").expect("a <Piece>")..];
+    let from = piece.find(&format!("{key}=\"")).expect(key) + key.len() + 2;
+    let to = from + piece[from..].find('"').unwrap();
+    piece[from..to].parse().unwrap()
+}
+
+/// Every vessel's centerline reads as the counts its XML header states (the
+/// skeletons are lines of two points, each point a vertex cell too, no radius),
+/// and lies within its vessel surface's bounds grown by 5 mm.
+#[test]
+fn every_centerline_reads_as_its_header_says() {
+    let j = stated();
+    for (name, entry) in j["vessels"].as_object().unwrap() {
+        let path = sample_dir().join(entry["centerline"].as_str().unwrap());
+        let text = std::fs::read_to_string(&path).unwrap();
+        let c = read_centerline(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            c.points.len(),
+            piece_count(&text, "NumberOfPoints"),
+            "{name}"
+        );
+        assert_eq!(c.lines.len(), piece_count(&text, "NumberOfLines"), "{name}");
+        assert_eq!(
+            c.ignored_verts as usize,
+            piece_count(&text, "NumberOfVerts"),
+            "{name}"
+        );
+        assert!(c.lines.iter().all(|l| l.len() == 2), "{name}");
+        assert_eq!(c.radius, None, "{name}: the sample has no radius array");
+        let b = entry["bounds"].as_array().unwrap();
+        let b: Vec<f64> = b.iter().map(|x| x.as_f64().unwrap()).collect();
+        for p in &c.points {
+            for k in 0..3 {
+                assert!(
+                    p[k] >= b[k] - 5.0 && p[k] <= b[3 + k] + 5.0,
+                    "{name}: point {p:?} outside the surface's bounds {b:?}"
+                );
+            }
+        }
     }
 }

@@ -371,25 +371,47 @@ fn tumour_files_are_kept_in_the_plan_and_measured() {
     // A changed file is refused, naming it and both hashes; --force uses it.
     let moved = uv_sphere([10.0, 10.0, 11.0], 4.0, 16, 32);
     resect::mesh::io::write_surface(&ball_path, &moved).unwrap();
-    let (code, text) = run(&["report", "p.json"]);
-    assert_eq!(code, Some(1), "{text}");
-    assert!(
-        text.contains("ball.ply") && text.contains(&hash) && text.contains("--force"),
-        "{text}"
-    );
-    let (code, text) = run(&["report", "p.json", "--force"]);
-    assert_eq!(code, Some(0), "{text}");
+    refused_unless_forced(&dir, "ball.ply", &hash);
     // partition refuses the files without a plan to keep them in.
-    let (code, text) = run(&[
+    let args = [
         "partition",
         "box.vtu",
         "--op",
         "plane:0,0,30,0,0,1",
         "--tumour",
         "ball.ply",
-    ]);
+    ];
+    refused(&dir, &args, "--save-plan");
+}
+
+/// `resect ARGS` in `dir` fails, saying `phrase`.
+#[track_caller]
+fn refused(dir: &std::path::Path, args: &[&str], phrase: &str) {
+    let (code, text) = cli::resect_in(dir, args);
     assert_eq!(code, Some(1), "{text}");
-    assert!(text.contains("--save-plan"), "{text}");
+    assert!(text.contains(phrase), "{text}");
+}
+
+/// `resect report p.json` in `dir` refuses the changed `file`, naming it and the
+/// `hash` the plan recorded, and uses it with `--force`.
+#[track_caller]
+fn refused_unless_forced(dir: &std::path::Path, file: &str, hash: &str) {
+    let (code, text) = cli::resect_in(dir, &["report", "p.json"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains(file) && text.contains(hash) && text.contains("--force"),
+        "{text}"
+    );
+    let (code, text) = cli::resect_in(dir, &["report", "p.json", "--force"]);
+    assert_eq!(code, Some(0), "{text}");
+}
+
+/// The point `s` mm along the straight vessel's axis from where it crosses the cut
+/// z = 21.5 at (9, 11, 21.5), 40° from the cut's normal in the xz plane.
+fn straight_axis(s: f64) -> [f64; 3] {
+    let tilt = 40f64.to_radians();
+    let dir = [tilt.sin(), 0.0, tilt.cos()];
+    std::array::from_fn(|k| [9.0, 11.0, 21.5][k] + s * dir[k])
 }
 
 /// An open tube of radius `r` (`segments` sides) from `a` to `b`.
@@ -430,18 +452,9 @@ fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
     use resect::plan::report::{figures_of, Vessel};
     // The cut z = 21.5 across the box organ; a tube of radius 1.5 through
     // (9, 11, 21.5), its axis 50° from the plane (40° from the normal), in the xz plane.
-    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
-    let plane = Tool::Plane {
-        point: [0.0, 0.0, 21.5],
-        normal: [0.0, 0.0, 1.0],
-    };
-    part.apply(&plane).unwrap();
-    let mut plan = Plan::from_tools(vec![plane]).unwrap();
-    plan.set_visibility(1, Visibility::Hidden);
+    let (part, plan) = cut_at_21_5();
     let at = [9.0, 11.0, 21.5];
-    let tilt = 40f64.to_radians();
-    let dir = [tilt.sin(), 0.0, tilt.cos()];
-    let end = |s: f64| std::array::from_fn(|k| at[k] + s * dir[k]);
+    let end = straight_axis;
     let (r, sides) = (1.5, 64);
     let vessel = tube(end(-6.0), end(7.0), r, sides);
     // A second tube that stays below the cut is not crossed.
@@ -481,4 +494,385 @@ fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
         "loop {} against {ellipse}",
         c.loop_mm
     );
+}
+
+/// The cut z = 21.5 across the 20-cell box organ, its lower side hidden: the trunk
+/// view's partition and plan.
+fn cut_at_21_5() -> (Partition, Plan) {
+    let mut part = Partition::new(organ(20, |_| false), Tolerances::default()).unwrap();
+    let plane = Tool::Plane {
+        point: [0.0, 0.0, 21.5],
+        normal: [0.0, 0.0, 1.0],
+    };
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    (part, plan)
+}
+
+/// The centerline crossings of the trunk view of `cut_at_21_5`, with the vessel
+/// surfaces `surfaces` given beside the centerlines (paired by name).
+fn centerline_figures(
+    centerlines: &[(&str, &resect::mesh::io::Centerline)],
+    surfaces: &[(&str, &resect::geom::TriSurface)],
+) -> Vec<resect::plan::centerlines::CenterlineCrossing> {
+    use resect::plan::centerlines::{paired_surface, CenterlineVessel};
+    use resect::plan::report::{figures_with, Measured, Vessel};
+    let (part, plan) = cut_at_21_5();
+    let vessels: Vec<Vessel<'_>> = surfaces
+        .iter()
+        .map(|&(name, surface)| Vessel { name, surface })
+        .collect();
+    let lines: Vec<CenterlineVessel<'_>> = centerlines
+        .iter()
+        .map(|&(name, centerline)| CenterlineVessel {
+            name,
+            centerline,
+            surface: paired_surface(name, &vessels),
+        })
+        .collect();
+    let measured = Measured {
+        tumours: &[],
+        vessels: &[],
+        centerlines: &lines,
+    };
+    figures_with(&part, &plan, &measured).remove(0).centerlines
+}
+
+/// The straight vessel of the surface test as a centerline: its axis from 6 mm
+/// below the crossing at (9, 11, 21.5) to 7 mm above, 50° to the cut, through a
+/// middle point 2.5 mm above; radii 1, 2 and 3 mm at the three points when `radius`.
+fn straight_centerline(radius: bool) -> resect::mesh::io::Centerline {
+    let p = straight_axis;
+    resect::mesh::io::Centerline {
+        points: vec![p(-6.0), p(2.5), p(7.0)],
+        lines: vec![vec![0, 1, 2]],
+        radius: radius.then(|| vec![1.0, 2.0, 3.0]),
+        radius_array: radius.then(|| "Radius".to_string()),
+        ignored_verts: 0,
+    }
+}
+
+/// Writes `c` as `.vtp` in `enc` into a scratch folder and reads it back.
+fn through_vtp(
+    c: &resect::mesh::io::Centerline,
+    name: &str,
+    enc: resect::mesh::io::VtpEncoding,
+) -> resect::mesh::io::Centerline {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-vtp");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}-{enc:?}.vtp"));
+    resect::mesh::io::write_centerline(&path, c, enc).unwrap();
+    resect::mesh::io::read_centerline(&path).unwrap()
+}
+
+#[test]
+fn a_straight_centerline_crossing_a_plane_cut_at_a_known_point_and_angle() {
+    use resect::mesh::io::VtpEncoding;
+    use resect::plan::centerlines::RadiusFrom;
+    for enc in [VtpEncoding::Ascii, VtpEncoding::Zlib] {
+        let line = through_vtp(&straight_centerline(true), "straight", enc);
+        let x = centerline_figures(&[("straight_centerline.vtp", &line)], &[]);
+        assert_eq!(x.len(), 1, "{enc:?}: {x:?}");
+        let c = &x[0];
+        assert_eq!(c.vessel, "straight_centerline.vtp");
+        assert_eq!((c.line, c.segment), (0, 0));
+        for (got, want) in c.point.iter().zip([9.0, 11.0, 21.5]) {
+            assert!((got - want).abs() <= 1e-9, "{enc:?}: point {:?}", c.point);
+        }
+        assert!((c.angle_deg - 50.0).abs() <= 1e-6, "angle {}", c.angle_deg);
+        // 6 of the 8.5 mm from radius 1 to radius 2.
+        let want = 1.0 + 6.0 / 8.5;
+        assert!((c.radius_mm.unwrap() - want).abs() <= 1e-9, "{c:?}");
+        assert_eq!(c.radius_from, RadiusFrom::Array);
+        assert_eq!(c.radius_source.as_deref(), Some("Radius"));
+    }
+}
+
+#[test]
+fn without_a_radius_array_the_radius_comes_from_the_vessel_surface_or_is_unknown() {
+    use resect::mesh::io::VtpEncoding;
+    use resect::plan::centerlines::RadiusFrom;
+    let line = through_vtp(&straight_centerline(false), "bare", VtpEncoding::Zlib);
+    assert_eq!(line.radius, None);
+    let end = straight_axis;
+    let (r, sides) = (1.5, 64);
+    let surface = tube(end(-6.0), end(7.0), r, sides);
+    let other = tube([4.0, 4.0, 2.0], [4.0, 4.0, 12.0], 1.0, 16);
+    let x = centerline_figures(
+        &[("tube_centerline.vtp", &line)],
+        &[("other.ply", &other), ("tube.ply", &surface)],
+    );
+    assert_eq!(x.len(), 1, "{x:?}");
+    assert_eq!(x[0].radius_from, RadiusFrom::Surface);
+    assert_eq!(x[0].radius_source.as_deref(), Some("tube.ply"));
+    // On the axis, the nearest points of the 64-sided tube are its facets' middles.
+    let apothem = r * (std::f64::consts::PI / sides as f64).cos();
+    let got = x[0].radius_mm.unwrap();
+    assert!(got >= apothem - 1e-9 && got <= r + 1e-9, "radius {got}");
+    // Named for no surface given: unknown.
+    let x = centerline_figures(&[("vein_centerline.vtp", &line)], &[("tube.ply", &surface)]);
+    assert_eq!(x.len(), 1, "{x:?}");
+    assert_eq!(
+        (x[0].radius_mm, x[0].radius_from),
+        (None, RadiusFrom::Unknown)
+    );
+    assert_eq!(x[0].radius_source, None);
+}
+
+#[test]
+fn a_centerline_missing_the_cut_gives_nothing_and_one_crossing_twice_gives_two() {
+    use resect::mesh::io::Centerline;
+    // Below the cut, and beside the organ across z = 21.5 (no cut surface there).
+    let below = Centerline {
+        points: vec![[4.0, 4.0, 2.0], [4.0, 4.0, 12.0], [6.0, 5.0, 21.0]],
+        lines: vec![vec![0, 1, 2]],
+        ..Default::default()
+    };
+    let beside = Centerline {
+        points: vec![[25.0, 5.0, 10.0], [25.0, 5.0, 30.0]],
+        lines: vec![vec![0, 1]],
+        ..Default::default()
+    };
+    let x = centerline_figures(&[("below.vtp", &below), ("beside.vtp", &beside)], &[]);
+    assert!(x.is_empty(), "{x:?}");
+    // A U: up through the cut at x = 5, over, and down through it at x = 15, the
+    // way down at 45° to the cut.
+    let u = Centerline {
+        points: vec![
+            [5.0, 10.0, 18.5],
+            [5.0, 10.0, 24.5],
+            [12.0, 10.0, 24.5],
+            [15.0, 10.0, 21.5],
+            [18.0, 10.0, 18.5],
+        ],
+        lines: vec![vec![0, 1, 2, 3, 4]],
+        ..Default::default()
+    };
+    let x = centerline_figures(&[("u.vtp", &u)], &[]);
+    assert_eq!(x.len(), 2, "{x:?}");
+    let want = [([5.0, 10.0, 21.5], 90.0, 0), ([15.0, 10.0, 21.5], 45.0, 2)];
+    for (c, (point, angle, segment)) in x.iter().zip(want) {
+        for (g, w) in c.point.iter().zip(point) {
+            assert!((g - w).abs() <= 1e-9, "{c:?}");
+        }
+        assert!((c.angle_deg - angle).abs() <= 1e-6, "{c:?}");
+        // The way down meets the cut at its segments' shared vertex: once.
+        assert!(c.segment == segment || c.segment == segment + 1, "{c:?}");
+    }
+}
+
+/// The real liver cut by the plane z = 10 mm (its lower side hidden), with the
+/// centerlines of the middle hepatic vein and of the IVC and their surfaces: each
+/// segment of the vein's centerline that straddles the plane crosses the cut there,
+/// inside the vein's surface, with the radius the distance to that surface. The IVC
+/// runs along the liver's back, outside it (its centerline lies 0.6 mm and more
+/// outside the envelope): the cut, inside the organ, does not cross it.
+#[test]
+fn the_liver_cut_crosses_the_middle_hepatic_vein_inside_it_and_not_the_ivc() {
+    use resect::geom::{dist, distance::closest_on_triangle};
+    use resect::plan::centerlines::{paired_surface, CenterlineVessel, RadiusFrom};
+    use resect::plan::report::{figures_with, Measured, Vessel};
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/liver-spl");
+    let (mesh, _) = resect::mesh::io::read_tet_mesh(&dir.join("liver_50k.msh")).unwrap();
+    let read = |name: &str| {
+        let surface = resect::mesh::io::read_surface(&dir.join(format!("vessels/{name}.ply")));
+        let line = dir.join(format!("vessels/{name}_centerline.vtp"));
+        (
+            surface.unwrap(),
+            resect::mesh::io::read_centerline(&line).unwrap(),
+        )
+    };
+    let (vein, vein_line) = read("hepatic_vein_middle");
+    let (ivc, ivc_line) = read("ivc");
+    let z = 10.0;
+    let plane = Tool::Plane {
+        point: [0.0, 0.0, z],
+        normal: [0.0, 0.0, 1.0],
+    };
+    let mut part = Partition::new(mesh, Tolerances::default()).unwrap();
+    part.apply(&plane).unwrap();
+    let mut plan = Plan::from_tools(vec![plane]).unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let vessels = [
+        Vessel {
+            name: "hepatic_vein_middle.ply",
+            surface: &vein,
+        },
+        Vessel {
+            name: "ivc.ply",
+            surface: &ivc,
+        },
+    ];
+    let named = |name, centerline| CenterlineVessel {
+        name,
+        centerline,
+        surface: paired_surface(name, &vessels),
+    };
+    let lines = [
+        named("hepatic_vein_middle_centerline.vtp", &vein_line),
+        named("ivc_centerline.vtp", &ivc_line),
+    ];
+    let measured = Measured {
+        tumours: &[],
+        vessels: &vessels,
+        centerlines: &lines,
+    };
+    let v = figures_with(&part, &plan, &measured).remove(0);
+    assert!(
+        v.centerlines
+            .iter()
+            .all(|c| c.vessel != "ivc_centerline.vtp"),
+        "{:?}",
+        v.centerlines
+    );
+    // Where the vein's segments straddle z = 10, by hand.
+    let p = &vein_line.points;
+    let want: Vec<[f64; 3]> = vein_line
+        .segments()
+        .filter(|&[a, b]| (p[a as usize][2] - z) * (p[b as usize][2] - z) < 0.0)
+        .map(|[a, b]| {
+            let (a, b) = (p[a as usize], p[b as usize]);
+            let s = (z - a[2]) / (b[2] - a[2]);
+            std::array::from_fn(|k| a[k] + s * (b[k] - a[k]))
+        })
+        .collect();
+    assert!(!want.is_empty());
+    assert_eq!(
+        v.centerlines.len(),
+        want.len(),
+        "{:?} against {want:?}",
+        v.centerlines
+    );
+    // The exact winding number of the vein's surface (1 inside, 0 outside) and the
+    // distance to it, over every triangle.
+    let tris = vein.triangle_points();
+    let winding = |p| -> f64 {
+        tris.iter()
+            .map(|t| resect::geom::winding::triangle_winding(p, t))
+            .sum()
+    };
+    let to_surface = |p| {
+        tris.iter()
+            .map(|t| dist(p, closest_on_triangle(p, t)))
+            .fold(f64::INFINITY, f64::min)
+    };
+    for (c, w) in v.centerlines.iter().zip(&want) {
+        assert_eq!(c.vessel, "hepatic_vein_middle_centerline.vtp");
+        // The cut surface is the tets' faces, within rounding snaps of the plane.
+        assert!(dist(c.point, *w) < 0.05, "{c:?} against {w:?}");
+        assert!(winding(c.point) > 0.5, "{c:?} lies outside the vein");
+        assert_eq!(c.radius_from, RadiusFrom::Surface);
+        let r = c.radius_mm.unwrap();
+        assert!((r - to_surface(c.point)).abs() < 1e-9, "{c:?}");
+        assert!(c.angle_deg > 0.0 && c.angle_deg <= 90.0, "{c:?}");
+    }
+}
+
+/// `--vessels FILE.vtp` next to its vessel's surface: the saved plan keeps the
+/// centerline's path and content hash; `resect report` prints its crossing (text
+/// and JSON) with the radius from the surface, `resect export` writes it as a
+/// `centerline` row of report.csv; a changed centerline is refused unless `--force`,
+/// and a centerline given as a tumour is refused.
+#[test]
+fn centerline_files_are_kept_in_the_plan_and_reported_everywhere() {
+    use resect::mesh::io::{write_centerline, VtpEncoding};
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-centerlines");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    resect::mesh::io::write_tet_mesh(
+        &dir.join("box.vtu"),
+        &organ(20, |_| false),
+        Default::default(),
+    )
+    .unwrap();
+    let line = straight_centerline(false);
+    write_centerline(&dir.join("tube_centerline.vtp"), &line, VtpEncoding::Zlib).unwrap();
+    let end = straight_axis;
+    resect::mesh::io::write_surface(&dir.join("tube.ply"), &tube(end(-6.0), end(7.0), 1.5, 64))
+        .unwrap();
+    let run = |args: &[&str]| cli::resect_in(&dir, args);
+    let (code, text) = run(&[
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,21.5,0,0,1",
+        "--save-plan",
+        "p.json",
+        "--vessels",
+        "tube_centerline.vtp",
+        "--vessels",
+        "tube.ply",
+    ]);
+    assert_eq!(code, Some(0), "{text}");
+    // Hide the plane's lower side.
+    let mut doc = resect::plan::file::read(&dir.join("p.json")).unwrap();
+    doc.history
+        .edit(|p| {
+            p.set_visibility(1, Visibility::Hidden);
+            Ok::<_, ()>(())
+        })
+        .unwrap();
+    resect::plan::file::write(&dir.join("p.json"), &doc).unwrap();
+    let hash = resect::plan::hash::centerline_hash(&line);
+    let refs = &doc.header.anatomy.vessels;
+    assert!(
+        refs.iter().any(
+            |r| matches!(r, resect::plan::file::AnatomyRef::File { path, hash: Some(h) }
+            if path.ends_with("tube_centerline.vtp") && *h == hash)
+        ),
+        "{refs:?}"
+    );
+    let (code, text) = run(&["report", "p.json", "--json", "r.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("cut crosses tube_centerline.vtp (centerline) at 9.0,11.0,21.5")
+            && text.contains("(to tube.ply), at 50° to the cut")
+            && text.contains("cut crosses tube.ply (surface)"),
+        "{text}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    let c = &r[0]["centerlines"][0];
+    assert_eq!(c["vessel"], "tube_centerline.vtp", "{r}");
+    assert_eq!(c["radius_from"], "surface");
+    assert_eq!(c["radius_source"], "tube.ply");
+    let radius = c["radius_mm"].as_f64().unwrap();
+    assert!((radius - 1.5).abs() < 0.01, "{c}");
+    // The export's CSV: one vessel row (the surface) and one centerline row.
+    let (code, text) = run(&["export", "p.json", "--to", "out", "--format", "csv"]);
+    assert_eq!(code, Some(0), "{text}");
+    let csv = std::fs::read_to_string(dir.join("out/report.csv")).unwrap();
+    let mut rd = ::csv::Reader::from_reader(csv.as_bytes());
+    let head = rd.headers().unwrap().clone();
+    let col = |c: &str| {
+        head.iter()
+            .position(|h| h == c)
+            .unwrap_or_else(|| panic!("{c}: {csv}"))
+    };
+    let rows: Vec<::csv::StringRecord> = rd.records().map(Result::unwrap).collect();
+    let kinds: Vec<&str> = rows.iter().map(|r| &r[col("row")]).collect();
+    assert_eq!(kinds.iter().filter(|k| **k == "vessel").count(), 1, "{csv}");
+    let line_row = rows
+        .iter()
+        .find(|r| &r[col("row")] == "centerline")
+        .expect("a centerline row");
+    assert_eq!(&line_row[col("vessel")], "tube_centerline.vtp");
+    assert_eq!(line_row[col("radius_mm")].parse::<f64>().unwrap(), radius);
+    assert_eq!(&line_row[col("radius_from")], "surface");
+    assert!((line_row[col("point_2")].parse::<f64>().unwrap() - 21.5).abs() < 1e-9);
+    // A changed centerline is refused, naming it and its recorded hash.
+    let mut moved = line.clone();
+    moved.points[0][0] += 0.5;
+    write_centerline(&dir.join("tube_centerline.vtp"), &moved, VtpEncoding::Ascii).unwrap();
+    refused_unless_forced(&dir, "tube_centerline.vtp", &hash);
+    // A centerline is no tumour.
+    let args = [
+        "report",
+        "p.json",
+        "--force",
+        "--tumour",
+        "tube_centerline.vtp",
+    ];
+    refused(&dir, &args, "not a tumour surface");
 }

@@ -7,8 +7,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 
+use resect::mesh::io::{read_centerline, read_surface};
 use resect::mesh::TetMesh;
 use resect::plan::file::{Anatomy, AnatomyRef, MeshRef, PlanDoc, PlanHeader};
+use resect::plan::hash::{centerline_hash, surface_hash};
 use resect::plan::journal::{self, Opened};
 use resect::plan::History;
 
@@ -181,8 +183,8 @@ pub fn start_autosave(
     Ok(())
 }
 
-/// `--tumour FILE` and `--vessels FILE`: surface files given with a plan, stored in
-/// it by path and content hash.
+/// `--tumour FILE` and `--vessels FILE`: surface and centerline files given with a
+/// plan, stored in it by path and content hash.
 #[derive(Args, Debug, Clone, Default)]
 pub struct AnatomyArgs {
     /// A tumour as a closed surface file (.stl, .obj, .ply, .gltf, .glb), measured as
@@ -190,7 +192,9 @@ pub struct AnatomyArgs {
     /// cut); a saved plan keeps its path and content hash. Repeatable.
     #[arg(long = "tumour")]
     pub tumours: Vec<PathBuf>,
-    /// A vessel surface file; the report lists where the cut crosses it. A saved plan
+    /// A vessel: a surface file, or a centerline (.vtp polylines; its radius from its
+    /// radius array, else from the surface of the same vessel, NAME.ply for
+    /// NAME_centerline.vtp). The report lists where the cut crosses it. A saved plan
     /// keeps its path and content hash. Repeatable.
     #[arg(long = "vessels")]
     pub vessels: Vec<PathBuf>,
@@ -204,6 +208,23 @@ pub struct AnatomyFile {
     pub surface: resect::geom::TriSurface,
 }
 
+/// A centerline file the plan refers to, read.
+pub struct CenterlineFile {
+    /// How the report names it: the file's name.
+    pub name: String,
+    /// The centerline.
+    pub centerline: resect::mesh::io::Centerline,
+}
+
+/// The content hash of the surface or centerline file `p`, by its extension.
+fn file_hash(p: &Path) -> Result<String> {
+    Ok(if resect::mesh::io::is_centerline_file(p) {
+        centerline_hash(&read_centerline(p)?)
+    } else {
+        surface_hash(&read_surface(p)?)
+    })
+}
+
 impl AnatomyArgs {
     /// Whether any file is given.
     pub fn any(&self) -> bool {
@@ -214,10 +235,9 @@ impl AnatomyArgs {
     /// it already names is given its current hash).
     pub fn add_to(&self, anatomy: &mut Anatomy) -> Result<()> {
         let refer = |p: &PathBuf| -> Result<AnatomyRef> {
-            let s = resect::mesh::io::read_surface(p)?;
             Ok(AnatomyRef::File {
                 path: mesh_spec_of_path(p),
-                hash: Some(resect::plan::hash::surface_hash(&s)),
+                hash: Some(file_hash(p)?),
             })
         };
         let add = |list: &mut Vec<AnatomyRef>, r: AnatomyRef| {
@@ -231,6 +251,7 @@ impl AnatomyArgs {
             }
         };
         for p in &self.tumours {
+            refuse_centerline_tumour(p)?;
             add(&mut anatomy.tumours, refer(p).context("--tumour")?);
         }
         for p in &self.vessels {
@@ -240,32 +261,90 @@ impl AnatomyArgs {
     }
 }
 
+/// A tumour must be a closed surface, not a centerline.
+fn refuse_centerline_tumour(p: &Path) -> Result<()> {
+    anyhow::ensure!(
+        !resect::mesh::io::is_centerline_file(p),
+        "{}: a centerline (.vtp) is not a tumour surface; give it as --vessels, and a tumour as a closed surface ({})",
+        p.display(),
+        resect::mesh::io::SURFACE_EXTENSIONS
+    );
+    Ok(())
+}
+
+/// Refuses a file whose content hash `now` is not the `recorded` one unless `force`.
+fn check_hash(path: &str, now: &str, recorded: Option<&String>, force: bool) -> Result<()> {
+    if let Some(h) = recorded.filter(|h| *h != now) {
+        if force {
+            tracing::warn!(
+                "{path}: content hash {now}, the plan recorded {h}; used anyway (--force)"
+            );
+        } else {
+            anyhow::bail!(
+                "{path}: the file changed since the plan recorded it (content hash {now}, the plan has {h}); \
+                 give --force to use it as it is"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The file's name, as reports name it.
+fn file_name(path: &str) -> String {
+    Path::new(path)
+        .file_name()
+        .map_or(path.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+/// Reads the file `path` with `read`, refusing it when its content hash (by
+/// `hash`) is not the `recorded` one unless `force`.
+fn read_checked<T, E: std::error::Error + Send + Sync + 'static>(
+    (path, recorded): (&str, Option<&String>),
+    force: bool,
+    read: impl Fn(&Path) -> Result<T, E>,
+    hash: impl Fn(&T) -> String,
+) -> Result<T> {
+    let value = read(Path::new(path))?;
+    check_hash(path, &hash(&value), recorded, force)?;
+    Ok(value)
+}
+
 /// Reads the surface files among `refs`, refusing one whose content hash is not the
-/// one recorded unless `force`.
+/// one recorded unless `force` (and a centerline: tumours are surfaces).
 pub fn read_anatomy_files(refs: &[AnatomyRef], force: bool) -> Result<Vec<AnatomyFile>> {
     let mut out = Vec::new();
     for r in refs {
         let AnatomyRef::File { path, hash } = r else {
             continue;
         };
-        let surface = resect::mesh::io::read_surface(Path::new(path))?;
-        let now = resect::plan::hash::surface_hash(&surface);
-        if let Some(h) = hash.as_ref().filter(|h| **h != now) {
-            if force {
-                tracing::warn!(
-                    "{path}: content hash {now}, the plan recorded {h}; used anyway (--force)"
-                );
-            } else {
-                anyhow::bail!(
-                    "{path}: the file changed since the plan recorded it (content hash {now}, the plan has {h}); \
-                     give --force to use it as it is"
-                );
-            }
-        }
-        let name = Path::new(path)
-            .file_name()
-            .map_or(path.clone(), |n| n.to_string_lossy().into_owned());
-        out.push(AnatomyFile { name, surface });
+        refuse_centerline_tumour(Path::new(path))?;
+        out.push(AnatomyFile {
+            name: file_name(path),
+            surface: read_checked((path, hash.as_ref()), force, read_surface, surface_hash)?,
+        });
     }
     Ok(out)
+}
+
+/// Reads the vessel files among `refs`: surfaces and centerlines (`.vtp`), each
+/// refused when its content hash is not the one recorded unless `force`.
+pub fn read_vessel_files(
+    refs: &[AnatomyRef],
+    force: bool,
+) -> Result<(Vec<AnatomyFile>, Vec<CenterlineFile>)> {
+    let (mut surfaces, mut centerlines) = (Vec::new(), Vec::new());
+    for r in refs {
+        let AnatomyRef::File { path, hash } = r else {
+            continue;
+        };
+        let (name, recorded) = (file_name(path), (path.as_str(), hash.as_ref()));
+        if resect::mesh::io::is_centerline_file(Path::new(path)) {
+            let centerline = read_checked(recorded, force, read_centerline, centerline_hash)?;
+            centerlines.push(CenterlineFile { name, centerline });
+        } else {
+            let surface = read_checked(recorded, force, read_surface, surface_hash)?;
+            surfaces.push(AnatomyFile { name, surface });
+        }
+    }
+    Ok((surfaces, centerlines))
 }

@@ -9,10 +9,13 @@ use clap::Args;
 
 use resect::geom::Tolerances;
 use resect::partition::Partition;
+use resect::plan::centerlines::{paired_surface, CenterlineVessel, RadiusFrom};
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures_of, Tumour, Vessel, ViewFigures};
+use resect::plan::report::{figures_with, Measured, Tumour, Vessel, ViewFigures};
 
-use super::plan_args::{mesh_spec_of_path, read_anatomy_files, AnatomyArgs, PlanArgs};
+use super::plan_args::{
+    mesh_spec_of_path, read_anatomy_files, read_vessel_files, AnatomyArgs, PlanArgs,
+};
 
 /// Arguments of `resect report`.
 #[derive(Args, Debug)]
@@ -61,6 +64,8 @@ pub struct PlanPartition {
     pub tumour_files: Vec<super::plan_args::AnatomyFile>,
     /// Vessels given as surface files.
     pub vessel_files: Vec<super::plan_args::AnatomyFile>,
+    /// Vessels given as centerline files.
+    pub centerline_files: Vec<super::plan_args::CenterlineFile>,
 }
 
 /// Opens `plan` (with its journal) on `mesh` or the plan's own mesh, refusing another
@@ -82,7 +87,7 @@ pub fn open_plan_partition(
     let mut anatomy = loaded.opened.doc.header.anatomy.clone();
     extra.add_to(&mut anatomy)?;
     let tumour_files = read_anatomy_files(&anatomy.tumours, force)?;
-    let vessel_files = read_anatomy_files(&anatomy.vessels, force)?;
+    let (vessel_files, centerline_files) = read_vessel_files(&anatomy.vessels, force)?;
     let spec = match mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
@@ -102,6 +107,7 @@ pub fn open_plan_partition(
         tumours,
         tumour_files,
         vessel_files,
+        centerline_files,
     })
 }
 
@@ -125,7 +131,21 @@ impl PlanPartition {
                 surface: &f.surface,
             })
             .collect();
-        figures_of(&self.part, &self.plan, &tumours, &vessels)
+        let centerlines: Vec<CenterlineVessel<'_>> = self
+            .centerline_files
+            .iter()
+            .map(|f| CenterlineVessel {
+                name: &f.name,
+                centerline: &f.centerline,
+                surface: paired_surface(&f.name, &vessels),
+            })
+            .collect();
+        let measured = Measured {
+            tumours: &tumours,
+            vessels: &vessels,
+            centerlines: &centerlines,
+        };
+        figures_with(&self.part, &self.plan, &measured)
     }
 }
 
@@ -147,18 +167,33 @@ pub fn report_json(views: &[ViewFigures]) -> Result<String> {
     Ok(serde_json::to_string_pretty(views)?)
 }
 
-/// The crossings of each view, one line each: where, the radius and the angle.
+/// The crossings of each view, one line each: where, the radius and the angle
+/// (surfaces first, then centerlines, each saying which it is).
 fn print_crossings(views: &[ViewFigures]) {
+    let at = |p: [f64; 3]| format!("{:.1},{:.1},{:.1}", p[0], p[1], p[2]);
     for v in views {
         for c in &v.vessels {
             say!(
-                "{}: cut crosses {} at {:.1},{:.1},{:.1}: radius {:.2} mm, at {:.0}° to the cut",
+                "{}: cut crosses {} (surface) at {}: radius {:.2} mm, at {:.0}° to the cut",
                 v.name,
                 c.vessel,
-                c.point[0],
-                c.point[1],
-                c.point[2],
+                at(c.point),
                 c.radius_mm,
+                c.angle_deg
+            );
+        }
+        for c in &v.centerlines {
+            let radius = match (c.radius_mm, c.radius_from, &c.radius_source) {
+                (Some(r), RadiusFrom::Array, Some(a)) => format!("radius {r:.2} mm (array {a})"),
+                (Some(r), RadiusFrom::Surface, Some(s)) => format!("radius {r:.2} mm (to {s})"),
+                (Some(r), _, _) => format!("radius {r:.2} mm"),
+                (None, _, _) => "radius unknown (no radius array, no surface of the vessel)".into(),
+            };
+            say!(
+                "{}: cut crosses {} (centerline) at {}: {radius}, at {:.0}° to the cut",
+                v.name,
+                c.vessel,
+                at(c.point),
                 c.angle_deg
             );
         }
@@ -177,7 +212,9 @@ fn print_table(views: &[ViewFigures]) {
         format!("{:.1}", v.remnant_percent)
     });
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
-    row("vessels crossed", &|v| v.vessels.len().to_string());
+    row("vessel crossings", &|v| {
+        (v.vessels.len() + v.centerlines.len()).to_string()
+    });
     let Some(first) = views.first() else { return };
     for (k, t) in first.tumours.iter().enumerate() {
         let label = format!("tumour {} left (mL)", t.name);

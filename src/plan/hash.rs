@@ -97,6 +97,25 @@ pub fn surface_hash(s: &crate::geom::TriSurface) -> String {
     h.text()
 }
 
+/// The content hash of a vessel centerline (a `.vtp` file in `anatomy`): the tag
+/// `resect-centerline`, the point count and each point's coordinates, the polyline
+/// count and each polyline's point count (u64) and point indices (u32), then the
+/// radius count (0 without radii) and each radius.
+pub fn centerline_hash(c: &crate::mesh::io::Centerline) -> String {
+    let mut h = Fnv64::default();
+    h.write(b"resect-centerline\0");
+    feed_points(&mut h, &c.points);
+    h.u64(c.lines.len() as u64);
+    for l in &c.lines {
+        h.u64(l.len() as u64);
+        l.iter().for_each(|&v| h.u32(v));
+    }
+    let radius = c.radius.as_deref().unwrap_or(&[]);
+    h.u64(radius.len() as u64);
+    radius.iter().for_each(|&r| h.f64(r));
+    h.text()
+}
+
 /// The content hash of a partition: its mesh (as [`mesh_hash`] feeds it) followed by
 /// the tag `resect-codes` and the per-tet location codes.
 pub fn partition_hash(part: &Partition) -> String {

@@ -13,6 +13,7 @@
 #![forbid(unsafe_code)]
 
 pub mod anatomy;
+pub mod centerlines;
 pub mod colors;
 pub mod export;
 pub mod file;

@@ -14,6 +14,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::centerlines::{CenterlineCrossing, CenterlineVessel};
 use super::vessels::VesselCrossing;
 use super::{Plan, Visibility};
 use crate::geom::{cross, distance, norm, sub, KahanSum, TriSurface, P3};
@@ -83,6 +84,9 @@ pub struct ViewFigures {
     pub tumours: Vec<TumourFigures>,
     /// Where the cut crosses a vessel surface, per vessel in order.
     pub vessels: Vec<VesselCrossing>,
+    /// Where the cut crosses a vessel centerline, per centerline in order (see
+    /// [`super::centerlines`]).
+    pub centerlines: Vec<CenterlineCrossing>,
 }
 
 /// A vessel surface (from `--vessels FILE`) with its name.
@@ -101,17 +105,42 @@ pub fn figures(part: &Partition, plan: &Plan, tumours: &[u32]) -> Vec<ViewFigure
     figures_of(part, plan, &tumours, &[])
 }
 
-/// [`figures`] of tumours given as materials or surfaces, and of the vessels the
-/// cut crosses.
+/// [`figures`] of tumours given as materials or surfaces, and of the vessel
+/// surfaces the cut crosses.
 pub fn figures_of(
     part: &Partition,
     plan: &Plan,
     tumours: &[Tumour<'_>],
     vessels: &[Vessel<'_>],
 ) -> Vec<ViewFigures> {
+    figures_with(
+        part,
+        plan,
+        &Measured {
+            tumours,
+            vessels,
+            centerlines: &[],
+        },
+    )
+}
+
+/// What a report measures besides the volumes: tumours, vessel surfaces and
+/// vessel centerlines.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Measured<'a> {
+    /// Tumours (materials or surfaces).
+    pub tumours: &'a [Tumour<'a>],
+    /// Vessel surfaces.
+    pub vessels: &'a [Vessel<'a>],
+    /// Vessel centerlines.
+    pub centerlines: &'a [CenterlineVessel<'a>],
+}
+
+/// [`figures_of`] with vessel centerlines too.
+pub fn figures_with(part: &Partition, plan: &Plan, measured: &Measured<'_>) -> Vec<ViewFigures> {
     let views = std::iter::once(None).chain((0..plan.strategies.len()).map(Some));
     views
-        .map(|s| view_figures(part, plan, s, (tumours, vessels)))
+        .map(|s| view_figures(part, plan, s, measured))
         .collect()
 }
 
@@ -183,8 +212,13 @@ fn view_figures(
     part: &Partition,
     plan: &Plan,
     strategy: Option<usize>,
-    (tumours, vessels): (&[Tumour<'_>], &[Vessel<'_>]),
+    measured: &Measured<'_>,
 ) -> ViewFigures {
+    let Measured {
+        tumours,
+        vessels,
+        centerlines,
+    } = *measured;
     let resected = resected_tets(part, plan, strategy);
     let (mut res, mut rem) = (KahanSum::default(), KahanSum::default());
     for (t, &out) in resected.iter().enumerate() {
@@ -221,7 +255,23 @@ fn view_figures(
             .iter()
             .flat_map(|v| super::vessels::crossings(&cut, v.name, v.surface))
             .collect(),
+        centerlines: centerline_crossings(&cut, centerlines),
     }
+}
+
+/// Where the cut surface `cut` crosses each of `centerlines`.
+fn centerline_crossings(
+    cut: &[[P3; 3]],
+    centerlines: &[CenterlineVessel<'_>],
+) -> Vec<CenterlineCrossing> {
+    if centerlines.is_empty() || cut.is_empty() {
+        return Vec::new();
+    }
+    let bvh = super::centerlines::cut_hierarchy(cut);
+    centerlines
+        .iter()
+        .flat_map(|c| super::centerlines::crossings(cut, &bvh, c))
+        .collect()
 }
 
 /// One tumour's figures, given whether each tet is resected, the cut surface and

@@ -16,6 +16,7 @@
 //! | `.obj` | `v`/`f`, polygons, negative indices | yes | — |
 //! | `.ply` | ASCII, binary LE/BE | binary LE (default) and ASCII | — |
 //! | `.gltf`/`.glb` | BIN chunk, `data:` URIs, relative files | both (f32) | — |
+//! | `.vtp` (centerlines) | `<Lines>` polylines, encoded as `.vtu` arrays are; radius from `Radius`, `MaximumInscribedSphereRadius` or `radius` point data | ASCII, base64, zlib | — |
 //!
 //! Each format lives in its own module with `read`/`write` functions on byte
 //! slices; this module attaches file names to errors, dispatches by extension and
@@ -33,6 +34,7 @@ pub mod ply;
 pub mod stl;
 pub mod tetgen;
 pub mod vtk;
+pub mod vtp;
 pub mod vtu;
 mod vtu_blocks;
 
@@ -42,6 +44,7 @@ use common::PErr;
 pub use legend::{Legend, RegionLegend};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
+pub use vtp::{Centerline, VtpEncoding};
 
 /// Where in a file a problem is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -139,6 +142,8 @@ pub struct CellData<'a> {
 pub const TET_EXTENSIONS: &str = ".msh, .node/.ele, .mesh, .vtk, .vtu";
 /// Surface extensions this build reads.
 pub const SURFACE_EXTENSIONS: &str = ".stl, .obj, .ply, .gltf, .glb";
+/// Centerline extensions this build reads.
+pub const CENTERLINE_EXTENSIONS: &str = ".vtp";
 
 /// Name used in errors of the in-memory readers.
 pub const MEMORY: &str = "<memory>";
@@ -570,5 +575,64 @@ pub fn write_surface_with(
     format: SurfaceFormat,
 ) -> Result<(), IoError> {
     let bytes = surface_to_bytes(format, s).map_err(|e| in_file(e, path))?;
+    write_bytes(path, &bytes)
+}
+
+/// Whether `path` names a centerline file (`.vtp`, by extension).
+pub fn is_centerline_file(path: &Path) -> bool {
+    ext_of(path) == "vtp"
+}
+
+/// Parses centerline bytes (`.vtp`); errors name `path`.
+pub fn parse_centerline(data: &[u8], path: &Path) -> Result<Centerline, IoError> {
+    vtp::read(data).map_err(attach(path))
+}
+
+/// Parses in-memory centerline bytes (errors name [`MEMORY`]).
+pub fn centerline_from_bytes(data: &[u8]) -> Result<Centerline, IoError> {
+    parse_centerline(data, Path::new(MEMORY))
+}
+
+/// Reads a vessel centerline (`.vtp`).
+pub fn read_centerline(path: &Path) -> Result<Centerline, IoError> {
+    if !is_centerline_file(path) {
+        return Err(IoError::UnknownFormat {
+            path: path.to_path_buf(),
+            expected: CENTERLINE_EXTENSIONS,
+        });
+    }
+    let data = read_bytes(path)?;
+    parse_centerline(&data, path)
+}
+
+/// Encodes a centerline as `.vtp`, refusing lines that refer past its points or a
+/// radius array of another length.
+pub fn centerline_to_bytes(c: &Centerline, encoding: VtpEncoding) -> Result<Vec<u8>, IoError> {
+    let fail = |msg: String| {
+        Err(IoError::Unsupported {
+            path: PathBuf::from(MEMORY),
+            msg,
+        })
+    };
+    let n = c.points.len();
+    if let Some((i, _)) = c
+        .lines
+        .iter()
+        .enumerate()
+        .find(|(_, l)| l.len() < 2 || l.iter().any(|&v| v as usize >= n))
+    {
+        return fail(format!(
+            "line {i} has fewer than 2 points or refers past the {n} points"
+        ));
+    }
+    if let Some(r) = c.radius.as_ref().filter(|r| r.len() != n) {
+        return fail(format!("{} radii for {n} points", r.len()));
+    }
+    Ok(vtp::write(c, encoding))
+}
+
+/// Writes a centerline as `.vtp`.
+pub fn write_centerline(path: &Path, c: &Centerline, encoding: VtpEncoding) -> Result<(), IoError> {
+    let bytes = centerline_to_bytes(c, encoding).map_err(|e| in_file(e, path))?;
     write_bytes(path, &bytes)
 }

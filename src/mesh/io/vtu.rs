@@ -16,18 +16,18 @@ use crate::mesh::TetMesh;
 use std::fmt::Write as _;
 
 #[derive(Debug)]
-struct Tag<'a> {
-    name: &'a str,
+pub(super) struct Tag<'a> {
+    pub name: &'a str,
     attrs: Vec<(&'a str, String)>,
-    line: usize,
+    pub line: usize,
     /// Byte range of the text up to the next tag.
     text: (usize, usize),
-    closing: bool,
-    self_closing: bool,
+    pub closing: bool,
+    pub self_closing: bool,
 }
 
 impl Tag<'_> {
-    fn attr(&self, k: &str) -> Option<&str> {
+    pub(super) fn attr(&self, k: &str) -> Option<&str> {
         self.attrs
             .iter()
             .find(|(a, _)| *a == k)
@@ -133,7 +133,7 @@ fn tags(s: &str) -> PResult<Vec<Tag<'_>>> {
     Ok(out)
 }
 
-struct Ctx<'a> {
+pub(super) struct Ctx<'a> {
     data: &'a [u8],
     layout: Layout,
     appended: Option<Appended<'a>>,
@@ -171,7 +171,12 @@ fn field_texts(cx: &Ctx<'_>, t: &Tag<'_>, name: &str) -> PResult<Vec<String>> {
     Ok(texts)
 }
 
-fn data_array(cx: &Ctx<'_>, t: &Tag<'_>, count: u64, what: &str) -> PResult<(Nums, Locs)> {
+pub(super) fn data_array(
+    cx: &Ctx<'_>,
+    t: &Tag<'_>,
+    count: u64,
+    what: &str,
+) -> PResult<(Nums, Locs)> {
     let at = Location::Line(t.line);
     let ty = t.attr("type").ok_or_else(|| PErr {
         at,
@@ -334,13 +339,24 @@ fn split_appended(data: &[u8]) -> PResult<(&[u8], Option<Appended<'_>>)> {
     Ok((&data[..pos], Some(app)))
 }
 
-pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
+/// A VTK XML document of one dataset type, split into tags, with how its binary
+/// arrays are laid out (shared by the `.vtu` and `.vtp` readers).
+pub(super) struct Doc<'a> {
+    pub tags: Vec<Tag<'a>>,
+    pub cx: Ctx<'a>,
+    /// Where `<VTKFile>` is.
+    pub root: Location,
+}
+
+/// Opens a `<VTKFile type="KIND">` document: checks the root element, its version,
+/// byte order, header type and compressor.
+pub(super) fn document<'a>(data: &'a [u8], kind: &str) -> PResult<Doc<'a>> {
     let (xml, appended) = split_appended(data)?;
     let s = require_utf8(xml)?;
     if s.trim().is_empty() {
         return perr(
             Location::Line(1),
-            "empty file; expected a <VTKFile type=\"UnstructuredGrid\"> document",
+            format!("empty file; expected a <VTKFile type=\"{kind}\"> document"),
         );
     }
     let tags = tags(s)?;
@@ -352,15 +368,29 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     if root.name != "VTKFile" {
         return perr(rat, format!("found <{}>, expected <VTKFile>", root.name));
     }
-    if root.attr("type") != Some("UnstructuredGrid") {
+    if root.attr("type") != Some(kind) {
         return perr(
             rat,
             format!(
-                "found VTKFile type {:?}, expected \"UnstructuredGrid\"",
+                "found VTKFile type {:?}, expected \"{kind}\"",
                 root.attr("type").unwrap_or("")
             ),
         );
     }
+    let layout = layout(root, rat)?;
+    Ok(Doc {
+        tags,
+        cx: Ctx {
+            data: xml,
+            layout,
+            appended,
+        },
+        root: rat,
+    })
+}
+
+/// The version, compressor, byte order and header type `<VTKFile>` states.
+fn layout(root: &Tag<'_>, rat: Location) -> PResult<Layout> {
     if let Some(v) = root.attr("version") {
         let major = v.split('.').next().and_then(|x| x.parse::<u32>().ok());
         if !matches!(major, Some(0..=2)) {
@@ -391,35 +421,74 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
             )
         }
     };
-    let cx = Ctx {
-        data: xml,
-        layout: Layout {
-            endian,
-            header64,
-            compressor,
-        },
-        appended,
-    };
-    let pieces: Vec<&Tag<'_>> = tags
-        .iter()
-        .filter(|t| t.name == "Piece" && !t.closing)
-        .collect();
-    let piece = match pieces.as_slice() {
-        [p] => *p,
-        [] => return perr(rat, "no <Piece>; expected one piece with the grid"),
-        [_, p, ..] => return perr(Location::Line(p.line), "a second <Piece>; expected one"),
-    };
-    let pat = Location::Line(piece.line);
-    let num = |k: &str| -> PResult<u64> {
-        let v = piece.attr(k).ok_or_else(|| PErr {
-            at: pat,
-            msg: format!("<Piece> lacks {k}"),
+    Ok(Layout {
+        endian,
+        header64,
+        compressor,
+    })
+}
+
+impl Doc<'_> {
+    /// The document's one `<Piece>`.
+    pub fn piece(&self, what: &str) -> PResult<&Tag<'_>> {
+        let pieces: Vec<&Tag<'_>> = self
+            .tags
+            .iter()
+            .filter(|t| t.name == "Piece" && !t.closing)
+            .collect();
+        match pieces.as_slice() {
+            [p] => Ok(*p),
+            [] => perr(
+                self.root,
+                format!("no <Piece>; expected one piece with the {what}"),
+            ),
+            [_, p, ..] => perr(Location::Line(p.line), "a second <Piece>; expected one"),
+        }
+    }
+}
+
+impl Tag<'_> {
+    /// The count attribute `k` (e.g. `NumberOfPoints`) of this element.
+    pub(super) fn count(&self, k: &str) -> PResult<u64> {
+        let at = Location::Line(self.line);
+        let v = self.attr(k).ok_or_else(|| PErr {
+            at,
+            msg: format!("<{}> lacks {k}", self.name),
         })?;
         v.trim().parse::<u64>().map_err(|_| PErr {
-            at: pat,
+            at,
             msg: format!("found {k}={v:?}, expected a count"),
         })
-    };
+    }
+}
+
+/// Where cell `c` ends in a connectivity array of `len` values (after `prev`,
+/// where the cell before ended), from its offsets; `what` names the cells.
+pub(super) fn cell_end(
+    (offsets, locs): (&Nums, &Locs),
+    c: usize,
+    prev: i64,
+    len: usize,
+    what: &str,
+) -> PResult<i64> {
+    let end = offsets.int(c).unwrap_or(-1);
+    if end < prev || end > len as i64 {
+        return perr(
+            locs.at(c),
+            format!(
+                "found offset {end} for {what} {c}, expected a non-decreasing offset up to {len}"
+            ),
+        );
+    }
+    Ok(end)
+}
+
+pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
+    let doc = document(data, "UnstructuredGrid")?;
+    let (tags, cx) = (&doc.tags, &doc.cx);
+    let piece = doc.piece("grid")?;
+    let pat = Location::Line(piece.line);
+    let num = |k: &str| piece.count(k);
     let np = num("NumberOfPoints")?;
     let nc = num("NumberOfCells")?;
     // Parent section of each DataArray.
@@ -431,7 +500,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     let mut pick = CellPick::default();
     // The legend's texts resect writes: (array name, strings).
     let mut legend: Vec<(&str, Vec<String>)> = Vec::new();
-    for t in &tags {
+    for t in tags {
         match (t.name, t.closing) {
             ("Points" | "Cells" | "CellData" | "PointData" | "FieldData", false) => {
                 section = t.name
@@ -449,15 +518,15 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                             );
                         }
                         points = Some(data_array(
-                            &cx,
+                            cx,
                             t,
                             np.saturating_mul(3),
                             "point coordinates",
                         )?);
                     }
                     ("Cells", "connectivity") => conn = Some(t),
-                    ("Cells", "offsets") => offsets = Some(data_array(&cx, t, nc, "cell offsets")?),
-                    ("Cells", "types") => types = Some(data_array(&cx, t, nc, "cell types")?),
+                    ("Cells", "offsets") => offsets = Some(data_array(cx, t, nc, "cell offsets")?),
+                    ("Cells", "types") => types = Some(data_array(cx, t, nc, "cell types")?),
                     ("CellData", name) if pick.wants(name) => {
                         let at = Location::Line(t.line);
                         let comps = t.attr("NumberOfComponents").unwrap_or("1");
@@ -467,7 +536,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                                 "found NumberOfComponents={comps:?} in {name:?}, expected a count"
                             ),
                         })?;
-                        let arr = data_array(&cx, t, nc.saturating_mul(comps), name)?;
+                        let arr = data_array(cx, t, nc.saturating_mul(comps), name)?;
                         pick.offer(name, comps, arr, at)?;
                     }
                     ("CellData", name) => pick.ignore(name),
@@ -476,7 +545,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
                     ("FieldData", name @ ("operations" | "region_name"))
                         if t.attr("type") == Some("UInt8") =>
                     {
-                        if let Ok(texts) = field_texts(&cx, t, name) {
+                        if let Ok(texts) = field_texts(cx, t, name) {
                             legend.push((name, texts));
                         }
                     }
@@ -506,7 +575,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     if nconn < 0 {
         return perr(oloc.at(0), format!("found offset {nconn}, expected ≥ 0"));
     }
-    let (conn, cloc) = data_array(&cx, ct, nconn as u64, "cell connectivity")?;
+    let (conn, cloc) = data_array(cx, ct, nconn as u64, "cell connectivity")?;
     let npts = (points.len() / 3) as i64;
     let mut raw = RawTetMesh {
         positions: (0..points.len() / 3)
@@ -523,16 +592,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
     let mut kept = Vec::new();
     let mut prev = 0i64;
     for c in 0..nc as usize {
-        let end = offsets.int(c).unwrap_or(-1);
-        if end < prev || end > conn.len() as i64 {
-            return perr(
-                oloc.at(c),
-                format!(
-                    "found offset {end} for cell {c}, expected a non-decreasing offset up to {}",
-                    conn.len()
-                ),
-            );
-        }
+        let end = cell_end((&offsets, &oloc), c, prev, conn.len(), "cell")?;
         let start = prev;
         prev = end;
         let ty = types.int(c).unwrap_or(-1);
@@ -586,7 +646,7 @@ pub(crate) fn read(data: &[u8]) -> PResult<RawTetMesh> {
 
 /// How the writer encodes arrays.
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Enc {
+pub(super) enum Enc {
     Ascii,
     /// Base64 of a UInt64 byte count and the bytes.
     Base64,
@@ -638,6 +698,33 @@ fn put_array(
         }
     }
     s.push_str("        </DataArray>\n");
+}
+
+/// A Float64 `<DataArray>` of `comps` components.
+pub(super) fn put_f64s(s: &mut String, (name, comps): (&str, usize), enc: Enc, v: &[f64]) {
+    put_array(
+        s,
+        ("Float64", name, comps),
+        enc,
+        || v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        |s| {
+            for row in v.chunks(comps.max(1)) {
+                let row: Vec<String> = row.iter().map(f64::to_string).collect();
+                let _ = writeln!(s, "{}", row.join(" "));
+            }
+        },
+    );
+}
+
+/// An Int64 `<DataArray>` of one component.
+pub(super) fn put_i64s(s: &mut String, name: &str, enc: Enc, v: &[i64]) {
+    put_array(
+        s,
+        ("Int64", name, 1),
+        enc,
+        || v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        |s| lines(s, v.iter()),
+    );
 }
 
 fn zlib(data: &[u8]) -> Vec<u8> {

@@ -1,6 +1,8 @@
 //! The report as CSV: one row per view (`row` = `strategy`), per region of each view
-//! (`region`) and per tumour of each view (`tumour`), for spreadsheets. Strategy and
-//! tumour rows are the report's own JSON ([`ViewFigures`]) flattened, so every figure
+//! (`region`), per tumour of each view (`tumour`), per crossing of a vessel surface
+//! (`vessel`) and per crossing of a vessel centerline (`centerline`), for
+//! spreadsheets. Strategy, tumour and crossing rows are the report's own JSON
+//! ([`ViewFigures`]) flattened, so every figure
 //! the report gains appears here too: a nested field becomes `parent_child` columns,
 //! a list of numbers `field_0`, `field_1`, …; columns are the union of all rows' in
 //! order of first appearance, empty where a row has no such figure.
@@ -48,12 +50,15 @@ fn row(kind: &str, view: &ViewFigures, cells: &Map<String, Value>) -> Row {
     r
 }
 
-/// The rows of one view: the view, its regions, its tumours.
+/// The rows of one view: the view, its regions, its tumours, its vessel surface
+/// crossings and its centerline crossings.
 fn view_rows(view: &ViewFigures, model: &ExportModel) -> Result<Vec<Row>, serde_json::Error> {
     let Value::Object(mut fig) = serde_json::to_value(view)? else {
         unreachable!("a struct serialises to an object")
     };
     let tumours = fig.remove("tumours");
+    let vessels = fig.remove("vessels");
+    let centerlines = fig.remove("centerlines");
     fig.remove("name");
     fig.remove("strategy");
     let mut rows = vec![row("strategy", view, &fig)];
@@ -65,9 +70,16 @@ fn view_rows(view: &ViewFigures, model: &ExportModel) -> Result<Vec<Row>, serde_
         });
         rows.push(row("region", view, cells.as_object().expect("an object")));
     }
-    for t in tumours.iter().filter_map(Value::as_array).flatten() {
-        if let Value::Object(cells) = t {
-            rows.push(row("tumour", view, cells));
+    let lists = [
+        ("tumour", tumours),
+        ("vessel", vessels),
+        ("centerline", centerlines),
+    ];
+    for (kind, list) in &lists {
+        for t in list.iter().filter_map(Value::as_array).flatten() {
+            if let Value::Object(cells) = t {
+                rows.push(row(kind, view, cells));
+            }
         }
     }
     Ok(rows)
