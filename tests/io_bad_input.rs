@@ -1351,3 +1351,99 @@ fn msh_binary_node_index_out_of_range() {
     b[first_node..first_node + 8].copy_from_slice(&999u64.to_le_bytes());
     parse_err(msh(&b), Location::Byte(first_node), "refers to node 999");
 }
+
+fn vtp(s: &str) -> Result<io::Centerline, IoError> {
+    io::centerline_from_bytes(s.as_bytes())
+}
+
+/// VTK's ASCII centerline: two polylines through 12 points with a `Radius` array.
+fn vtp_fx() -> String {
+    fixture("peers/vtk_centerline_ascii.vtp")
+}
+
+#[test]
+fn vtp_empty_file() {
+    parse_err(vtp(" \n"), Location::Line(1), "type=\"PolyData\"");
+}
+
+#[test]
+fn vtp_an_unstructured_grid_is_not_a_centerline() {
+    parse_err(vtp(&vtu_fx()), Location::Line(3), "expected \"PolyData\"");
+}
+
+#[test]
+fn vtp_polygons_are_refused_as_a_surface() {
+    let s = edit(&vtp_fx(), "NumberOfPolys=\"0\"", "NumberOfPolys=\"3\"");
+    parse_err(vtp(&s), Location::Line(3), "3 polygons (<Polys>)");
+}
+
+#[test]
+fn vtp_no_lines() {
+    let s = edit(&vtp_fx(), "NumberOfLines=\"2\"", "NumberOfLines=\"0\"");
+    let s = edit(&s, "          8 14\n", "");
+    parse_err(vtp(&s), Location::Line(3), "no lines");
+}
+
+#[test]
+fn vtp_line_refers_past_the_points() {
+    let s = edit(&vtp_fx(), "          10 11\n", "          10 12\n");
+    parse_err(
+        vtp(&s),
+        Location::Line(40),
+        "line 1 refers to point 12; expected 0..12",
+    );
+}
+
+#[test]
+fn vtp_line_of_one_point() {
+    let s = edit(
+        &vtp_fx(),
+        "          6 7 6 7 8 9\n          10 11\n",
+        "          6 7 6\n",
+    );
+    let s = edit(&s, "          8 14\n", "          8 9\n");
+    parse_err(vtp(&s), Location::Line(42), "line 1 has 1 point(s)");
+}
+
+#[test]
+fn vtp_counts_disagree() {
+    let s = edit(&vtp_fx(), "          8 14\n", "          8 15\n");
+    parse_err(
+        vtp(&s),
+        Location::Line(37),
+        "line connectivity holds 14 values, expected 15",
+    );
+}
+
+#[test]
+fn vtp_negative_radius_is_named() {
+    let s = edit(&vtp_fx(), "          1.6 1.7", "          -1.6 1.7");
+    parse_err(
+        vtp(&s),
+        Location::Line(7),
+        "\"Radius\": radius -1.6 at point 6",
+    );
+}
+
+#[test]
+fn vtp_radius_of_three_components() {
+    let s = edit(
+        &vtp_fx(),
+        "Name=\"Radius\"",
+        "Name=\"Radius\" NumberOfComponents=\"3\"",
+    );
+    parse_err(vtp(&s), Location::Line(5), "has 3 components, expected 1");
+}
+
+#[test]
+fn vtp_truncated_zlib_block_names_the_array() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/liver-spl/vessels/caudate_veins_centerline.vtp");
+    let s = std::fs::read_to_string(path).unwrap();
+    // Cut the point coordinates' base64 short.
+    let at = s.find("Name=\"Points\"").unwrap();
+    let from = at + s[at..].find('\n').unwrap() + 1;
+    let to = from + s[from..].find('\n').unwrap();
+    let s = format!("{}{}", &s[..from + (to - from) / 2], &s[to..]);
+    parse_err(vtp(&s), Location::Line(10), "point coordinates");
+}

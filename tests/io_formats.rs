@@ -719,3 +719,70 @@ fn unused_cell_arrays_are_listed_and_the_best_material_array_wins() {
     ignored.sort();
     assert_eq!(ignored, ["gmsh:physical", "quality"]);
 }
+
+/// VTK's centerline files (`tools/make_format_fixtures.py`): appended raw Float32
+/// points with VMTK's radius name and UInt64 headers, inline LZ4, and ASCII, each
+/// the helix p_i = (10 cos 0.3i, 10 sin 0.3i, 2i), radius 1 + 0.1i, as two
+/// polylines (points 0–7 and 6–11).
+#[test]
+fn vtk_centerlines_read_as_the_helix_they_hold() {
+    let cases = [
+        (
+            "vtk_centerline_appended_raw.vtp",
+            "MaximumInscribedSphereRadius",
+            1e-6,
+        ),
+        ("vtk_centerline_inline_lz4.vtp", "Radius", 1e-15),
+        ("vtk_centerline_ascii.vtp", "Radius", 1e-15),
+    ];
+    for (name, array, rel) in cases {
+        let c = io::read_centerline(&fixture("peers").join(name)).unwrap();
+        assert_eq!(
+            c.lines,
+            vec![(0..8).collect::<Vec<u32>>(), (6..12).collect()],
+            "{name}"
+        );
+        assert_eq!(c.radius_array.as_deref(), Some(array), "{name}");
+        let radius = c.radius.as_ref().unwrap();
+        assert_eq!((c.points.len(), radius.len()), (12, 12), "{name}");
+        for (i, (p, r)) in c.points.iter().zip(radius).enumerate() {
+            let a = 0.3 * i as f64;
+            let want = [10.0 * a.cos(), 10.0 * a.sin(), 2.0 * i as f64];
+            let d = p
+                .iter()
+                .zip(want)
+                .map(|(x, w)| (x - w).abs())
+                .fold(0.0, f64::max);
+            assert!(d <= rel * 20.0, "{name}: point {i} {p:?}");
+            let want = 1.0 + 0.1 * i as f64;
+            assert!((r - want).abs() <= rel * 3.0, "{name}: radius {i}");
+        }
+    }
+}
+
+/// A centerline written as `.vtp` in each encoding reads back bit for bit, and
+/// the reader names a centerline file by its extension only.
+#[test]
+fn centerlines_round_trip_in_every_encoding() {
+    let c = io::Centerline {
+        points: vec![[0.1, -2.5, 3.0], [1e-7, 4.25, -1.0 / 3.0], [7.0, 8.0, 9.5]],
+        lines: vec![vec![0, 1, 2], vec![2, 0]],
+        radius: Some(vec![0.5, 1.0 / 7.0, 2.0]),
+        radius_array: Some("Radius".into()),
+        ignored_verts: 0,
+    };
+    let d = tmp_dir("vtp");
+    for enc in [
+        io::VtpEncoding::Ascii,
+        io::VtpEncoding::Binary,
+        io::VtpEncoding::Zlib,
+    ] {
+        let p = d.join(format!("{enc:?}.vtp"));
+        io::write_centerline(&p, &c, enc).unwrap();
+        assert_eq!(io::read_centerline(&p).unwrap(), c, "{enc:?}");
+    }
+    assert!(io::is_centerline_file(Path::new("a/B.VTP")));
+    assert!(!io::is_centerline_file(Path::new("a/b.vtu")));
+    let e = io::read_centerline(&d.join("x.ply")).unwrap_err();
+    assert!(matches!(e, io::IoError::UnknownFormat { .. }), "{e}");
+}

@@ -25,6 +25,8 @@ enum Kind {
     Surface(SurfaceFormat),
     /// A pose file (JSON Lines).
     Poses,
+    /// A vessel centerline (`.vtp`).
+    Centerline,
 }
 
 fn fixture(p: &str) -> Vec<u8> {
@@ -274,7 +276,60 @@ fn make_seeds() -> Vec<Seed> {
             "gltf",
         ),
         (Kind::Poses, pose_seed(), "session.poses"),
+        (
+            Kind::Centerline,
+            fixture("peers/vtk_centerline_ascii.vtp"),
+            "vtp ascii (VTK)",
+        ),
+        (
+            Kind::Centerline,
+            fixture("peers/vtk_centerline_appended_raw.vtp"),
+            "vtp appended raw Float32 (VTK)",
+        ),
+        (
+            Kind::Centerline,
+            fixture("peers/vtk_centerline_inline_lz4.vtp"),
+            "vtp inline lz4 (VTK)",
+        ),
+        (
+            Kind::Centerline,
+            liver_centerline(),
+            "vtp zlib (the liver's)",
+        ),
     ]
+}
+
+/// The real liver's smallest centerline (inline zlib, UInt32 headers).
+fn liver_centerline() -> Vec<u8> {
+    std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets/liver-spl/vessels/caudate_veins_centerline.vtp"),
+    )
+    .unwrap()
+}
+
+/// A centerline read is sound: polylines of two or more points within range,
+/// finite points, one radius (finite, not negative) per point when any.
+fn check_centerline(c: &resect::mesh::io::Centerline, what: &str) {
+    let n = c.points.len();
+    assert!(!c.lines.is_empty(), "{what}: Ok with no lines");
+    assert!(
+        c.lines
+            .iter()
+            .all(|l| l.len() >= 2 && l.iter().all(|&v| (v as usize) < n)),
+        "{what}: bad line"
+    );
+    assert!(
+        c.points.iter().all(|p| p.iter().all(|v| v.is_finite())),
+        "{what}: non-finite point"
+    );
+    if let Some(r) = &c.radius {
+        assert_eq!(r.len(), n, "{what}: radii per point");
+        assert!(
+            r.iter().all(|x| x.is_finite() && *x >= 0.0),
+            "{what}: radius"
+        );
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -439,6 +494,13 @@ fn run(kind: Kind, data: &[u8], other: &[u8], what: &str) {
             check_poses(data, what);
             None
         }
+        Kind::Centerline => {
+            match resect::mesh::io::centerline_from_bytes(data) {
+                Ok(c) => check_centerline(&c, what),
+                Err(e) => check_location(&e, data, what),
+            }
+            None
+        }
     };
     match raw {
         Some(Ok(raw)) => {
@@ -494,6 +556,9 @@ fn every_seed_reads_unmutated() {
                 .map(|_| ())
                 .map_err(|e| e.to_string()),
             Kind::TetGenNode | Kind::TetGenEle => Ok(()),
+            Kind::Centerline => resect::mesh::io::centerline_from_bytes(data)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
             Kind::Poses => resect::interact::pose_file::PoseFile::parse(
                 &String::from_utf8_lossy(data),
                 Path::new(what),

@@ -5,7 +5,7 @@ Gmsh meshes two unit boxes side by side (two materials, with their boundary
 triangles); resect partitions the tets with two planes and writes ref.vtu (the
 reference the Rust tests compare with); then each peer writes the variants users
 meet: compressed (zlib, LZ4, LZMA), appended (raw, base64), binary, legacy .vtk
-with field data, mixed cells, Gmsh 2.2 and 4.1.
+with field data, mixed cells, Gmsh 2.2 and 4.1; and VTK writes centerlines (.vtp).
 
     tools/make_format_fixtures.py RESECT_BINARY [OUT_DIR]
 
@@ -89,6 +89,54 @@ def vtk_legacy_with_field_data(grid, path, binary):
     assert w.Write() == 1, path
 
 
+def helix_centerline(radius_name, real_type):
+    """Two polylines (points 0-7 and 6-11, sharing 6 and 7) along the helix
+    p_i = (10 cos 0.3i, 10 sin 0.3i, 2i) with radius 1 + 0.1i: tests/io_formats.rs
+    computes the same numbers."""
+    pts = vtk.vtkPoints()
+    pts.SetDataType(real_type)
+    radius = vtk.vtkFloatArray() if real_type == vtk.VTK_FLOAT else vtk.vtkDoubleArray()
+    radius.SetName(radius_name)
+    for i in range(12):
+        pts.InsertNextPoint(10 * np.cos(0.3 * i), 10 * np.sin(0.3 * i), 2.0 * i)
+        radius.InsertNextValue(1 + 0.1 * i)
+    lines = vtk.vtkCellArray()
+    for ids in (range(0, 8), range(6, 12)):
+        line = vtk.vtkPolyLine()
+        line.GetPointIds().SetNumberOfIds(len(ids))
+        for k, i in enumerate(ids):
+            line.GetPointIds().SetId(k, i)
+        lines.InsertNextCell(line)
+    poly = vtk.vtkPolyData()
+    poly.SetPoints(pts)
+    poly.SetLines(lines)
+    poly.GetPointData().AddArray(radius)
+    return poly
+
+
+def vtk_centerline(poly, path, mode, encode, compressor, header64):
+    w = vtk.vtkXMLPolyDataWriter()
+    w.SetFileName(path)
+    w.SetInputData(poly)
+    {"appended": w.SetDataModeToAppended, "binary": w.SetDataModeToBinary,
+     "ascii": w.SetDataModeToAscii}[mode]()
+    w.SetEncodeAppendedData(1 if encode else 0)
+    (w.SetHeaderTypeToUInt64 if header64 else w.SetHeaderTypeToUInt32)()
+    {None: w.SetCompressorTypeToNone, "lz4": w.SetCompressorTypeToLZ4,
+     "zlib": w.SetCompressorTypeToZLib}[compressor]()
+    assert w.Write() == 1, path
+
+
+def centerlines(p):
+    """VTK's centerline files: appended raw Float32 with VMTK's radius name and
+    UInt64 headers, inline LZ4 Float64 with `Radius`, and ASCII."""
+    vmtk = helix_centerline("MaximumInscribedSphereRadius", vtk.VTK_FLOAT)
+    vtk_centerline(vmtk, p("vtk_centerline_appended_raw.vtp"), "appended", False, None, True)
+    plain = helix_centerline("Radius", vtk.VTK_DOUBLE)
+    vtk_centerline(plain, p("vtk_centerline_inline_lz4.vtp"), "binary", True, "lz4", False)
+    vtk_centerline(plain, p("vtk_centerline_ascii.vtp"), "ascii", False, None, False)
+
+
 def main():
     resect = sys.argv[1]
     out = sys.argv[2] if len(sys.argv) > 2 else "tests/fixtures/io/peers"
@@ -129,6 +177,7 @@ def main():
     gmsh_resave(p("ref.msh"), p("gmsh_22_binary.msh"), 2.2, True)
     gmsh_resave(p("ref.msh"), p("gmsh_41_binary.msh"), 4.1, True)
     gmsh_resave(p("boxes.msh"), p("gmsh_boxes.vtk"), 4.1, False)
+    centerlines(p)
     for f in ("ref.msh",):
         os.remove(p(f))
     print("wrote", sorted(os.listdir(out)))
