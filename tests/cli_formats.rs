@@ -284,3 +284,32 @@ fn surfaces_are_measured_validated_and_converted() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `mesh info` of a centerline: the VTK helix fixture's counts, length and radius
+/// range (tools/make_format_fixtures.py: p_i = (10 cos 0.3i, 10 sin 0.3i, 2i),
+/// radius 1 + 0.1i, polylines 0–7 and 6–11).
+#[test]
+fn mesh_info_describes_a_centerline() {
+    let f = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/io/peers/vtk_centerline_ascii.vtp");
+    let out = ok(&["mesh", "info", "--json", s(&f)]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["points"].as_u64(), v["lines"].as_u64()),
+        (Some(12), Some(2)),
+        "{v}"
+    );
+    assert_eq!(v["segments"], 12);
+    // Each helix step is the same chord: 2·10·sin(0.15) across, 2 up; 12 steps
+    // (7 and 5 along the two polylines; the step 6–7 is in both).
+    let step = ((20.0 * 0.15f64.sin()).powi(2) + 4.0).sqrt();
+    let length = v["length"].as_f64().unwrap();
+    assert!((length - 12.0 * step).abs() < 1e-9, "{v}");
+    assert_eq!(v["radius"]["array"], "Radius");
+    assert!(
+        (v["radius"]["max"].as_f64().unwrap() - 2.1).abs() < 1e-12,
+        "{v}"
+    );
+    let text = ok(&["mesh", "info", s(&f)]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("(vessel centerline)"));
+}

@@ -14,10 +14,15 @@
    VTK appended raw/base64, LZ4, inline zlib, legacy binary with field data; Gmsh
    2.2 and 4.1 resaves, ASCII and binary): `resect mesh info --json` of each must
    list the report's regions (code string, tets) and volumes.
+4. The vessel centerlines beside MESH (vessels/*_centerline.vtp), and each written
+   again by VTK (appended raw and ASCII, with a radius array): `resect mesh info
+   --json` must give VTK's point, line and segment counts, its bounds exactly, the
+   polylines' total length to 1e-9 and the radius range.
 
 Prints one line per file and "check_formats: N files agree"; exits 1 at the first
 disagreement, naming the file, the peer and what differs.
 """
+import glob
 import json
 import os
 import re
@@ -245,6 +250,65 @@ def peers_write(work, ref_vtu, ref_msh):
     return out
 
 
+def check_centerlines(resect, folder, work):
+    """Every centerline in `folder` (the liver's .vtp files), and the same lines
+    written again by VTK appended raw and ASCII with a radius array, as VTK reads
+    them and as `resect mesh info --json` does: counts, bounds, total length."""
+    files = sorted(glob.glob(os.path.join(folder, "*_centerline.vtp")))
+    if not files:
+        fail(f"no *_centerline.vtp in {folder}")
+    n = 0
+    for path in files:
+        r = vtk.vtkXMLPolyDataReader()
+        r.SetFileName(path)
+        r.Update()
+        poly = r.GetOutput()
+        # A radius array, then VTK writes the file again two other ways.
+        pts = vtk_to_numpy(poly.GetPoints().GetData()).astype(np.float64)
+        radius = vtk.vtkDoubleArray()
+        radius.SetName("Radius")
+        for i in range(len(pts)):
+            radius.InsertNextValue(1.0 + (i % 7) * 0.25)
+        poly.GetPointData().AddArray(radius)
+        stem = os.path.splitext(os.path.basename(path))[0]
+        variants = [(path, False)]
+        for mode in ("appended", "ascii"):
+            out = os.path.join(work, f"{stem}_{mode}.vtp")
+            w = vtk.vtkXMLPolyDataWriter()
+            w.SetFileName(out)
+            w.SetInputData(poly)
+            {"appended": w.SetDataModeToAppended, "ascii": w.SetDataModeToAscii}[mode]()
+            w.SetEncodeAppendedData(0)
+            if w.Write() != 1:
+                fail(f"VTK could not write {out}")
+            variants.append((out, True))
+        conn = vtk_to_numpy(poly.GetLines().GetConnectivityArray())
+        offs = vtk_to_numpy(poly.GetLines().GetOffsetsArray())
+        segments = sum(int(offs[k + 1] - offs[k]) - 1 for k in range(len(offs) - 1))
+        length = 0.0
+        for k in range(len(offs) - 1):
+            ids = conn[offs[k]:offs[k + 1]]
+            length += float(np.linalg.norm(np.diff(pts[ids], axis=0), axis=1).sum())
+        for f, with_radius in variants:
+            info = json.loads(run(resect, "mesh", "info", f, "--json"))
+            what = f"resect reading {os.path.basename(f)}"
+            want = (poly.GetNumberOfPoints(), poly.GetNumberOfLines(), segments)
+            got = (info["points"], info["lines"], info["segments"])
+            if got != want:
+                fail(f"{what}: points, lines, segments {got}, VTK {want}")
+            if info["bounds"]["min"] != pts.min(0).tolist() or info["bounds"]["max"] != pts.max(0).tolist():
+                fail(f"{what}: bounds {info['bounds']}, VTK {pts.min(0)} {pts.max(0)}")
+            if abs(info["length"] - length) > 1e-9 * length:
+                fail(f"{what}: length {info['length']}, VTK's points give {length}")
+            if with_radius != (info["radius"] is not None):
+                fail(f"{what}: radius {info['radius']}")
+            if with_radius and (info["radius"]["min"], info["radius"]["max"]) != (1.0, 2.5):
+                fail(f"{what}: radius range {info['radius']}")
+            n += 1
+    print(f"  resect read {n} centerlines (the liver's and VTK's rewrites): VTK's counts, bounds and lengths")
+    return n
+
+
 def main():
     resect, mesh, work = sys.argv[1:4]
     os.makedirs(work, exist_ok=True)
@@ -274,6 +338,8 @@ def main():
         check_resect_reads(resect, p(name), report, f"resect reading {name}", codes)
         print(f"  resect read {name}: the report's regions and volumes")
         n += 1
+    # Vessel centerlines: the liver sample's, beside the mesh.
+    n += check_centerlines(resect, os.path.join(os.path.dirname(mesh), "vessels"), work)
     print(f"check_formats: {n} files agree")
 
 

@@ -87,9 +87,11 @@ enum Cmd {
 #[derive(Subcommand, Debug)]
 enum MeshCmd {
     /// Print counts, bounding box, volume, boundary area and quality figures (for a
-    /// surface: counts, area, enclosed volume, closedness).
+    /// surface: counts, area, enclosed volume, closedness; for a centerline: counts,
+    /// bounds, length, radius range).
     Info {
-        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu) or surface (.stl, .obj, .ply, .gltf, .glb).
+        /// Mesh file (.msh, .node/.ele, .mesh, .vtk, .vtu), surface (.stl, .obj, .ply,
+        /// .gltf, .glb) or vessel centerline (.vtp).
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -505,6 +507,18 @@ fn mesh_cmd(m: MeshCmd) -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
+        MeshCmd::Info { file, json } if io::is_centerline_file(&file) => {
+            let info = centerline_info(&io::read_centerline(&file)?);
+            if json {
+                say!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                say!("{} (vessel centerline)", file.display());
+                for (k, v) in info.as_object().into_iter().flatten() {
+                    say!("  {k:<20}{v}");
+                }
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         MeshCmd::Validate { file, json } if io::is_surface_file(&file) => {
             let info = surface_info(&io::read_surface(&file)?);
             let closed = info["closed"].as_bool() == Some(true);
@@ -675,6 +689,29 @@ fn region_info(part: &Partition) -> serde_json::Value {
 }
 
 /// Figures of a triangle surface for `mesh info` / `mesh validate`.
+/// Counts, bounds, length and radius range of a centerline (`mesh info FILE.vtp`).
+fn centerline_info(c: &io::Centerline) -> serde_json::Value {
+    let bb = resect::geom::Aabb::from_points(&c.points);
+    let length: f64 = c
+        .segments()
+        .map(|[a, b]| resect::geom::dist(c.points[a as usize], c.points[b as usize]))
+        .sum();
+    let radius = c.radius.as_ref().map(|r| {
+        let lo = r.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = r.iter().copied().fold(0.0, f64::max);
+        serde_json::json!({"array": c.radius_array, "min": lo, "max": hi})
+    });
+    serde_json::json!({
+        "points": c.points.len(),
+        "lines": c.lines.len(),
+        "segments": c.segments().count(),
+        "skipped_verts": c.ignored_verts,
+        "bounds": {"min": bb.min, "max": bb.max},
+        "length": length,
+        "radius": radius,
+    })
+}
+
 fn surface_info(s: &resect::geom::TriSurface) -> serde_json::Value {
     let bb = s.bounds();
     let edges = s.edge_report();
