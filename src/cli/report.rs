@@ -183,11 +183,16 @@ fn print_crossings(views: &[ViewFigures]) {
             );
         }
         for c in &v.centerlines {
-            let radius = match (c.radius_mm, c.radius_from, &c.radius_source) {
-                (Some(r), RadiusFrom::Array, Some(a)) => format!("radius {r:.2} mm (array {a})"),
-                (Some(r), RadiusFrom::Surface, Some(s)) => format!("radius {r:.2} mm (to {s})"),
-                (Some(r), _, _) => format!("radius {r:.2} mm"),
-                (None, _, _) => "radius unknown (no radius array, no surface of the vessel)".into(),
+            let r = c
+                .radius_mm
+                .map_or("unknown".into(), |r| format!("{r:.2} mm"));
+            let source = c.radius_source.as_deref().unwrap_or("");
+            let radius = match c.radius_from {
+                RadiusFrom::Array => format!("radius {r} (array {source})"),
+                RadiusFrom::Surface => format!("radius {r} (to {source})"),
+                RadiusFrom::Unknown => {
+                    "radius unknown (no radius array, no surface of the vessel)".into()
+                }
             };
             say!(
                 "{}: cut crosses {} (centerline) at {}: {radius}, at {:.0}° to the cut",
