@@ -4,8 +4,10 @@
 //! The cut surface of a view is every organ triangle that is not on the organ's
 //! boundary (a face between two regions, shown because the region across is hidden
 //! or drawn apart). Each gets the band of its centroid's distance to the nearest
-//! tumour triangle and is drawn in a style of its own that counts as its region in
-//! the id buffer ([`RegionStyle::counts_as`]), so region pixel counts do not change.
+//! tumour triangle, 0 when the centroid lies inside a tumour (a cut through a tumour
+//! is red all over, not only near its rim), and is drawn in a style of its own that
+//! counts as its region in the id buffer ([`RegionStyle::counts_as`]), so region
+//! pixel counts do not change.
 //! The same code colours `resect render`, the mirror, replays and the headset.
 
 use std::collections::{HashMap, HashSet};
@@ -113,6 +115,51 @@ impl Bins {
     }
 }
 
+/// Whether points lie inside the closed tumour surfaces: the parity of a ray's
+/// crossings, the majority of three rays in directions no mesh is aligned with
+/// (a ray that grazes an edge is outvoted).
+struct Inside {
+    tris: Vec<[P3; 3]>,
+    bvh: crate::geom::bvh::Bvh,
+    bounds: crate::geom::Aabb,
+}
+
+impl Inside {
+    const RAYS: [P3; 3] = [
+        [0.267_261, 0.534_522, 0.801_784],
+        [-0.639_602, 0.426_401, 0.639_602],
+        [0.408_248, -0.816_497, 0.408_248],
+    ];
+
+    fn new(tris: &[[P3; 3]]) -> Inside {
+        let bvh = crate::geom::bvh::Bvh::build(tris);
+        Inside {
+            bounds: bvh.bounds(),
+            tris: tris.to_vec(),
+            bvh,
+        }
+    }
+
+    fn contains(&self, q: P3) -> bool {
+        if !self.bounds.contains(q) {
+            return false;
+        }
+        let reach = 2.0 * self.bounds.diagonal();
+        let odd = Inside::RAYS.iter().filter(|d| {
+            let far = std::array::from_fn(|i| q[i] + reach * d[i]);
+            let dir = crate::geom::sub(far, q);
+            let mut crossings = 0usize;
+            self.bvh.along_segment(q, far, |i| {
+                let t = &self.tris[i as usize];
+                let hit = crate::geom::ray::ray_triangle(q, dir, t[0], t[1], t[2]);
+                crossings += usize::from(hit.is_some_and(|s| s > 0.0 && s <= 1.0));
+            });
+            crossings % 2 == 1
+        });
+        odd.count() >= 2
+    }
+}
+
 /// Colours the cut triangles of `organ` (a view of `p`) by their distance to the
 /// nearest of `tumours`' triangles; nothing changes without tumours.
 pub fn colour_cut(p: &Partition, organ: &mut OrganPart, tumours: &[[P3; 3]], colors: &CutColors) {
@@ -127,6 +174,7 @@ pub fn colour_cut(p: &Partition, organ: &mut OrganPart, tumours: &[[P3; 3]], col
         .map(|h| tri_key(p.mesh.half_face(h).map(f)))
         .collect();
     let bins = Bins::new(tumours, colors.far_mm);
+    let inside = Inside::new(tumours);
     let base = organ.styles.iter().map(|s| s.id + 1).max().unwrap_or(0);
     let bands = [CUT_NEAR_COLOR, CUT_MID_COLOR, CUT_FAR_COLOR];
     let mesh = &mut organ.mesh;
@@ -137,7 +185,11 @@ pub fn colour_cut(p: &Partition, organ: &mut OrganPart, tumours: &[[P3; 3]], col
             continue;
         }
         let centre: P3 = std::array::from_fn(|i| t.iter().map(|q| q[i] as f64).sum::<f64>() / 3.0);
-        let d = bins.distance(centre);
+        let d = if inside.contains(centre) {
+            0.0
+        } else {
+            bins.distance(centre)
+        };
         let band = if d < colors.near_mm {
             0
         } else if d < colors.far_mm {
@@ -173,6 +225,11 @@ mod tests {
     /// A 40 mm box with a ball tumour (material 2) of radius 6 about (20, 20, 14),
     /// cut at z = 23; the upper side hidden.
     fn cut_ball() -> (Partition, OrganPart, Vec<[P3; 3]>) {
+        cut_ball_at(23.0)
+    }
+
+    /// [`cut_ball`] cut at `z`.
+    fn cut_ball_at(z: f64) -> (Partition, OrganPart, Vec<[P3; 3]>) {
         let mut m = crate::mesh::grid::box_mesh([20, 20, 20], [0.0; 3], [40.0; 3]);
         for t in 0..m.tets.len() {
             if m.tets[t]
@@ -184,7 +241,7 @@ mod tests {
         }
         let mut p = Partition::new(m, crate::geom::Tolerances::default()).unwrap();
         p.apply(&Tool::Plane {
-            point: [0.0, 0.0, 23.0],
+            point: [0.0, 0.0, z],
             normal: [0.0, 0.0, 1.0],
         })
         .unwrap();
@@ -257,6 +314,41 @@ mod tests {
         let drawn = crate::app::scene::snapshot_parts(&p);
         let tris = tumour_triangles(drawn.tumours.iter().map(|t| &t.mesh));
         assert_eq!(tris.len(), tumours.len());
+    }
+
+    #[test]
+    fn a_cut_through_the_tumour_is_near_all_over_it() {
+        // Through the ball's centre: the cut's middle lies farther than `near_mm`
+        // from the tumour's surface, but inside it.
+        let (p, mut organ, tumours) = cut_ball_at(14.0 + 1e-3);
+        let colors = CutColors {
+            near_mm: 1.0,
+            far_mm: 2.0,
+        };
+        colour_cut(&p, &mut organ, &tumours, &colors);
+        let mut inside = 0;
+        for k in 0..organ.mesh.tri_region.len() {
+            let t: [P3; 3] = std::array::from_fn(|c| {
+                organ.mesh.positions[organ.mesh.indices[3 * k + c] as usize].map(f64::from)
+            });
+            let c: P3 = std::array::from_fn(|i| t.iter().map(|q| q[i]).sum::<f64>() / 3.0);
+            let on_cut = t.iter().all(|q| (q[2] - 14.001).abs() < 1e-3);
+            let surface = tumours
+                .iter()
+                .map(|u| dist(c, closest_on_triangle(c, u)))
+                .fold(f64::INFINITY, f64::min);
+            // Inside the tumour's tets and farther than `near_mm` from their surface.
+            if on_cut && dist(c, [20.0, 20.0, c[2]]) < 3.0 && surface > colors.near_mm {
+                let id = organ.mesh.tri_region[k];
+                let style = organ.styles.iter().find(|s| s.id == id).unwrap();
+                assert_eq!(
+                    style.color, CUT_NEAR_COLOR,
+                    "triangle {k}, {surface:.2} mm deep"
+                );
+                inside += 1;
+            }
+        }
+        assert!(inside > 8, "{inside} cut triangles well inside the tumour");
     }
 
     #[test]
