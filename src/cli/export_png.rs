@@ -10,7 +10,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use resect::app::scene::{organ_part, recolor, snapshot_parts, OrganPart};
+use resect::app::cut_colors::{colour_cut, CutColors};
+use resect::app::scene::{organ_part, recolor, snapshot_parts, tumour_triangles, OrganPart};
 use resect::plan::export::{ExportModel, ExportView};
 use resect::plan::Visibility;
 use resect::render::{self, Camera, Scene};
@@ -42,16 +43,21 @@ fn view_scene(pp: &PlanPartition, v: &ExportView, aspect: f32) -> Scene {
         Visibility::Ghosted | Visibility::Hidden => DrawMode::Ghost { alpha: GHOST_ALPHA },
     };
     let regions: Vec<(u64, DrawMode)> = v.regions.iter().map(|r| (r.key, mode(r))).collect();
-    let OrganPart { mesh, mut styles } = organ_part(&pp.part, v.mask, &regions);
+    let parts = snapshot_parts(&pp.part);
+    let mut part = organ_part(&pp.part, v.mask, &regions);
     let colors: Vec<[f32; 4]> = v.regions.iter().map(|r| r.color).collect();
-    recolor(&mut styles, &colors);
+    recolor(&mut part.styles, &colors);
+    // The cut coloured by its distance to the tumours, as in every other picture.
+    let tumours = tumour_triangles_of(pp, &parts.tumours);
+    colour_cut(&pp.part, &mut part, &tumours, &CutColors::default());
+    let OrganPart { mesh, styles } = part;
     let mode_of = |code: u64| {
         regions
             .iter()
             .find(|(k, _)| *k == code & v.mask)
             .map_or(DrawMode::Hidden, |(_, m)| *m)
     };
-    let extra = snapshot_parts(&pp.part)
+    let extra = parts
         .tumours
         .iter()
         .flat_map(|t| t.styled(mode_of))
@@ -67,6 +73,23 @@ fn view_scene(pp: &PlanPartition, v: &ExportView, aspect: f32) -> Scene {
         camera: Camera::three_quarter(&points, aspect),
         panel: None,
     }
+}
+
+/// The tumours' triangles: the mesh's tumour materials and the tumour files.
+fn tumour_triangles_of(
+    pp: &PlanPartition,
+    materials: &[resect::app::scene::InnerSurface],
+) -> Vec<[resect::geom::P3; 3]> {
+    let mut tris = tumour_triangles(materials.iter().map(|t| &t.mesh));
+    for f in &pp.tumour_files {
+        let s = &f.surface;
+        tris.extend(
+            s.triangles
+                .iter()
+                .map(|t| t.map(|v| s.positions[v as usize])),
+        );
+    }
+    tris
 }
 
 /// Renders every view's picture, `panel` pixels each.
@@ -248,4 +271,49 @@ pub fn summary(
     w.write_image_data(&rgb).context("summary.png")?;
     w.finish().context("summary.png")?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use resect::app::cut_colors::{CUT_FAR_COLOR, CUT_NEAR_COLOR};
+    use resect::partition::Tool;
+
+    #[test]
+    fn the_summarys_pictures_colour_the_cut_by_tumour_distance() {
+        // The phantom cut through its tumour (as `resect render` shows it).
+        let base = super::super::session::base_partition("phantom:20000").unwrap();
+        let mut part = base;
+        let plane = Tool::Plane {
+            point: [33.5, 0.0, 0.0],
+            normal: [1.0, 0.0, 0.0],
+        };
+        part.apply(&plane).unwrap();
+        let mut plan = resect::plan::Plan::from_tools(vec![plane]).unwrap();
+        plan.set_visibility(0, Visibility::Hidden);
+        let model = ExportModel::build(&part, &plan);
+        let pp = PlanPartition {
+            part,
+            plan,
+            tumours: vec![resect::mesh::phantom::MAT_TUMOUR],
+            tumour_files: Vec::new(),
+            vessel_files: Vec::new(),
+            centerline_files: Vec::new(),
+        };
+        let scene = view_scene(&pp, &model.views[0], 1.0);
+        let colours: Vec<[f32; 4]> = scene
+            .organ
+            .tri_region
+            .iter()
+            .map(|id| scene.styles.iter().find(|s| s.id == *id).unwrap().color)
+            .collect();
+        let count = |c: [f32; 4]| colours.iter().filter(|&&x| x == c).count();
+        assert!(
+            count(CUT_NEAR_COLOR) > 20 && count(CUT_FAR_COLOR) > 20,
+            "near {} far {} of {} triangles",
+            count(CUT_NEAR_COLOR),
+            count(CUT_FAR_COLOR),
+            colours.len()
+        );
+    }
 }
