@@ -41,7 +41,8 @@ fn command_of(name: &str) -> Option<Command> {
         "recentre" => Some(Command::Recentre),
         "plan.save" => Some(Command::SavePlan),
         "plan.open" => Some(Command::OpenPlan),
-        "redo" | "edit_last" => None,
+        // The tabs switch what the panel shows; they give no command.
+        "redo" | "edit_last" | "tab.regions" | "tab.compare" => None,
         other => panic!("the test does not know widget {other}"),
     }
 }
@@ -321,6 +322,7 @@ fn model<'a>(plan: &'a Plan, job: &'a JobStatus) -> PanelModel<'a> {
         preview: None,
         undo_redo: (true, false),
         falloff_cells: None,
+        figures: None,
     }
 }
 

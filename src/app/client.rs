@@ -17,10 +17,12 @@ use super::scene::{
     compact, draw_mode, organ_part, region_color, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
     TUMOUR_COLOR,
 };
+use crate::interact::compare::FiguresPanel;
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{
     Interaction, OrganSurface, PanelGeometry, Pose, Surroundings, WorldFromMesh,
 };
+use crate::jobs::figures::{FigureAnatomy, Figures, FiguresJob, FiguresKey};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -48,6 +50,9 @@ pub struct ClientOptions {
     /// The surface the palette's Surface button places (`--tool-surface`); without
     /// one it places a geodesic sphere.
     pub tool_surface: Option<crate::partition::tool::SurfaceTool>,
+    /// For tests: the figures thread waits for a message on this before each
+    /// computation (see [`FiguresJob::start`]).
+    pub figures_hold: Option<crossbeam_channel::Receiver<()>>,
 }
 
 /// Where the panel is and where its pointer comes from.
@@ -127,6 +132,12 @@ pub struct Client {
     autosave: Option<Autosave>,
     /// How the cut surface is coloured by tumour distance (`None`: not).
     cut_colors: Option<CutColors>,
+    /// The clinical figures of every view, computed off the frame thread.
+    figures_job: FiguresJob,
+    /// The last figures that arrived.
+    figures: Option<Figures>,
+    /// What the figures measure, and how many times it was changed.
+    anatomy: (Arc<FigureAnatomy>, u64),
 }
 
 impl Client {
@@ -211,6 +222,11 @@ impl Client {
     pub fn new(base: Partition, options: ClientOptions) -> Client {
         let bounds = base.mesh.bounds();
         let world_from_mesh = WorldFromMesh::for_bounds(bounds.min, bounds.max);
+        let anatomy = Arc::new(FigureAnatomy::of_materials(&base.mesh));
+        let figures_job = FiguresJob::start(
+            crate::jobs::worker_threads(options.jobs.threads),
+            options.figures_hold,
+        );
         let (jobs, snapshot) = Jobs::start(base, options.jobs);
         Client {
             history: History::new(Plan::default()),
@@ -240,6 +256,65 @@ impl Client {
             log: Vec::new(),
             autosave: None,
             cut_colors: Some(CutColors::default()),
+            figures_job,
+            figures: None,
+            anatomy: (anatomy, 0),
+        }
+    }
+
+    /// Measures these tumours and vessels in the figures from now on (by default the
+    /// mesh's tumour materials, no surfaces).
+    pub fn set_anatomy(&mut self, anatomy: FigureAnatomy) {
+        self.anatomy = (Arc::new(anatomy), self.anatomy.1 + 1);
+    }
+
+    /// The last figures that arrived (perhaps of an older plan: see
+    /// [`Client::figures_current`]).
+    pub fn figures(&self) -> Option<&Figures> {
+        self.figures.as_ref()
+    }
+
+    /// Whether the last figures are those of the current plan and drawn snapshot.
+    pub fn figures_current(&self) -> bool {
+        self.figures
+            .as_ref()
+            .is_some_and(|f| f.key == self.figures_key())
+    }
+
+    /// Waits up to `timeout` for the partition jobs and then the figures of the
+    /// current plan on the drawn snapshot (for batch callers at the end of a
+    /// session, not the frame); says whether they came.
+    pub fn settle_figures(&mut self, timeout: std::time::Duration) -> bool {
+        let end = std::time::Instant::now() + timeout;
+        while !self.figures_current() {
+            let left = end.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            if !self.poll_settled() {
+                std::thread::sleep(std::time::Duration::from_millis(5).min(left));
+                continue;
+            }
+            self.request_figures();
+            let wait = left.min(std::time::Duration::from_millis(100));
+            if let Some(f) = self.figures_job.wait(wait) {
+                self.figures = Some(f);
+            }
+        }
+        true
+    }
+
+    fn figures_key(&self) -> FiguresKey {
+        FiguresKey::of(self.snapshot.id, self.anatomy.1, self.history.plan())
+    }
+
+    /// Asks for the figures of the plan on the drawn snapshot once the snapshot is
+    /// the plan's (they are computed on their own thread).
+    fn request_figures(&mut self) {
+        if self.up_to_date() {
+            let key = self.figures_key();
+            self.figures_job
+                .request(key, self.snapshot.clone(), self.anatomy.0.clone());
         }
     }
 
@@ -479,6 +554,9 @@ impl Client {
         if self.job.running == 0 {
             self.job.progress = 0.0;
         }
+        if let Some(f) = self.figures_job.poll() {
+            self.figures = Some(f);
+        }
     }
 
     /// Operation `op` (`tool`, after the operations `prefix`) failed on the worker.
@@ -532,6 +610,7 @@ impl Client {
 
     fn sync_jobs(&mut self, t: f64) {
         self.request_partition();
+        self.request_figures();
         match self.history.plan().pending.clone() {
             Some(tool) => {
                 let due = match &self.preview_sent {
@@ -666,6 +745,7 @@ impl Client {
     ) -> (Vec<Command>, egui::FullOutput) {
         let regions = self.regions();
         let colors: Vec<[f32; 4]> = (0..regions.len()).map(region_color).collect();
+        let current = self.figures_current();
         let model = PanelModel {
             plan: self.history.plan(),
             regions: &regions,
@@ -681,6 +761,11 @@ impl Client {
                 .as_ref()
                 .and_then(crate::interact::tools::as_grid)
                 .map(|_| self.interaction.falloff_cells()),
+            figures: self.figures.as_ref().map(|f| FiguresPanel {
+                views: &f.views,
+                stale: !current,
+                ms: f.ms,
+            }),
         };
         let (commands, mut ui_out) = self.panel.run(input.t, events, &model);
         let delta = &mut ui_out.textures_delta;

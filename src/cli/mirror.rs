@@ -41,6 +41,10 @@ pub struct MirrorArgs {
     /// The Surface button's surface.
     #[command(flatten)]
     pub tool_surface: super::tool_surface::ToolSurfaceArgs,
+    /// Tumour and vessel surfaces the panel's figures measure (and the scene draws),
+    /// besides the mesh's tumour materials and the plan's own files.
+    #[command(flatten)]
+    pub anatomy: super::plan_args::AnatomyArgs,
 }
 
 /// Arguments of `resect record`.
@@ -257,7 +261,7 @@ fn scene_for_plan(scene: &SceneArgs, loaded: Option<&plan_args::Loaded>) -> Resu
 
 fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     plan_args::refuse_scene_options(&a.plan, &a.scene.ops, &a.scene.hide, &a.scene.ghost)?;
-    let loaded = a.plan.open()?;
+    let mut loaded = a.plan.open()?;
     let a = MirrorArgs {
         scene: scene_for_plan(&a.scene, loaded.as_ref())?,
         ..a
@@ -280,7 +284,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     if let Some(l) = &loaded {
         l.check_mesh(&mesh_spec, &base.mesh, a.plan.force)?;
     }
-    let info = plan_args::MeshInfo::of(&mesh_spec, &base.mesh);
+    let mut info = plan_args::MeshInfo::of(&mesh_spec, &base.mesh);
     let history = loaded
         .as_ref()
         .map_or_else(|| History::new(plan), |l| l.opened.doc.history.clone());
@@ -291,6 +295,8 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     let mut client = Client::with_history(base, history, options);
     client.set_cut_colors(a.scene.cut.colors()?);
     let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
+    a.anatomy
+        .attach(&mut client, loaded.as_mut(), &mut info, a.plan.force)?;
     plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {
         client.add_surface(v, resect::app::scene::VESSEL_COLOR);

@@ -23,6 +23,8 @@ mod render;
 mod report;
 #[cfg(feature = "gpu")]
 mod session;
+#[cfg(feature = "gpu")]
+mod session_anatomy;
 mod tool_surface;
 #[cfg(feature = "gpu")]
 mod xr;

@@ -100,6 +100,11 @@ impl MeshInfo {
             anatomy: Anatomy::from_materials(mesh),
         }
     }
+
+    /// The tumours and vessels a new plan document records.
+    pub fn anatomy_mut(&mut self) -> &mut Anatomy {
+        &mut self.anatomy
+    }
 }
 
 /// The document to write: the opened plan's header (its id, notes and anatomy)

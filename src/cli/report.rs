@@ -10,7 +10,7 @@ use clap::Args;
 use resect::geom::Tolerances;
 use resect::partition::Partition;
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures_of, Tumour, Vessel, ViewFigures};
+use resect::plan::report::ViewFigures;
 
 use super::plan_args::{mesh_spec_of_path, read_anatomy_files, AnatomyArgs, PlanArgs};
 
@@ -32,7 +32,7 @@ pub struct ReportArgs {
 }
 
 /// The tumour materials the plan names (all the mesh's when it names none).
-fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
+pub(super) fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
     let named: Vec<u32> = anatomy
         .tumours
         .iter()
@@ -108,24 +108,16 @@ pub fn open_plan_partition(
 impl PlanPartition {
     /// The clinical figures of every view (trunk, then each strategy).
     pub fn views(&self) -> Vec<ViewFigures> {
-        let tumours: Vec<Tumour<'_>> = self
-            .tumours
-            .iter()
-            .map(|&m| Tumour::Material(m))
-            .chain(self.tumour_files.iter().map(|f| Tumour::Surface {
-                name: &f.name,
-                surface: &f.surface,
-            }))
-            .collect();
-        let vessels: Vec<Vessel<'_>> = self
-            .vessel_files
-            .iter()
-            .map(|f| Vessel {
-                name: &f.name,
-                surface: &f.surface,
-            })
-            .collect();
-        figures_of(&self.part, &self.plan, &tumours, &vessels)
+        fn named(f: &super::plan_args::AnatomyFile) -> (&str, &resect::geom::TriSurface) {
+            (f.name.as_str(), &f.surface)
+        }
+        resect::jobs::figures::figures_named(
+            &self.part,
+            &self.plan,
+            &self.tumours,
+            self.tumour_files.iter().map(named),
+            self.vessel_files.iter().map(named),
+        )
     }
 }
 

@@ -47,6 +47,10 @@ pub struct ReplayArgs {
     /// The Surface button's surface (default: the one the pose file's header names).
     #[command(flatten)]
     pub tool_surface: super::tool_surface::ToolSurfaceArgs,
+    /// Tumour and vessel surfaces the panel's figures measure (and the scene draws),
+    /// besides the mesh's tumour materials and the plan's own files.
+    #[command(flatten)]
+    pub anatomy: super::plan_args::AnatomyArgs,
 }
 
 /// `resect dev synth-sessions`.
@@ -94,7 +98,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     let tool_surface = super::tool_surface::ToolSurfaceArgs::load(
         a.tool_surface.spec(file.header.tool_surface.as_deref()),
     )?;
-    let loaded = a.plan.open()?;
+    let mut loaded = a.plan.open()?;
     let spec = a
         .mesh
         .clone()
@@ -105,7 +109,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     if let Some(l) = &loaded {
         l.check_mesh(&spec, &base.mesh, a.plan.force)?;
     }
-    let info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
+    let mut info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
     let history = loaded.as_ref().map_or_else(
         || resect::plan::History::new(plan),
         |l| l.opened.doc.history.clone(),
@@ -135,6 +139,8 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     };
     let mut client = Client::with_history(base, history, options);
     let target = a.plan.save_plan.as_deref();
+    a.anatomy
+        .attach(&mut client, loaded.as_mut(), &mut info, a.plan.force)?;
     super::plan_args::start_autosave_opt(&mut client, target, loaded.as_ref(), &info)?;
     let mut source = PoseFileSource::new(file);
     let opts = ReplayOptions {
@@ -168,7 +174,7 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
         "log": client.log,
     });
     let report_path = a.out.join("report.json");
-    let rep = session_report(&client, input, ("replay", wall), session, &report_path)?;
+    let rep = session_report(&mut client, input, ("replay", wall), session, &report_path)?;
     let plan = client.plan();
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;
@@ -212,10 +218,11 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
 }
 
 /// The report of a session (the replay schema, also `resect xr`'s): the partition's
-/// report of the client's settled snapshot, its plan and view, and `session`. Tools
-/// without a form of their own go beside `report_path` as OBJ (`report-op3.obj`).
+/// report of the client's settled snapshot, its plan and view, the clinical figures
+/// of every view (waited for), and `session`. Tools without a form of their own go
+/// beside `report_path` as OBJ (`report-op3.obj`).
 pub(super) fn session_report(
-    client: &Client,
+    client: &mut Client,
     input: (usize, usize, f64),
     (mode, wall_s): (&str, f64),
     session: serde_json::Value,
@@ -225,6 +232,12 @@ pub(super) fn session_report(
     let mut rep = report::build(&snap.partition, input, &[(mode.into(), wall_s * 1e3)]);
     rep["plan"] = plan_json(client.plan(), &OpFiles::beside(report_path))?;
     rep["view"] = view_json(client);
+    anyhow::ensure!(
+        client.settle_figures(std::time::Duration::from_secs(600)),
+        "the clinical figures of the session's last plan did not come within 10 minutes"
+    );
+    let figures = client.figures().expect("settled");
+    rep["figures"] = serde_json::to_value(&figures.views)?;
     rep["session"] = session;
     Ok(rep)
 }

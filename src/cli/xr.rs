@@ -53,6 +53,10 @@ pub struct XrArgs {
     /// The Surface button's surface.
     #[command(flatten)]
     pub tool_surface: super::tool_surface::ToolSurfaceArgs,
+    /// Tumour and vessel surfaces the panel's figures measure (and the scene draws),
+    /// besides the mesh's tumour materials and the plan's own files.
+    #[command(flatten)]
+    pub anatomy: super::plan_args::AnatomyArgs,
     #[command(flatten)]
     pub cut: super::render::CutColorArgs,
 }
@@ -72,7 +76,7 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
         a.every > 0,
         "--every 0: expected at least 1 (every N-th frame)"
     );
-    let loaded = a.plan.open()?;
+    let mut loaded = a.plan.open()?;
     let spec = a
         .mesh
         .clone()
@@ -82,7 +86,7 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
     if let Some(l) = &loaded {
         l.check_mesh(&spec, &base.mesh, a.plan.force)?;
     }
-    let info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
+    let mut info = super::plan_args::MeshInfo::of(&spec, &base.mesh);
     let input = (
         base.mesh.positions.len(),
         base.mesh.tets.len(),
@@ -99,6 +103,8 @@ fn prepare(a: &XrArgs) -> Result<(Client, (usize, usize, f64), String)> {
     let mut client = Client::with_history(base, history, options);
     client.set_cut_colors(a.cut.colors()?);
     let target = a.plan.save_plan.as_ref().or(a.plan.plan.as_ref());
+    a.anatomy
+        .attach(&mut client, loaded.as_mut(), &mut info, a.plan.force)?;
     super::plan_args::start_autosave_opt(
         &mut client,
         target.map(|p| p.as_path()),
@@ -175,7 +181,7 @@ pub fn xr_cmd(a: XrArgs) -> Result<ExitCode> {
         "log": client.log,
     });
     let report_path = a.out.join("report.json");
-    let rep = session_report(&client, input, ("xr", wall), session, &report_path)?;
+    let rep = session_report(&mut client, input, ("xr", wall), session, &report_path)?;
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;
     if let Some(d) = &a.dump {

@@ -13,6 +13,8 @@
 #![forbid(unsafe_code)]
 
 pub mod command;
+#[cfg(feature = "ui")]
+pub mod compare;
 pub mod desktop;
 #[cfg(feature = "ui")]
 pub mod panel;

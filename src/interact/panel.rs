@@ -1,5 +1,7 @@
 //! The panel's UI (egui): tool palette, Partition, job progress, strategies, undo and
-//! redo, the volumes table and the region list with show / ghost / hide toggles.
+//! redo, and below them either the volumes table and the region list with show /
+//! ghost / hide toggles (the Regions tab) or the views' clinical figures side by side
+//! (the Compare tab, [`super::compare`]).
 //!
 //! [`PanelDriver`] runs egui headless on the panel's pixel size; the pen's
 //! [`PanelEvent`]s are its pointer. Every widget that takes a click is recorded by
@@ -10,6 +12,7 @@ use std::collections::BTreeMap;
 
 use egui::{Color32, Pos2, Rect, RichText};
 
+use super::compare::{FiguresPanel, PanelTab};
 use super::tools::ToolKind;
 use super::PanelEvent;
 use crate::jobs::Preview;
@@ -54,6 +57,8 @@ pub struct PanelModel<'a> {
     pub undo_redo: (bool, bool),
     /// The falloff of a grid drag in grid cells, while a grid is placed.
     pub falloff_cells: Option<f64>,
+    /// The views' clinical figures, once computed (the Compare tab).
+    pub figures: Option<FiguresPanel<'a>>,
 }
 
 /// Tool kinds whose buttons come before Partition and Discard; the rest follow
@@ -82,6 +87,9 @@ pub struct PanelDriver {
     ctx: egui::Context,
     pixels: (u32, u32),
     layout: BTreeMap<String, Rect>,
+    tab: PanelTab,
+    /// The Compare table as the last frame drew it (empty on the Regions tab).
+    compare_cells: Vec<Vec<String>>,
 }
 
 impl Default for PanelDriver {
@@ -122,7 +130,21 @@ impl PanelDriver {
             ctx,
             pixels,
             layout: BTreeMap::new(),
+            tab: PanelTab::default(),
+            compare_cells: Vec::new(),
         }
+    }
+
+    /// The tab shown below the strategies (the "tab.regions" and "tab.compare"
+    /// buttons switch it from the next frame on).
+    pub fn tab(&self) -> PanelTab {
+        self.tab
+    }
+
+    /// The Compare table's cells as the last frame drew them, header row first
+    /// (empty when the Regions tab was shown or no figures had arrived).
+    pub fn compare_cells(&self) -> &[Vec<String>] {
+        &self.compare_cells
     }
 
     /// The egui context (to tessellate the output).
@@ -192,12 +214,22 @@ impl PanelDriver {
         }
         let mut commands = Vec::new();
         let mut layout = BTreeMap::new();
+        let mut tab = self.tab;
+        let mut cells = Vec::new();
         let out = self.ctx.run_ui(raw, |ui| {
             egui::CentralPanel::default().show(ui, |ui| {
-                contents(ui, model, &mut commands, &mut layout);
+                let mut shown = Shown {
+                    commands: &mut commands,
+                    layout: &mut layout,
+                    tab: &mut tab,
+                    compare_cells: &mut cells,
+                };
+                contents(ui, model, &mut shown);
             });
         });
         self.layout = layout;
+        self.tab = tab;
+        self.compare_cells = cells;
         (commands, out)
     }
 }
@@ -218,12 +250,17 @@ fn button(
     }
 }
 
-fn contents(
-    ui: &mut egui::Ui,
-    m: &PanelModel<'_>,
-    commands: &mut Vec<Command>,
-    layout: &mut BTreeMap<String, Rect>,
-) {
+/// What a frame's contents give back: the commands clicked, the clickable widgets,
+/// the tab (a tab button switches it) and the Compare table drawn.
+struct Shown<'a> {
+    commands: &'a mut Vec<Command>,
+    layout: &'a mut BTreeMap<String, Rect>,
+    tab: &'a mut PanelTab,
+    compare_cells: &'a mut Vec<Vec<String>>,
+}
+
+fn contents(ui: &mut egui::Ui, m: &PanelModel<'_>, shown: &mut Shown<'_>) {
+    let (commands, layout) = (&mut *shown.commands, &mut *shown.layout);
     let (first_kinds, last_kinds) = ToolKind::ALL.split_at(KINDS_BEFORE_PARTITION);
     ui.horizontal(|ui| {
         for &k in first_kinds {
@@ -363,6 +400,14 @@ fn contents(
         }
     }
     ui.separator();
+    match *shown.tab {
+        PanelTab::Compare => {
+            *shown.compare_cells = super::compare::show(ui, m.figures.as_ref(), m.plan.active);
+            last_row(ui, shown);
+            return;
+        }
+        PanelTab::Regions => {}
+    }
     let v = m.volumes;
     ui.label(format!(
         "resected {} · remnant {} ({:.1} %) · tumour left {}",
@@ -408,8 +453,14 @@ fn contents(
     if m.regions.len() > MAX_ROWS {
         ui.label(format!("… and {} more regions", m.regions.len() - MAX_ROWS));
     }
-    // Last, so that nothing above moves (recorded sessions click by position);
-    // Save and Open came after Recentre, to its right, so it stays where it was.
+    last_row(ui, shown);
+}
+
+/// Recentre, Save, Open and the tabs. Last, so that nothing above moves (recorded
+/// sessions click by position); Save and Open came after Recentre, to its right, so
+/// it stays where it was, and the tabs after them.
+fn last_row(ui: &mut egui::Ui, shown: &mut Shown<'_>) {
+    let (commands, layout) = (&mut *shown.commands, &mut *shown.layout);
     ui.horizontal(|ui| {
         button(
             ui,
@@ -435,6 +486,17 @@ fn contents(
             commands,
             layout,
         );
+        ui.separator();
+        for (tab, label, name) in [
+            (PanelTab::Regions, "Regions", "tab.regions"),
+            (PanelTab::Compare, "Compare", "tab.compare"),
+        ] {
+            let r = ui.add(egui::Button::selectable(*shown.tab == tab, label));
+            layout.insert(name.to_string(), r.rect);
+            if r.clicked() {
+                *shown.tab = tab;
+            }
+        }
     });
 }
 
@@ -453,6 +515,7 @@ mod tests {
             preview: None,
             undo_redo: (true, false),
             falloff_cells: None,
+            figures: None,
         }
     }
 
@@ -508,6 +571,70 @@ mod tests {
                 "{name} at {r:?} is outside the {w}×{h} panel"
             );
         }
+    }
+
+    /// The Compare tab shows every view's figures as `compare_table` lays them out,
+    /// R0 as "R0", marks the active view, fits the panel with the most columns and
+    /// tumours it lists, and the tabs give no command.
+    #[test]
+    fn the_compare_tab_shows_the_figures_side_by_side_inside_the_panel() {
+        use crate::interact::compare::{compare_table, sample_figures, MAX_COLUMNS};
+        // More views than columns (the strategies' buttons are not what is tested).
+        let (plan, two) = sample_figures();
+        let views: Vec<_> = two
+            .iter()
+            .cloned()
+            .chain((1..MAX_COLUMNS).map(|s| crate::plan::report::ViewFigures {
+                strategy: Some(s),
+                name: format!("Strategy {}", s + 1),
+                ..two[1].clone()
+            }))
+            .collect();
+        let mut views = views;
+        for v in &mut views {
+            let t = v.tumours[0].clone();
+            v.tumours = vec![t.clone(), t.clone(), t];
+        }
+        assert_eq!(plan.active, Some(0));
+        let job = JobStatus::default();
+        let mut m = model(&plan, &[], &job);
+        m.figures = Some(FiguresPanel {
+            views: &views,
+            stale: false,
+            ms: 3.0,
+        });
+        let mut d = PanelDriver::default();
+        for k in 0..2 {
+            run(&mut d, k as f64 * 0.02, &[], &m);
+        }
+        assert_eq!(d.tab(), PanelTab::Regions);
+        assert!(d.compare_cells().is_empty());
+        assert!(click(&mut d, 1.0, "tab.compare", &m).is_empty());
+        run(&mut d, 1.5, &[], &m);
+        assert_eq!(d.tab(), PanelTab::Compare);
+        let cells = d.compare_cells().to_vec();
+        assert_eq!(cells, compare_table(&views, Some(0)));
+        assert_eq!(cells[0][1], "Trunk");
+        assert_eq!(cells[0][2], "▶ Strategy 1");
+        let left = cells.iter().find(|r| r[0] == "tumour m2 left").unwrap();
+        assert_eq!(left[1], "R0");
+        assert_eq!(left[2], "0.50 mL");
+        let (w, h) = (PANEL_PIXELS.0 as f32, PANEL_PIXELS.1 as f32);
+        for (name, r) in d.widget_rects() {
+            assert!(
+                r[0] >= 0.0 && r[1] >= 0.0 && r[2] <= w && r[3] <= h,
+                "{name} at {r:?} is outside the {w}×{h} panel"
+            );
+        }
+        let shapes_bottom = d.context().globally_used_rect().max;
+        assert!(
+            shapes_bottom.x <= w && shapes_bottom.y <= h,
+            "the Compare tab's contents reach {shapes_bottom:?}"
+        );
+        assert!(click(&mut d, 2.0, "tab.regions", &m).is_empty());
+        run(&mut d, 2.5, &[], &m);
+        assert_eq!(d.tab(), PanelTab::Regions);
+        assert!(d.compare_cells().is_empty());
     }
 
     #[test]

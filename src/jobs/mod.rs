@@ -14,6 +14,8 @@
 //! Results do not depend on the thread count (the partitioner is deterministic).
 #![forbid(unsafe_code)]
 
+pub mod figures;
+
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -181,6 +183,13 @@ impl std::fmt::Debug for JobOptions {
     }
 }
 
+/// Threads of a worker's rayon pool: `threads`, or cores − 1 (at least 1).
+pub fn worker_threads(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
+    })
+}
+
 /// The job threads and their channels.
 pub struct Jobs {
     partition_tx: Option<Sender<PartitionRequest>>,
@@ -200,9 +209,7 @@ impl Jobs {
         let (partition_tx, partition_rx) = unbounded::<PartitionRequest>();
         let (preview_tx, preview_rx) = unbounded::<PreviewRequest>();
         let pending = Arc::new(AtomicUsize::new(0));
-        let threads = options.threads.unwrap_or_else(|| {
-            std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
-        });
+        let threads = worker_threads(options.threads);
         let worker = {
             let (base, tx, pending) = (base.clone(), reply_tx.clone(), pending.clone());
             let fault = options.fault.clone();

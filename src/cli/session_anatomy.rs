@@ -1,0 +1,54 @@
+//! The tumours and vessels a session (mirror, record, replay, xr) measures in its
+//! clinical figures and draws: the mesh's tumour materials (those the plan names,
+//! else all), the plan's surface files and those given with `--tumour` and
+//! `--vessels`, which the plan the session saves keeps.
+
+use anyhow::Result;
+
+use resect::app::client::Client;
+use resect::app::scene::{TUMOUR_COLOR, VESSEL_COLOR};
+use resect::jobs::figures::{FigureAnatomy, NamedSurface};
+
+use super::plan_args::{read_anatomy_files, AnatomyArgs, AnatomyFile, Loaded, MeshInfo};
+
+impl AnatomyArgs {
+    /// Adds these files to the plan's anatomy (the opened plan's, else the new
+    /// one's in `info`), reads every surface file it names (refusing a changed one
+    /// unless `force`) and gives them to `client`: measured in the figures and
+    /// drawn inside the organ with the region they lie in.
+    pub fn attach(
+        &self,
+        client: &mut Client,
+        loaded: Option<&mut Loaded>,
+        info: &mut MeshInfo,
+        force: bool,
+    ) -> Result<()> {
+        let anatomy = match loaded {
+            Some(l) => &mut l.opened.doc.header.anatomy,
+            None => info.anatomy_mut(),
+        };
+        self.add_to(anatomy)?;
+        let named = |files: Vec<AnatomyFile>| -> Vec<NamedSurface> {
+            files
+                .into_iter()
+                .map(|f| NamedSurface {
+                    name: f.name,
+                    surface: f.surface,
+                })
+                .collect()
+        };
+        let figures = FigureAnatomy {
+            materials: super::report::tumour_materials(anatomy, &client.snapshot().partition.mesh),
+            tumour_files: named(read_anatomy_files(&anatomy.tumours, force)?),
+            vessel_files: named(read_anatomy_files(&anatomy.vessels, force)?),
+        };
+        for f in &figures.tumour_files {
+            client.add_surface(&f.surface, TUMOUR_COLOR);
+        }
+        for f in &figures.vessel_files {
+            client.add_surface(&f.surface, VESSEL_COLOR);
+        }
+        client.set_anatomy(figures);
+        Ok(())
+    }
+}
