@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::Sender;
 use resect::app::client::{Client, ClientOptions, FrameOut, PanelSource};
+use resect::app::margins::MARGIN_COLOR;
 use resect::geom::Tolerances;
 use resect::interact::compare::{compare_table, PanelTab};
 use resect::interact::{InputFrame, PanelEvent};
@@ -201,6 +202,36 @@ fn the_panel_compares_the_strategies_with_figures_made_off_the_frame_thread() {
     assert_eq!(cells, compare_table(&want, Some(1)));
     assert_eq!(cells[0][1..], ["Trunk", "Strategy 1", "▶ Strategy 2"]);
     assert!(cells.iter().any(|r| r[2] == "R0") && cells.iter().any(|r| r[3] == "R0"));
+    // The active view's margins are drawn: a rod between the closest points and a
+    // marker on each, centred on them.
+    let marks = |out: &FrameOut| -> Vec<[f32; 3]> {
+        out.scene
+            .xray
+            .iter()
+            .filter(|(_, c)| *c == MARGIN_COLOR)
+            .map(|(m, _)| {
+                let n = m.positions.len() as f32;
+                let sum = m
+                    .positions
+                    .iter()
+                    .fold([0.0; 3], |s, p| [s[0] + p[0], s[1] + p[1], s[2] + p[2]]);
+                sum.map(|x| x / n)
+            })
+            .collect()
+    };
+    let drawn = marks(&frame(&mut client, &mut t, &[]));
+    let ends: Vec<[f64; 3]> = want[2]
+        .tumours
+        .iter()
+        .filter_map(|t| t.margin_at)
+        .flatten()
+        .collect();
+    assert_eq!(ends.len(), 4, "both tumours have a margin in Strategy 2");
+    for e in &ends {
+        let near = |c: &[f32; 3]| (0..3).all(|k| (c[k] as f64 - e[k]).abs() < 1e-3);
+        assert!(drawn.iter().any(near), "no marker at {e:?}: {drawn:?}");
+    }
+    assert_eq!(drawn.len(), 6, "two rods and four markers: {drawn:?}");
 
     // Showing Strategy 2's sphere again: the old figures stay, marked stale, until
     // the new ones come; then they are the new plan's.
@@ -214,6 +245,16 @@ fn the_panel_compares_the_strategies_with_figures_made_off_the_frame_thread() {
     assert_eq!(client.figures().unwrap().views, want);
     assert_eq!(want[2].resected_ml, 0.0);
     assert!(!want[2].tumours[1].r0);
+    // Strategy 2 cuts nothing now: no margins; nor are they drawn on Regions.
+    assert!(marks(&frame(&mut client, &mut t, &[])).is_empty());
+    click(&mut client, &mut t, "tab.regions");
+    client.command(
+        resect::interact::command::Command::SetStrategy(Some(0)),
+        None,
+    );
+    // (Switching the strategy changes no figure: they stay current.)
+    assert!(client.figures_current());
+    assert!(marks(&frame(&mut client, &mut t, &[])).is_empty());
     drop(release);
 }
 

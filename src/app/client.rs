@@ -17,12 +17,12 @@ use super::scene::{
     compact, draw_mode, organ_part, region_color, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
     TUMOUR_COLOR,
 };
-use crate::interact::compare::FiguresPanel;
+use crate::interact::compare::{FiguresPanel, PanelTab};
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{
     Interaction, OrganSurface, PanelGeometry, Pose, Surroundings, WorldFromMesh,
 };
-use crate::jobs::figures::{FigureAnatomy, Figures, FiguresJob, FiguresKey};
+use crate::jobs::figures::{FigureAnatomy, Figures, FiguresJob};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -276,9 +276,10 @@ impl Client {
 
     /// Whether the last figures are those of the current plan and drawn snapshot.
     pub fn figures_current(&self) -> bool {
+        let (plan, anatomy) = (self.history.plan(), self.anatomy.1);
         self.figures
             .as_ref()
-            .is_some_and(|f| f.key == self.figures_key())
+            .is_some_and(|f| f.key.is_of(self.snapshot.id, anatomy, plan))
     }
 
     /// Waits up to `timeout` for the partition jobs and then the figures of the
@@ -304,17 +305,13 @@ impl Client {
         true
     }
 
-    fn figures_key(&self) -> FiguresKey {
-        FiguresKey::of(self.snapshot.id, self.anatomy.1, self.history.plan())
-    }
-
     /// Asks for the figures of the plan on the drawn snapshot once the snapshot is
     /// the plan's (they are computed on their own thread).
     fn request_figures(&mut self) {
         if self.up_to_date() {
-            let key = self.figures_key();
+            let anatomy = (&self.anatomy.0, self.anatomy.1);
             self.figures_job
-                .request(key, self.snapshot.clone(), self.anatomy.0.clone());
+                .request(self.history.plan(), &self.snapshot, anatomy);
         }
     }
 
@@ -908,6 +905,7 @@ impl Client {
                 (tool_gizmo(tool, &self.bounds), color)
             })
             .chain(self.dragged_point_marker())
+            .chain(self.margin_marks())
             .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
@@ -966,6 +964,21 @@ impl Client {
 }
 
 impl Client {
+    /// Where the active view's margins lie, while the panel compares the views and
+    /// its figures are current.
+    fn margin_marks(&self) -> Vec<(SurfaceMesh, [f32; 4])> {
+        let compare = match self.panel.tab() {
+            PanelTab::Compare => true,
+            PanelTab::Regions => false,
+        };
+        match self.figures.as_ref() {
+            Some(f) if compare && self.figures_current() => {
+                super::margins::margin_marks(&f.views, self.history.plan().active)
+            }
+            _ => Vec::new(),
+        }
+    }
+
     /// A larger marker on the grid's control point the pen holds, if any.
     fn dragged_point_marker(&self) -> Option<(SurfaceMesh, [f32; 4])> {
         let k = self.interaction.dragged_point()?;

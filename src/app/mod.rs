@@ -8,6 +8,7 @@ pub mod cut_colors;
 pub mod frames;
 pub mod gizmo;
 pub mod legend;
+pub mod margins;
 #[cfg(feature = "gpu")]
 pub mod replay;
 pub mod scene;

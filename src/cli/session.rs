@@ -175,6 +175,13 @@ pub fn replay_cmd(a: ReplayArgs) -> Result<ExitCode> {
     });
     let report_path = a.out.join("report.json");
     let rep = session_report(&mut client, input, ("replay", wall), session, &report_path)?;
+    if let Some(f) = client.figures() {
+        say!(
+            "clinical figures of {} views in {:.0} ms on the figures thread",
+            f.views.len(),
+            f.ms
+        );
+    }
     let plan = client.plan();
     std::fs::write(&report_path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| report_path.display().to_string())?;

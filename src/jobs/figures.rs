@@ -114,6 +114,18 @@ impl FiguresKey {
             },
         }
     }
+
+    /// Whether this is the key of `plan`'s figures on `snapshot` with `anatomy`
+    /// (without copying the plan: the frame asks every frame).
+    pub fn is_of(&self, snapshot: u64, anatomy: u64, plan: &Plan) -> bool {
+        let p = &self.plan;
+        self.snapshot == snapshot
+            && self.anatomy == anatomy
+            && p.ops == plan.ops
+            && p.strategies == plan.strategies
+            && p.visibility == plan.visibility
+            && p.next_op_id == plan.next_op_id
+    }
 }
 
 /// Figures of every view, with what they were computed from.
@@ -171,16 +183,20 @@ impl FiguresJob {
         }
     }
 
-    /// Asks for the figures of `key` unless they were the last asked for.
+    /// Asks for the figures of `plan` on `snapshot` with `anatomy` (counted as
+    /// `anatomy_id`) unless they were the last asked for.
     pub fn request(
         &mut self,
-        key: FiguresKey,
-        snapshot: Arc<Snapshot>,
-        anatomy: Arc<FigureAnatomy>,
+        plan: &Plan,
+        snapshot: &Arc<Snapshot>,
+        (anatomy, anatomy_id): (&Arc<FigureAnatomy>, u64),
     ) {
-        if self.requested.as_ref() == Some(&key) {
+        let asked = self.requested.as_ref();
+        if asked.is_some_and(|k| k.is_of(snapshot.id, anatomy_id, plan)) {
             return;
         }
+        let key = FiguresKey::of(snapshot.id, anatomy_id, plan);
+        let (snapshot, anatomy) = (snapshot.clone(), anatomy.clone());
         self.requested = Some(key.clone());
         if let Some(tx) = &self.tx {
             // The thread only stops when the sender is dropped.
@@ -272,10 +288,9 @@ mod tests {
         let (release, hold) = unbounded();
         let mut figures = FiguresJob::start(1, Some(hold));
         let anatomy = Arc::new(FigureAnatomy::default());
-        let old = FiguresKey::of(snapshot.id, 0, &Plan::default());
-        figures.request(old, snapshot.clone(), anatomy.clone());
+        figures.request(&Plan::default(), &snapshot, (&anatomy, 0));
+        figures.request(&plan, &snapshot, (&anatomy, 0));
         let key = FiguresKey::of(snapshot.id, 0, &plan);
-        figures.request(key.clone(), snapshot.clone(), anatomy.clone());
         // Held: nothing arrives; then the newest request is the one computed.
         std::thread::sleep(Duration::from_millis(50));
         assert!(figures.poll().is_none());
@@ -295,6 +310,32 @@ mod tests {
             (got.views[1].resected_ml - 0.4).abs() < 1e-9,
             "{:?}",
             got.views[1]
+        );
+    }
+
+    #[test]
+    fn a_key_ignores_the_tool_being_placed_and_the_active_strategy_only() {
+        let mut plan = Plan::from_tools(vec![Tool::Plane {
+            point: [0.0; 3],
+            normal: [1.0, 0.0, 0.0],
+        }])
+        .unwrap();
+        let key = FiguresKey::of(7, 1, &plan);
+        plan.new_strategy();
+        assert!(!key.is_of(7, 1, &plan), "a new strategy is a new view");
+        let key = FiguresKey::of(7, 1, &plan);
+        plan.set_active(None).unwrap();
+        plan.pending = Some(Tool::Sphere {
+            center: [0.0; 3],
+            radius: 1.0,
+        });
+        assert!(key.is_of(7, 1, &plan));
+        assert_eq!(key, FiguresKey::of(7, 1, &plan));
+        assert!(!key.is_of(8, 1, &plan) && !key.is_of(7, 2, &plan));
+        plan.set_visibility(1, crate::plan::Visibility::Hidden);
+        assert!(
+            !key.is_of(7, 1, &plan),
+            "hiding a region changes the figures"
         );
     }
 }
