@@ -427,4 +427,17 @@ fn a_replay_reports_the_figures_of_its_plans_anatomy_files() {
     assert!(r > 2.5 && r <= 3.0, "{r}");
     run(&["report", "end.json", "--json", "r.json"]);
     assert_eq!(figures, read("r.json"));
+    // A missing file is named, before the session runs.
+    let (code, text) = cli::resect_in(
+        &dir,
+        &[
+            "replay",
+            "still.poses",
+            "--no-render",
+            "--tumour",
+            "nope.stl",
+        ],
+    );
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("--tumour: nope.stl"), "{text}");
 }
