@@ -10,6 +10,7 @@ use glam::{Mat3, Quat, Vec3};
 use proptest::prelude::*;
 
 use resect::geom::Aabb;
+use resect::interact::command::PanelTab;
 use resect::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use resect::interact::tools::HOVER_MM;
 use resect::interact::{
@@ -41,8 +42,9 @@ fn command_of(name: &str) -> Option<Command> {
         "recentre" => Some(Command::Recentre),
         "plan.save" => Some(Command::SavePlan),
         "plan.open" => Some(Command::OpenPlan),
-        // The tabs switch what the panel shows; they give no command.
-        "redo" | "edit_last" | "tab.regions" | "tab.compare" => None,
+        "tab.regions" => Some(Command::ShowTab(PanelTab::Regions)),
+        "tab.compare" => Some(Command::ShowTab(PanelTab::Compare)),
+        "redo" | "edit_last" => None,
         other => panic!("the test does not know widget {other}"),
     }
 }

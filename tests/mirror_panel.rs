@@ -6,7 +6,7 @@ mod support;
 
 use resect::app::client::{Client, ClientOptions, FrameOut, PanelSource};
 use resect::geom::Tolerances;
-use resect::interact::command::Command;
+use resect::interact::command::{Command, PanelTab};
 use resect::interact::desktop::{DesktopEmulation, MouseButton};
 use resect::interact::ToolKind;
 use resect::mesh::phantom::{generate, PhantomParams};
@@ -76,6 +76,8 @@ fn command_of(name: &str) -> Option<Command> {
         // Refused without a plan file, but the click gives the command.
         "plan.save" => Some(Command::SavePlan),
         "plan.open" => Some(Command::OpenPlan),
+        "tab.regions" => Some(Command::ShowTab(PanelTab::Regions)),
+        "tab.compare" => Some(Command::ShowTab(PanelTab::Compare)),
         _ => None,
     }
 }
@@ -138,8 +140,8 @@ fn every_button_lies_inside_the_docked_panel_and_a_click_at_its_centre_presses_i
     }
     assert_eq!(
         pressed,
-        ToolKind::ALL.len() + 4,
-        "every tool, Partition, Discard, Save, Open"
+        ToolKind::ALL.len() + 6,
+        "every tool, Partition, Discard, Save, Open, Regions, Compare"
     );
     // A click beside the panel goes to the pen, not to the panel.
     emu.mouse_moved(x1 + 20.0, y0 + 20.0);

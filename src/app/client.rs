@@ -471,6 +471,10 @@ impl Client {
             }
             Command::SavePlan => self.save_plan().map(|_| ()),
             Command::OpenPlan => self.open_saved_plan(),
+            Command::ShowTab(tab) => {
+                self.panel.set_tab(*tab);
+                Ok(())
+            }
         }
     }
 

@@ -53,4 +53,32 @@ pub enum Command {
     /// Replace the plan with the one last saved to the session's plan file, as one
     /// undo step (Undo gives back the plan as it was before).
     OpenPlan,
+    /// Show this tab of the panel below the strategies; the plan does not change.
+    ShowTab(PanelTab),
+}
+
+/// Which list the lower half of the panel shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PanelTab {
+    /// The current view's volumes and region list.
+    #[default]
+    Regions,
+    /// The views' clinical figures side by side.
+    Compare,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pose file carries a tab switch as `{"show_tab": "compare"}`.
+    #[test]
+    fn a_tab_switch_is_written_and_read_back() {
+        let c = Command::ShowTab(PanelTab::Compare);
+        let text = serde_json::to_string(&c).unwrap();
+        assert_eq!(text, r#"{"show_tab":"compare"}"#);
+        assert_eq!(serde_json::from_str::<Command>(&text).unwrap(), c);
+        assert!(serde_json::from_str::<Command>(r#"{"show_tab":"other"}"#).is_err());
+    }
 }

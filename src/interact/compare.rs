@@ -16,15 +16,7 @@ pub const MAX_TUMOURS: usize = 3;
 /// Characters of a tumour's name kept in a row label.
 const NAME_CHARS: usize = 12;
 
-/// Which list the lower half of the panel shows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum PanelTab {
-    /// The current view's volumes and region list.
-    #[default]
-    Regions,
-    /// The views' figures side by side.
-    Compare,
-}
+pub use super::command::PanelTab;
 
 /// The figures the panel compares.
 #[derive(Clone, Copy, Debug)]

@@ -136,9 +136,14 @@ impl PanelDriver {
     }
 
     /// The tab shown below the strategies (the "tab.regions" and "tab.compare"
-    /// buttons switch it from the next frame on).
+    /// buttons give [`Command::ShowTab`]).
     pub fn tab(&self) -> PanelTab {
         self.tab
+    }
+
+    /// Shows `tab` from the next frame on.
+    pub fn set_tab(&mut self, tab: PanelTab) {
+        self.tab = tab;
     }
 
     /// The Compare table's cells as the last frame drew them, header row first
@@ -214,21 +219,20 @@ impl PanelDriver {
         }
         let mut commands = Vec::new();
         let mut layout = BTreeMap::new();
-        let mut tab = self.tab;
+        let tab = self.tab;
         let mut cells = Vec::new();
         let out = self.ctx.run_ui(raw, |ui| {
             egui::CentralPanel::default().show(ui, |ui| {
                 let mut shown = Shown {
                     commands: &mut commands,
                     layout: &mut layout,
-                    tab: &mut tab,
+                    tab,
                     compare_cells: &mut cells,
                 };
                 contents(ui, model, &mut shown);
             });
         });
         self.layout = layout;
-        self.tab = tab;
         self.compare_cells = cells;
         (commands, out)
     }
@@ -250,12 +254,12 @@ fn button(
     }
 }
 
-/// What a frame's contents give back: the commands clicked, the clickable widgets,
-/// the tab (a tab button switches it) and the Compare table drawn.
+/// What a frame's contents give back: the commands clicked, the clickable widgets
+/// and the Compare table drawn; and the tab they show.
 struct Shown<'a> {
     commands: &'a mut Vec<Command>,
     layout: &'a mut BTreeMap<String, Rect>,
-    tab: &'a mut PanelTab,
+    tab: PanelTab,
     compare_cells: &'a mut Vec<Vec<String>>,
 }
 
@@ -400,7 +404,7 @@ fn contents(ui: &mut egui::Ui, m: &PanelModel<'_>, shown: &mut Shown<'_>) {
         }
     }
     ui.separator();
-    match *shown.tab {
+    match shown.tab {
         PanelTab::Compare => {
             *shown.compare_cells = super::compare::show(ui, m.figures.as_ref(), m.plan.active);
             last_row(ui, shown);
@@ -491,11 +495,14 @@ fn last_row(ui: &mut egui::Ui, shown: &mut Shown<'_>) {
             (PanelTab::Regions, "Regions", "tab.regions"),
             (PanelTab::Compare, "Compare", "tab.compare"),
         ] {
-            let r = ui.add(egui::Button::selectable(*shown.tab == tab, label));
-            layout.insert(name.to_string(), r.rect);
-            if r.clicked() {
-                *shown.tab = tab;
-            }
+            button(
+                ui,
+                name,
+                egui::Button::selectable(shown.tab == tab, label),
+                Command::ShowTab(tab),
+                commands,
+                layout,
+            );
         }
     });
 }
@@ -573,9 +580,9 @@ mod tests {
         }
     }
 
-    /// The Compare tab shows every view's figures as `compare_table` lays them out,
-    /// R0 as "R0", marks the active view, fits the panel with the most columns and
-    /// tumours it lists, and the tabs give no command.
+    /// The tabs give their commands; the Compare tab shows every view's figures as
+    /// `compare_table` lays them out, R0 as "R0", marks the active view, and fits the
+    /// panel with the most columns and tumours it lists.
     #[test]
     fn the_compare_tab_shows_the_figures_side_by_side_inside_the_panel() {
         use crate::interact::compare::{compare_table, sample_figures, MAX_COLUMNS};
@@ -609,7 +616,9 @@ mod tests {
         }
         assert_eq!(d.tab(), PanelTab::Regions);
         assert!(d.compare_cells().is_empty());
-        assert!(click(&mut d, 1.0, "tab.compare", &m).is_empty());
+        let show = click(&mut d, 1.0, "tab.compare", &m);
+        assert_eq!(show, vec![Command::ShowTab(PanelTab::Compare)]);
+        d.set_tab(PanelTab::Compare);
         run(&mut d, 1.5, &[], &m);
         assert_eq!(d.tab(), PanelTab::Compare);
         let cells = d.compare_cells().to_vec();
@@ -631,7 +640,9 @@ mod tests {
             shapes_bottom.x <= w && shapes_bottom.y <= h,
             "the Compare tab's contents reach {shapes_bottom:?}"
         );
-        assert!(click(&mut d, 2.0, "tab.regions", &m).is_empty());
+        let show = click(&mut d, 2.0, "tab.regions", &m);
+        assert_eq!(show, vec![Command::ShowTab(PanelTab::Regions)]);
+        d.set_tab(PanelTab::Regions);
         run(&mut d, 2.5, &[], &m);
         assert_eq!(d.tab(), PanelTab::Regions);
         assert!(d.compare_cells().is_empty());
