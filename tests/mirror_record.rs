@@ -154,6 +154,12 @@ fn a_recording_carries_keys_and_hides_and_replays_to_the_same_plan() {
     let (live, replayed) = (read(&live), read(&dir.join("replay/report.json")));
     assert_eq!(live["plan"], replayed["plan"]);
     assert_eq!(live["view"], replayed["view"]);
+    assert_eq!(live["figures"], replayed["figures"]);
+    assert!(
+        live["figures"][0]["cut_area_cm2"].as_f64().unwrap() > 0.0,
+        "{}",
+        live["figures"]
+    );
     // The session did something: a sphere partitioned, the plane's inside hidden.
     assert_eq!(live["plan"]["operations"].as_array().unwrap().len(), 2);
     assert!(live["plan"]["visibility"].as_array().unwrap().len() >= 2);

@@ -31,8 +31,9 @@ pub struct MirrorArgs {
     /// Close after this many frames (for scripted runs).
     #[arg(long)]
     pub frames: Option<u64>,
-    /// On closing, wait for running jobs and write the plan and the view here (JSON,
-    /// the `plan` and `view` of a replay's report).
+    /// On closing, wait for running jobs and write the plan, the view and the
+    /// clinical figures here (JSON, the `plan`, `view` and `figures` of a replay's
+    /// report).
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// The plan to start from and to autosave to (--save-plan defaults to --plan).
@@ -363,7 +364,8 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Waits until the client is settled, then writes its plan and view to `path`.
+/// Waits until the client is settled and its figures are the plan's, then writes
+/// its plan, view and figures to `path`.
 fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
     let start = Instant::now();
     while !client.poll_settled() {
@@ -379,6 +381,7 @@ fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
             &resect::plan::op_forms::OpFiles::beside(path),
         )?,
         "view": resect::app::replay::view_json(client),
+        "figures": super::session_anatomy::figures_json(client)?,
     });
     std::fs::write(path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| path.display().to_string())

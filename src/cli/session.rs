@@ -239,12 +239,7 @@ pub(super) fn session_report(
     let mut rep = report::build(&snap.partition, input, &[(mode.into(), wall_s * 1e3)]);
     rep["plan"] = plan_json(client.plan(), &OpFiles::beside(report_path))?;
     rep["view"] = view_json(client);
-    anyhow::ensure!(
-        client.settle_figures(std::time::Duration::from_secs(600)),
-        "the clinical figures of the session's last plan did not come within 10 minutes"
-    );
-    let figures = client.figures().expect("settled");
-    rep["figures"] = serde_json::to_value(&figures.views)?;
+    rep["figures"] = super::session_anatomy::figures_json(client)?;
     rep["session"] = session;
     Ok(rep)
 }

@@ -1,7 +1,8 @@
 //! The tumours and vessels a session (mirror, record, replay, xr) measures in its
 //! clinical figures and draws: the mesh's tumour materials (those the plan names,
 //! else all), the plan's surface files and those given with `--tumour` and
-//! `--vessels`, which the plan the session saves keeps.
+//! `--vessels`, which the plan the session saves keeps; and the figures its report
+//! ends with.
 
 use anyhow::Result;
 
@@ -51,4 +52,15 @@ impl AnatomyArgs {
         client.set_anatomy(figures);
         Ok(())
     }
+}
+
+/// The clinical figures of every view of the client's plan, waited for (10 minutes
+/// at most), as `resect report --json` writes them.
+pub(super) fn figures_json(client: &mut Client) -> Result<serde_json::Value> {
+    anyhow::ensure!(
+        client.settle_figures(std::time::Duration::from_secs(600)),
+        "the clinical figures of the session's last plan did not come within 10 minutes"
+    );
+    let figures = client.figures().expect("settled");
+    Ok(serde_json::to_value(&figures.views)?)
 }
