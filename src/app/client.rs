@@ -284,7 +284,8 @@ impl Client {
 
     /// Waits up to `timeout` for the partition jobs and then the figures of the
     /// current plan on the drawn snapshot (for batch callers at the end of a
-    /// session, not the frame); says whether they came.
+    /// session, not the frame); says whether they came (not when the figures
+    /// thread has stopped).
     pub fn settle_figures(&mut self, timeout: std::time::Duration) -> bool {
         let end = std::time::Instant::now() + timeout;
         while !self.figures_current() {
@@ -298,8 +299,10 @@ impl Client {
             }
             self.request_figures();
             let wait = left.min(std::time::Duration::from_millis(100));
-            if let Some(f) = self.figures_job.wait(wait) {
-                self.figures = Some(f);
+            match self.figures_job.wait(wait) {
+                Ok(Some(f)) => self.figures = Some(f),
+                Ok(None) => {}
+                Err(crate::jobs::figures::Stopped) => return false,
             }
         }
         true

@@ -235,11 +235,13 @@ pub(super) fn session_report(
     session: serde_json::Value,
     report_path: &Path,
 ) -> Result<serde_json::Value> {
+    // First: waiting for the figures settles the partition jobs too.
+    let figures = super::session_anatomy::figures_json(client)?;
     let snap = client.snapshot().clone();
     let mut rep = report::build(&snap.partition, input, &[(mode.into(), wall_s * 1e3)]);
     rep["plan"] = plan_json(client.plan(), &OpFiles::beside(report_path))?;
     rep["view"] = view_json(client);
-    rep["figures"] = super::session_anatomy::figures_json(client)?;
+    rep["figures"] = figures;
     rep["session"] = session;
     Ok(rep)
 }

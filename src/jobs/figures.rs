@@ -145,6 +145,11 @@ struct Request {
     anatomy: Arc<FigureAnatomy>,
 }
 
+/// The figures thread has stopped (it panicked): no figures will come.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the figures thread has stopped")]
+pub struct Stopped;
+
 /// The figures thread and its channels.
 pub struct FiguresJob {
     tx: Option<Sender<Request>>,
@@ -208,9 +213,15 @@ impl FiguresJob {
         }
     }
 
-    /// Waits up to `timeout` for the next figures (for batch callers, not the frame).
-    pub fn wait(&self, timeout: std::time::Duration) -> Option<Figures> {
-        self.replies.recv_timeout(timeout).ok()
+    /// Waits up to `timeout` for the next figures (for batch callers, not the
+    /// frame); `Err` when the thread has stopped (none will come).
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<Option<Figures>, Stopped> {
+        use crossbeam_channel::RecvTimeoutError;
+        match self.replies.recv_timeout(timeout) {
+            Ok(f) => Ok(Some(f)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => Err(Stopped),
+        }
     }
 
     /// The newest figures that arrived since the last poll (never blocks).
