@@ -10,6 +10,7 @@ use glam::{Mat3, Quat, Vec3};
 use proptest::prelude::*;
 
 use resect::geom::Aabb;
+use resect::interact::command::PanelTab;
 use resect::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use resect::interact::tools::HOVER_MM;
 use resect::interact::{
@@ -41,6 +42,8 @@ fn command_of(name: &str) -> Option<Command> {
         "recentre" => Some(Command::Recentre),
         "plan.save" => Some(Command::SavePlan),
         "plan.open" => Some(Command::OpenPlan),
+        "tab.regions" => Some(Command::ShowTab(PanelTab::Regions)),
+        "tab.compare" => Some(Command::ShowTab(PanelTab::Compare)),
         "redo" | "edit_last" => None,
         other => panic!("the test does not know widget {other}"),
     }
@@ -320,6 +323,7 @@ fn model<'a>(plan: &'a Plan, job: &'a JobStatus) -> PanelModel<'a> {
         preview: None,
         undo_redo: (true, false),
         falloff_cells: None,
+        figures: None,
     }
 }
 

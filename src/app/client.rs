@@ -17,10 +17,12 @@ use super::scene::{
     compact, draw_mode, organ_part, recolor, tool_gizmo, InnerSurface, OrganPart, GIZMO_COLOR,
     TUMOUR_COLOR,
 };
+use crate::interact::compare::{FiguresPanel, PanelTab};
 use crate::interact::panel::{Command, JobStatus, PanelDriver, PanelModel};
 use crate::interact::{
     Interaction, OrganSurface, PanelGeometry, Pose, Surroundings, WorldFromMesh,
 };
+use crate::jobs::figures::{FigureAnatomy, Figures, FiguresJob};
 use crate::jobs::{JobOptions, Jobs, Preview, Reply, Snapshot};
 use crate::partition::tool::Tool;
 use crate::partition::Partition;
@@ -48,6 +50,9 @@ pub struct ClientOptions {
     /// The surface the palette's Surface button places (`--tool-surface`); without
     /// one it places a geodesic sphere.
     pub tool_surface: Option<crate::partition::tool::SurfaceTool>,
+    /// For tests: the figures thread waits for a message on this before each
+    /// computation (see [`FiguresJob::start`]).
+    pub figures_hold: Option<crossbeam_channel::Receiver<()>>,
 }
 
 /// Where the panel is and where its pointer comes from.
@@ -67,7 +72,9 @@ pub enum PanelSource<'a> {
 
 /// The organ surface of one (snapshot, view), kept while neither changes.
 struct OrganCache {
-    key: (u64, u64, Vec<(u64, Visibility)>),
+    /// Snapshot id, view mask, anatomy version (tumour files colour the cut), the
+    /// regions not shown.
+    key: (u64, u64, u64, Vec<(u64, Visibility)>),
     organ: SurfaceMesh,
     styles: Vec<RegionStyle>,
 }
@@ -127,6 +134,12 @@ pub struct Client {
     autosave: Option<Autosave>,
     /// How the cut surface is coloured by tumour distance (`None`: not).
     cut_colors: Option<CutColors>,
+    /// The clinical figures of every view, computed off the frame thread.
+    figures_job: FiguresJob,
+    /// The last figures that arrived.
+    figures: Option<Figures>,
+    /// What the figures measure, and how many times it was changed.
+    anatomy: (Arc<FigureAnatomy>, u64),
 }
 
 impl Client {
@@ -211,6 +224,11 @@ impl Client {
     pub fn new(base: Partition, options: ClientOptions) -> Client {
         let bounds = base.mesh.bounds();
         let world_from_mesh = WorldFromMesh::for_bounds(bounds.min, bounds.max);
+        let anatomy = Arc::new(FigureAnatomy::of_materials(&base.mesh));
+        let figures_job = FiguresJob::start(
+            crate::jobs::worker_threads(options.jobs.threads),
+            options.figures_hold,
+        );
         let (jobs, snapshot) = Jobs::start(base, options.jobs);
         Client {
             history: History::new(Plan::default()),
@@ -240,6 +258,65 @@ impl Client {
             log: Vec::new(),
             autosave: None,
             cut_colors: Some(CutColors::default()),
+            figures_job,
+            figures: None,
+            anatomy: (anatomy, 0),
+        }
+    }
+
+    /// Measures these tumours and vessels in the figures from now on (by default the
+    /// mesh's tumour materials, no surfaces).
+    pub fn set_anatomy(&mut self, anatomy: FigureAnatomy) {
+        self.anatomy = (Arc::new(anatomy), self.anatomy.1 + 1);
+    }
+
+    /// The last figures that arrived (perhaps of an older plan: see
+    /// [`Client::figures_current`]).
+    pub fn figures(&self) -> Option<&Figures> {
+        self.figures.as_ref()
+    }
+
+    /// Whether the last figures are those of the current plan and drawn snapshot.
+    pub fn figures_current(&self) -> bool {
+        let (plan, anatomy) = (self.history.plan(), self.anatomy.1);
+        self.figures
+            .as_ref()
+            .is_some_and(|f| f.key.is_of(self.snapshot.id, anatomy, plan))
+    }
+
+    /// Waits up to `timeout` for the partition jobs and then the figures of the
+    /// current plan on the drawn snapshot (for batch callers at the end of a
+    /// session, not the frame); says whether they came (not when the figures
+    /// thread has stopped).
+    pub fn settle_figures(&mut self, timeout: std::time::Duration) -> bool {
+        let end = std::time::Instant::now() + timeout;
+        while !self.figures_current() {
+            let left = end.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            if !self.poll_settled() {
+                std::thread::sleep(std::time::Duration::from_millis(5).min(left));
+                continue;
+            }
+            self.request_figures();
+            let wait = left.min(std::time::Duration::from_millis(100));
+            match self.figures_job.wait(wait) {
+                Ok(Some(f)) => self.figures = Some(f),
+                Ok(None) => {}
+                Err(crate::jobs::figures::Stopped) => return false,
+            }
+        }
+        true
+    }
+
+    /// Asks for the figures of the plan on the drawn snapshot once the snapshot is
+    /// the plan's (they are computed on their own thread).
+    fn request_figures(&mut self) {
+        if self.up_to_date() {
+            let anatomy = (&self.anatomy.0, self.anatomy.1);
+            self.figures_job
+                .request(self.history.plan(), &self.snapshot, anatomy);
         }
     }
 
@@ -403,6 +480,10 @@ impl Client {
             }
             Command::SavePlan => self.save_plan().map(|_| ()),
             Command::OpenPlan => self.open_saved_plan(),
+            Command::ShowTab(tab) => {
+                self.panel.set_tab(*tab);
+                Ok(())
+            }
         }
     }
 
@@ -483,6 +564,9 @@ impl Client {
         if self.job.running == 0 {
             self.job.progress = 0.0;
         }
+        if let Some(f) = self.figures_job.poll() {
+            self.figures = Some(f);
+        }
     }
 
     /// Operation `op` (`tool`, after the operations `prefix`) failed on the worker.
@@ -536,6 +620,7 @@ impl Client {
 
     fn sync_jobs(&mut self, t: f64) {
         self.request_partition();
+        self.request_figures();
         match self.history.plan().pending.clone() {
             Some(tool) => {
                 let due = match &self.preview_sent {
@@ -669,6 +754,7 @@ impl Client {
         events: &[crate::interact::PanelEvent],
     ) -> (Vec<Command>, egui::FullOutput) {
         let regions = self.regions();
+        let current = self.figures_current();
         let model = PanelModel {
             plan: self.history.plan(),
             regions: &regions,
@@ -683,6 +769,11 @@ impl Client {
                 .as_ref()
                 .and_then(crate::interact::tools::as_grid)
                 .map(|_| self.interaction.falloff_cells()),
+            figures: self.figures.as_ref().map(|f| FiguresPanel {
+                views: &f.views,
+                stale: !current,
+                ms: f.ms,
+            }),
         };
         let (commands, mut ui_out) = self.panel.run(input.t, events, &model);
         let delta = &mut ui_out.textures_delta;
@@ -771,7 +862,7 @@ impl Client {
             .filter(|r| r.visibility != Visibility::Shown)
             .map(|r| (r.key, r.visibility))
             .collect();
-        let key = (self.snapshot.id, mask, vis);
+        let key = (self.snapshot.id, mask, self.anatomy.1, vis);
         if self.organ.as_ref().is_none_or(|c| c.key != key) {
             let view: Vec<(u64, DrawMode)> = regions
                 .iter()
@@ -780,12 +871,19 @@ impl Client {
             let p = &self.snapshot.partition;
             let mut part = organ_part(p, mask, &view);
             if let Some(colors) = &self.cut_colors {
+                // The tumour materials' surfaces and the tumour files.
+                let files = self.anatomy.0.tumour_files.iter().map(|f| &f.surface);
                 let tumours: Vec<[crate::geom::P3; 3]> = self
                     .snapshot
                     .tumours
                     .iter()
                     .flat_map(|t| t.triangles.iter())
                     .map(|t| t.map(|v| p.mesh.positions[v as usize]))
+                    .chain(files.flat_map(|s| {
+                        s.triangles
+                            .iter()
+                            .map(|t| t.map(|v| s.positions[v as usize]))
+                    }))
                     .collect();
                 colour_cut(p, &mut part, &tumours, colors);
             }
@@ -825,6 +923,7 @@ impl Client {
                 (tool_gizmo(tool, &self.bounds), color)
             })
             .chain(self.dragged_point_marker())
+            .chain(self.margin_marks())
             .collect();
         let upm = self.world_from_mesh.units_per_metre();
         if let Some(pen) = &input.pen {
@@ -887,6 +986,21 @@ impl Client {
 }
 
 impl Client {
+    /// Where the active view's margins lie, while the panel compares the views and
+    /// its figures are current.
+    fn margin_marks(&self) -> Vec<(SurfaceMesh, [f32; 4])> {
+        let compare = match self.panel.tab() {
+            PanelTab::Compare => true,
+            PanelTab::Regions => false,
+        };
+        match self.figures.as_ref() {
+            Some(f) if compare && self.figures_current() => {
+                super::margins::margin_marks(&f.views, self.history.plan().active)
+            }
+            _ => Vec::new(),
+        }
+    }
+
     /// A larger marker on the grid's control point the pen holds, if any.
     fn dragged_point_marker(&self) -> Option<(SurfaceMesh, [f32; 4])> {
         let k = self.interaction.dragged_point()?;

@@ -31,8 +31,9 @@ pub struct MirrorArgs {
     /// Close after this many frames (for scripted runs).
     #[arg(long)]
     pub frames: Option<u64>,
-    /// On closing, wait for running jobs and write the plan and the view here (JSON,
-    /// the `plan` and `view` of a replay's report).
+    /// On closing, wait for running jobs and write the plan, the view and the
+    /// clinical figures here (JSON, the `plan`, `view` and `figures` of a replay's
+    /// report).
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// The plan to start from and to autosave to (--save-plan defaults to --plan).
@@ -41,6 +42,10 @@ pub struct MirrorArgs {
     /// The Surface button's surface.
     #[command(flatten)]
     pub tool_surface: super::tool_surface::ToolSurfaceArgs,
+    /// Tumour and vessel surfaces the panel's figures measure (and the scene draws),
+    /// besides the mesh's tumour materials and the plan's own files.
+    #[command(flatten)]
+    pub anatomy: super::plan_args::AnatomyArgs,
 }
 
 /// Arguments of `resect record`.
@@ -257,7 +262,7 @@ fn scene_for_plan(scene: &SceneArgs, loaded: Option<&plan_args::Loaded>) -> Resu
 
 fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     plan_args::refuse_scene_options(&a.plan, &a.scene.ops, &a.scene.hide, &a.scene.ghost)?;
-    let loaded = a.plan.open()?;
+    let mut loaded = a.plan.open()?;
     let a = MirrorArgs {
         scene: scene_for_plan(&a.scene, loaded.as_ref())?,
         ..a
@@ -280,7 +285,7 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     if let Some(l) = &loaded {
         l.check_mesh(&mesh_spec, &base.mesh, a.plan.force)?;
     }
-    let info = plan_args::MeshInfo::of(&mesh_spec, &base.mesh);
+    let mut info = plan_args::MeshInfo::of(&mesh_spec, &base.mesh);
     let history = loaded
         .as_ref()
         .map_or_else(|| History::new(plan), |l| l.opened.doc.history.clone());
@@ -291,6 +296,8 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     let mut client = Client::with_history(base, history, options);
     client.set_cut_colors(a.scene.cut.colors()?);
     let target = a.plan.save_plan.clone().or(a.plan.plan.clone());
+    a.anatomy
+        .attach(&mut client, loaded.as_mut(), &mut info, a.plan.force)?;
     plan_args::start_autosave_opt(&mut client, target.as_deref(), loaded.as_ref(), &info)?;
     for v in &vessels {
         client.add_surface(v, resect::app::scene::VESSEL_COLOR);
@@ -357,7 +364,8 @@ fn run(a: MirrorArgs, record: Option<PathBuf>) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Waits until the client is settled, then writes its plan and view to `path`.
+/// Waits until the client is settled and its figures are the plan's, then writes
+/// its plan, view and figures to `path`.
 fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
     let start = Instant::now();
     while !client.poll_settled() {
@@ -373,6 +381,7 @@ fn write_report(client: &mut Client, path: &std::path::Path) -> Result<()> {
             &resect::plan::op_forms::OpFiles::beside(path),
         )?,
         "view": resect::app::replay::view_json(client),
+        "figures": super::session_anatomy::figures_json(client)?,
     });
     std::fs::write(path, serde_json::to_string_pretty(&rep)?)
         .with_context(|| path.display().to_string())

@@ -9,9 +9,9 @@ use clap::Args;
 
 use resect::geom::Tolerances;
 use resect::partition::Partition;
-use resect::plan::centerlines::{paired_surface, CenterlineVessel, RadiusFrom};
+use resect::plan::centerlines::RadiusFrom;
 use resect::plan::file::Anatomy;
-use resect::plan::report::{figures_with, Measured, Tumour, Vessel, ViewFigures};
+use resect::plan::report::ViewFigures;
 
 use super::plan_args::{
     mesh_spec_of_path, read_anatomy_files, read_vessel_files, AnatomyArgs, PlanArgs,
@@ -35,7 +35,7 @@ pub struct ReportArgs {
 }
 
 /// The tumour materials the plan names (all the mesh's when it names none).
-fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
+pub(super) fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
     let named: Vec<u32> = anatomy
         .tumours
         .iter()
@@ -114,38 +114,19 @@ pub fn open_plan_partition(
 impl PlanPartition {
     /// The clinical figures of every view (trunk, then each strategy).
     pub fn views(&self) -> Vec<ViewFigures> {
-        let tumours: Vec<Tumour<'_>> = self
-            .tumours
-            .iter()
-            .map(|&m| Tumour::Material(m))
-            .chain(self.tumour_files.iter().map(|f| Tumour::Surface {
-                name: &f.name,
-                surface: &f.surface,
-            }))
-            .collect();
-        let vessels: Vec<Vessel<'_>> = self
-            .vessel_files
-            .iter()
-            .map(|f| Vessel {
-                name: &f.name,
-                surface: &f.surface,
-            })
-            .collect();
-        let centerlines: Vec<CenterlineVessel<'_>> = self
-            .centerline_files
-            .iter()
-            .map(|f| CenterlineVessel {
-                name: &f.name,
-                centerline: &f.centerline,
-                surface: paired_surface(&f.name, &vessels),
-            })
-            .collect();
-        let measured = Measured {
-            tumours: &tumours,
-            vessels: &vessels,
-            centerlines: &centerlines,
-        };
-        figures_with(&self.part, &self.plan, &measured)
+        fn named(f: &super::plan_args::AnatomyFile) -> (&str, &resect::geom::TriSurface) {
+            (f.name.as_str(), &f.surface)
+        }
+        resect::jobs::figures::figures_named(
+            &self.part,
+            &self.plan,
+            &self.tumours,
+            self.tumour_files.iter().map(named),
+            self.vessel_files.iter().map(named),
+            self.centerline_files
+                .iter()
+                .map(|c| (c.name.as_str(), &c.centerline)),
+        )
     }
 }
 
