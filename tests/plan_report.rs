@@ -876,3 +876,74 @@ fn centerline_files_are_kept_in_the_plan_and_reported_everywhere() {
     ];
     refused(&dir, &args, "not a tumour surface");
 }
+
+/// A box-organ plan `p.json` in a fresh folder `name` (one plane, its inside hidden:
+/// partition's `--hide`), and the folder.
+fn box_plan(name: &str, extra: &[&str]) -> (std::path::PathBuf, Option<i32>, String) {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["p.json", "p.json.journal"] {
+        let _ = std::fs::remove_file(dir.join(f));
+    }
+    resect::mesh::io::write_tet_mesh(&dir.join("box.vtu"), &cube_tumour(10), Default::default())
+        .unwrap();
+    let mut args = vec![
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--save-plan",
+        "p.json",
+    ];
+    args.extend_from_slice(extra);
+    let (code, text) = cli::resect_in(&dir, &args);
+    (dir, code, text)
+}
+
+/// A tumour the report cannot measure is refused, saying why, never reported R0: a
+/// material the mesh lacks, a surface wholly outside the organ, an open surface.
+#[test]
+fn tumours_that_cannot_be_measured_are_refused() {
+    use resect::plan::file::{self, AnatomyRef};
+    let (dir, code, text) = box_plan("plan_report-refused", &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let mut doc = file::read(&dir.join("p.json")).unwrap();
+    doc.header.anatomy.tumours = vec![AnatomyRef::Material { material: 9 }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "anatomy.tumours[0]: material 9 is not in the mesh (its materials are 1, 2)",
+    );
+    // A ball 1 m away: another frame.
+    let far = uv_sphere([1000.0, 1000.0, 1000.0], 4.0, 8, 16);
+    resect::mesh::io::write_surface(&dir.join("far.ply"), &far).unwrap();
+    let (_, code, text) = box_plan("plan_report-refused", &["--tumour", "far.ply"]);
+    assert_eq!(code, Some(0), "{text}");
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "far.ply lies wholly outside the organ",
+    );
+    // The upper half of a ball: open along its equator (16 edges).
+    let mut half = uv_sphere([10.0, 10.0, 10.0], 4.0, 8, 16);
+    half.triangles.retain(|t| {
+        t.iter()
+            .all(|&v| half.positions[v as usize][2] >= 10.0 - 1e-9)
+    });
+    resect::mesh::io::write_surface(&dir.join("half.ply"), &half).unwrap();
+    let args = ["--tumour", "half.ply"];
+    let (_, code, text) = box_plan("plan_report-refused", &args);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("half.ply") && text.contains("has 16 open edges"),
+        "{text}"
+    );
+    // Also in a plan that names it.
+    doc.header.anatomy.tumours = vec![AnatomyRef::File {
+        path: dir.join("half.ply").display().to_string(),
+        hash: None,
+    }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(&dir, &["report", "p.json"], "has 16 open edges");
+}

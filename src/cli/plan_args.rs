@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use resect::mesh::io::{read_centerline, read_surface};
@@ -204,6 +204,8 @@ pub struct AnatomyArgs {
 pub struct AnatomyFile {
     /// How the report names it: the file's name.
     pub name: String,
+    /// Where it was read.
+    pub path: String,
     /// The surface.
     pub surface: resect::geom::TriSurface,
 }
@@ -252,6 +254,10 @@ impl AnatomyArgs {
         };
         for p in &self.tumours {
             refuse_centerline_tumour(p)?;
+            let surface = read_surface(p).context("--tumour")?;
+            if let Some(why) = resect::plan::anatomy::open_tumour(&file_name_of(p), &surface) {
+                bail!("--tumour {}: {why}", p.display());
+            }
             add(&mut anatomy.tumours, refer(p).context("--tumour")?);
         }
         for p in &self.vessels {
@@ -291,9 +297,14 @@ fn check_hash(path: &str, now: &str, recorded: Option<&String>, force: bool) -> 
 
 /// The file's name, as reports name it.
 fn file_name(path: &str) -> String {
-    Path::new(path)
-        .file_name()
-        .map_or(path.to_string(), |n| n.to_string_lossy().into_owned())
+    file_name_of(Path::new(path))
+}
+
+/// The name of the file `path`, as reports name it.
+fn file_name_of(path: &Path) -> String {
+    path.file_name().map_or(path.display().to_string(), |n| {
+        n.to_string_lossy().into_owned()
+    })
 }
 
 /// Reads the file `path` with `read`, refusing it when its content hash (by
@@ -320,6 +331,7 @@ pub fn read_anatomy_files(refs: &[AnatomyRef], force: bool) -> Result<Vec<Anatom
         refuse_centerline_tumour(Path::new(path))?;
         out.push(AnatomyFile {
             name: file_name(path),
+            path: path.clone(),
             surface: read_checked((path, hash.as_ref()), force, read_surface, surface_hash)?,
         });
     }
@@ -343,7 +355,11 @@ pub fn read_vessel_files(
             centerlines.push(CenterlineFile { name, centerline });
         } else {
             let surface = read_checked(recorded, force, read_surface, surface_hash)?;
-            surfaces.push(AnatomyFile { name, surface });
+            surfaces.push(AnatomyFile {
+                name,
+                path: path.clone(),
+                surface,
+            });
         }
     }
     Ok((surfaces, centerlines))

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use resect::geom::Tolerances;
@@ -34,22 +34,33 @@ pub struct ReportArgs {
     pub anatomy: AnatomyArgs,
 }
 
-/// The tumour materials the plan names (all the mesh's when it names none).
-fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
-    let named: Vec<u32> = anatomy
-        .tumours
-        .iter()
-        .filter_map(|t| t.material())
-        .collect();
+/// The tumour materials the plan names (all the mesh's when it names none),
+/// refusing one the mesh does not have (it would be reported R0: nothing of it is
+/// left anywhere).
+fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Result<Vec<u32>> {
+    let mut present: Vec<u32> = mesh.materials.clone();
+    present.sort_unstable();
+    present.dedup();
+    let mut named = Vec::new();
+    for (k, t) in anatomy.tumours.iter().enumerate() {
+        let Some(m) = t.material() else { continue };
+        if present.binary_search(&m).is_err() {
+            let list: Vec<String> = present.iter().map(u32::to_string).collect();
+            bail!(
+                "anatomy.tumours[{k}]: material {m} is not in the mesh (its materials are {})",
+                list.join(", ")
+            );
+        }
+        named.push(m);
+    }
     if named.is_empty() {
-        Anatomy::from_materials(mesh)
+        return Ok(Anatomy::from_materials(mesh)
             .tumours
             .iter()
             .filter_map(|t| t.material())
-            .collect()
-    } else {
-        named
+            .collect());
     }
+    Ok(named)
 }
 
 /// A plan opened on its mesh and partitioned with its operations.
@@ -94,12 +105,17 @@ pub fn open_plan_partition(
     };
     let mesh = super::spec_mesh(&spec)?;
     loaded.check_mesh(&spec, &mesh, force)?;
-    let tumours = tumour_materials(&anatomy, &mesh);
+    let tumours = tumour_materials(&anatomy, &mesh)?;
     let plan = loaded.opened.doc.history.plan().clone();
     let mut part = Partition::new(mesh, Tolerances::default())?;
     for (k, tool) in plan.tools().iter().enumerate() {
         part.apply(tool)
             .with_context(|| format!("operation {k} ({})", tool.describe()))?;
+    }
+    for f in &tumour_files {
+        if let Some(why) = resect::plan::anatomy::tumour_problem(&part, &f.name, &f.surface) {
+            bail!("{}: {why}", f.path);
+        }
     }
     Ok(PlanPartition {
         part,

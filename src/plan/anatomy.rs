@@ -12,7 +12,7 @@
 use rayon::prelude::*;
 
 use crate::geom::{ray::ray_triangle, sub, Aabb, TriSurface, P3};
-use crate::partition::stored::locate_points;
+use crate::partition::stored::{locate_points, PointTet};
 use crate::partition::Partition;
 
 /// Grid cells along a crossed tumour's longest side for the remnant estimate.
@@ -107,4 +107,44 @@ pub(super) fn left_in_remnant(
     }
     let share = in_remnant(&inside) as f64 / inside.len() as f64;
     (volume * share, false)
+}
+
+/// Why the tumour surface `surface` (named `name`) cannot be measured in `part`,
+/// if it cannot: it is not closed (its inside, volume and R0 are undefined), or
+/// none of its vertices lies in a tet of the organ (a file in another frame, whose
+/// figures would be meaningless: the organ holds nothing of it).
+pub fn tumour_problem(part: &Partition, name: &str, surface: &TriSurface) -> Option<String> {
+    if let Some(why) = open_tumour(name, surface) {
+        return Some(why);
+    }
+    let inside = locate_points(part, &surface.positions)
+        .iter()
+        .any(|l| matches!(l, Some(PointTet::Inside(_))));
+    if inside {
+        return None;
+    }
+    let (b, m) = (surface.bounds(), part.mesh.bounds());
+    let span = |a: &Aabb| {
+        let f = |p: P3| format!("{:.1},{:.1},{:.1}", p[0], p[1], p[2]);
+        format!("{} to {}", f(a.min), f(a.max))
+    };
+    Some(format!(
+        "tumour {name} lies wholly outside the organ: none of its {} vertices is in a tet \
+         (its bounds {}, the mesh's {}); is it in another frame? Give it in the mesh's millimetres",
+        surface.positions.len(),
+        span(&b),
+        span(&m)
+    ))
+}
+
+/// Why the tumour surface `surface` (named `name`) is not closed, if it is not.
+pub fn open_tumour(name: &str, surface: &TriSurface) -> Option<String> {
+    let e = surface.edge_report();
+    (!e.is_closed()).then(|| {
+        format!(
+            "tumour {name}: a tumour must be a closed surface, and this one has {} open edges \
+             ({} non-manifold and {} misoriented edges, {} degenerate triangles; `resect mesh validate` shows them)",
+            e.boundary, e.non_manifold, e.misoriented, e.degenerate
+        )
+    })
 }
