@@ -590,3 +590,73 @@ fn the_real_livers_labelmap_lies_on_its_mesh_in_ras_millimetres() {
         close(ml, want, 0.015, &format!("liver label {}", i + 1));
     }
 }
+
+/// The files in `dir`, sorted.
+fn listing(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// Strategies "Left lobe" and "left-lobe" (one slug) export to files of their own
+/// (the second gets its place in the list, `left-lobe-2`); a folder standing where
+/// a file goes is refused before anything is written.
+#[test]
+fn strategies_of_one_slug_export_to_files_of_their_own() {
+    let d = scratch("slugs");
+    let mesh = generate(&PhantomParams { target_tets: 8000 }).unwrap().mesh;
+    let mut h = History::new(Plan::default());
+    let plane = Tool::Plane {
+        point: [0.0; 3],
+        normal: [0.0, 0.0, 1.0],
+    };
+    common::add_operation(&mut h, plane);
+    h.edit(|p| {
+        p.set_visibility(1, Visibility::Hidden);
+        for name in ["Left lobe", "left-lobe"] {
+            let s = p.new_strategy();
+            p.strategies[s].name = name.into();
+        }
+        Ok::<_, ()>(())
+    })
+    .unwrap();
+    let doc = PlanDoc {
+        header: PlanHeader::new(
+            MeshRef::of("phantom:8000", &mesh),
+            Anatomy::from_materials(&mesh),
+        ),
+        history: h,
+        journal_seq: 0,
+    };
+    file::write(&d.join("plan.json"), &doc).unwrap();
+    let args = ["export", "plan.json", "--to", "out", "--format", "stl,nrrd"];
+    let (ok, text) = resect(&args, &d);
+    assert!(ok, "{text}");
+    let mut want: Vec<String> = ["trunk", "left-lobe", "left-lobe-2"]
+        .iter()
+        .flat_map(|v| {
+            let stl = ["0", "1"].map(|c| format!("{v}-region-{c}.stl"));
+            stl.into_iter().chain([format!("{v}.seg.nrrd")])
+        })
+        .collect();
+    want.sort();
+    assert_eq!(listing(&d.join("out")), want);
+    std::fs::create_dir_all(d.join("out2/left-lobe-2.seg.nrrd")).unwrap();
+    let args = [
+        "export",
+        "plan.json",
+        "--to",
+        "out2",
+        "--format",
+        "stl,nrrd",
+    ];
+    let (ok, text) = resect(&args, &d);
+    assert!(
+        !ok && text.contains("left-lobe-2.seg.nrrd: a folder is in the way"),
+        "{text}"
+    );
+    assert_eq!(listing(&d.join("out2")), ["left-lobe-2.seg.nrrd"]);
+}

@@ -73,6 +73,22 @@ def slug(name):
     return s.strip("-") or "view"
 
 
+def unique_slugs(names):
+    """The views' file-name parts, as resect export makes them unique: a slug an
+    earlier view has gets the view's place in the list."""
+    seen, out = set(), []
+    for k, name in enumerate(names):
+        s = slug(name)
+        if s in seen:
+            base, n = f"{s}-{k}", 2
+            s = base
+            while s in seen:
+                s, n = f"{base}-{n}", n + 1
+        seen.add(s)
+        out.append(s)
+    return out
+
+
 def check_nrrd(path, view, rs):
     data, h = nrrd.read(path)
     if h.get("space") != "right-anterior-superior":
@@ -92,7 +108,8 @@ def main():
     out = sys.argv[1]
     by_view = regions(out)
     report = json.load(open(os.path.join(out, "report.json")))
-    tumours = {t["material"] for v in report for t in v["tumours"]}
+    # Tumours given as surface files have no material to look for.
+    tumours = {t["material"] for v in report for t in v["tumours"] if t["material"] is not None}
     n = 0
     for name in ["partition.msh", "partition.vtu"]:
         check_mesh(os.path.join(out, name), by_view, tumours)
@@ -100,8 +117,9 @@ def main():
     a, b = (from_meshio(os.path.join(out, f)).rows() for f in ["partition.msh", "partition.vtu"])
     if a.shape != b.shape or not (a == b).all():
         fail("partition.msh and partition.vtu differ in their cells, materials or codes")
-    for view, rs in by_view:
-        check_nrrd(os.path.join(out, f"{slug(view)}.seg.nrrd"), view, rs)
+    slugs = unique_slugs([view for view, _ in by_view])
+    for (view, rs), s in zip(by_view, slugs):
+        check_nrrd(os.path.join(out, f"{s}.seg.nrrd"), view, rs)
         n += 1
     print(f"check_exports: {n} files agree")
 

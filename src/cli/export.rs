@@ -12,7 +12,9 @@ use clap::{Args, ValueEnum};
 use resect::geom::Tolerances;
 use resect::mesh::io;
 use resect::partition::region::region_stats;
-use resect::plan::export::{csv::report_csv, gltf, nrrd, ExportModel, ExportRegion, ExportView};
+use resect::plan::export::{
+    csv::report_csv, gltf, nrrd, stage, ExportModel, ExportRegion, ExportView,
+};
 
 use super::report::{open_plan_partition, report_json, PlanPartition};
 
@@ -185,17 +187,33 @@ fn staging_dir(dir: &Path) -> Result<PathBuf> {
     Ok(stage)
 }
 
-/// Writes `files` into `stage`, then moves them into `dir`.
+/// Refuses `files` when two have one name (one would overwrite the other) or when
+/// a folder stands where one goes, before anything is written.
+fn check_names(files: &Staged, dir: &Path) -> Result<()> {
+    let mut seen = std::collections::BTreeSet::new();
+    for (name, _) in files {
+        if !seen.insert(name) {
+            bail!("two exported files are named {name}: nothing was written");
+        }
+        let to = dir.join(name);
+        if to.is_dir() {
+            bail!(
+                "{}: a folder is in the way of the exported file: nothing was written",
+                to.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Writes `files` into `stage`, then moves them into `dir`, all or nothing.
 fn commit(files: &Staged, stage: &Path, dir: &Path) -> Result<()> {
     for (name, bytes) in files {
         let p = stage.join(name);
         std::fs::write(&p, bytes).with_context(|| p.display().to_string())?;
     }
-    for (name, _) in files {
-        let to = dir.join(name);
-        std::fs::rename(stage.join(name), &to).with_context(|| to.display().to_string())?;
-    }
-    Ok(())
+    let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
+    stage::move_in(&names, stage, dir, |a, b| std::fs::rename(a, b)).map_err(anyhow::Error::msg)
 }
 
 /// `resect export`.
@@ -228,6 +246,7 @@ pub fn export_cmd(a: ExportArgs) -> Result<ExitCode> {
             summary_png(&pp, &model, panel, &a.gpu)?,
         ));
     }
+    check_names(&files, &a.to)?;
     let stage = staging_dir(&a.to)?;
     let done = commit(&files, &stage, &a.to);
     let _ = std::fs::remove_dir_all(&stage);

@@ -12,6 +12,7 @@
 pub mod csv;
 pub mod gltf;
 pub mod nrrd;
+pub mod stage;
 
 use super::{Plan, Visibility};
 use crate::geom::TriSurface;
@@ -141,7 +142,7 @@ impl ExportModel {
     /// order, so operation k is bit k).
     pub fn build(p: &Partition, plan: &Plan) -> ExportModel {
         let leaves = region_stats(p);
-        let views = std::iter::once(None)
+        let mut views: Vec<ExportView> = std::iter::once(None)
             .chain((0..plan.strategies.len()).map(Some))
             .map(|s| {
                 let mut view = plan.clone();
@@ -149,7 +150,29 @@ impl ExportModel {
                 build_view(p, &view, &leaves)
             })
             .collect();
+        unique_slugs(&mut views);
         ExportModel { views }
+    }
+}
+
+/// Makes the views' slugs unique, so their files do not overwrite each other: a
+/// slug an earlier view has is given the view's place in the list (1 for the first
+/// strategy, as in "Strategy 1"), e.g. `left-lobe-2` for the second strategy,
+/// "left-lobe", after the first, "Left lobe" (and `-2`, `-3`… after that if needed).
+fn unique_slugs(views: &mut [ExportView]) {
+    let mut seen = std::collections::BTreeSet::new();
+    for (k, v) in views.iter_mut().enumerate() {
+        if seen.contains(&v.slug) {
+            let base = format!("{}-{k}", v.slug);
+            let mut s = base.clone();
+            let mut n = 2;
+            while seen.contains(&s) {
+                s = format!("{base}-{n}");
+                n += 1;
+            }
+            v.slug = s;
+        }
+        seen.insert(v.slug.clone());
     }
 }
 
@@ -273,6 +296,22 @@ mod tests {
         assert_eq!(m.views[1].cuts.len(), 2);
         // The plane z = 4 across the 10 × 10 box: 1 cm².
         assert!((m.views[0].cuts[0].area_cm2 - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn views_of_names_with_one_slug_get_their_place_in_the_list() {
+        let (p, mut plan) = cut_box();
+        plan.new_strategy();
+        plan.new_strategy();
+        plan.strategies[0].name = "Left lobe".into();
+        plan.strategies[1].name = "left-lobe".into();
+        plan.strategies[2].name = "Left lobe 2".into();
+        let m = ExportModel::build(&p, &plan);
+        let slugs: Vec<&str> = m.views.iter().map(|v| v.slug.as_str()).collect();
+        assert_eq!(
+            slugs,
+            ["trunk", "left-lobe", "left-lobe-2", "left-lobe-2-3"]
+        );
     }
 
     #[test]
