@@ -947,3 +947,37 @@ fn tumours_that_cannot_be_measured_are_refused() {
     file::write(&dir.join("p.json"), &doc).unwrap();
     refused(&dir, &["report", "p.json"], "has 16 open edges");
 }
+
+/// `partition --hide` stores the resected part in the saved plan, so its report
+/// measures it: the plane z = 30 with its inside hidden resects 20 × 20 × 30 mm of
+/// the box (12 mL) and leaves the cube tumour [6, 14]³ 16 mm below the cut (R0).
+#[test]
+fn partition_hide_is_the_saved_plans_resected_part() {
+    let (dir, code, text) = box_plan("plan_report-hide", &["--hide", "1", "--ghost", "0"]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    let modes: Vec<(&str, &str)> = plan["plan"]["visibility"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e["region"].as_str().unwrap(), e["mode"].as_str().unwrap()))
+        .collect();
+    assert_eq!(modes, [("o0-", "ghosted"), ("o0+", "hidden")], "{plan}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json", "--json", "r.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    close(r[0]["resected_ml"].as_f64().unwrap(), 12.0, "resected");
+    close(r[0]["remnant_ml"].as_f64().unwrap(), 4.0, "remnant");
+    let t = &r[0]["tumours"][0];
+    assert_eq!(t["r0"], true, "{t}");
+    close(t["margin_mm"].as_f64().unwrap(), 16.0, "margin");
+    // A pattern matching no region is refused, naming the regions there are.
+    let (_, code, text) = box_plan("plan_report-hide", &["--hide", "11"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("--hide '11' matches no region (the regions are 0, 1)"),
+        "{text}"
+    );
+}

@@ -6,6 +6,7 @@
 
 #[macro_use]
 mod out;
+mod patterns;
 
 mod bench;
 mod bench_accuracy;
@@ -148,6 +149,16 @@ struct PartitionArgs {
     plan: plan_args::PlanArgs,
     #[command(flatten)]
     anatomy: plan_args::AnatomyArgs,
+    /// Hide regions matching a code pattern, as `resect render --hide` takes them
+    /// (one 0, 1 or x per operation of the plan): the resected part, stored in the
+    /// saved plan's trunk view and its active strategy, so `resect report` measures
+    /// it. Repeatable; needs --save-plan.
+    #[arg(long)]
+    hide: Vec<String>,
+    /// Ghost regions matching a code pattern (drawn translucent), stored as --hide
+    /// is. Repeatable; needs --save-plan.
+    #[arg(long)]
+    ghost: Vec<String>,
     /// Output mesh with per-tet region codes (.vtu, .vtk, .msh, .mesh, .node); a .vtu
     /// also carries a legend (regions, volumes, operations, tolerances) as field data.
     #[arg(long)]
@@ -917,11 +928,53 @@ fn partition_history(plan: Option<&plan_args::Loaded>, tools: Vec<Tool>) -> Resu
     Ok(history)
 }
 
+/// Stores how `--hide` and `--ghost` show the regions of `part` in the plan's trunk
+/// view and its active strategy, refusing a pattern that matches no region.
+fn store_visibility(a: &PartitionArgs, part: &Partition, history: &mut History) -> Result<()> {
+    use resect::plan::Visibility;
+    if a.hide.is_empty() && a.ghost.is_empty() {
+        return Ok(());
+    }
+    let ops = part.ops.len();
+    let codes: Vec<u64> = partition::region::region_stats(part)
+        .iter()
+        .map(|r| r.code)
+        .collect();
+    let patterns = patterns::hide_and_ghost(&a.hide, &a.ghost);
+    let unmatched: Vec<String> = patterns
+        .iter()
+        .flat_map(|p| p.unmatched(&codes, ops))
+        .collect();
+    if !unmatched.is_empty() {
+        bail!("{}", unmatched.join("; "));
+    }
+    let [hide, ghost] = [patterns[0].parse(ops)?, patterns[1].parse(ops)?];
+    history.amend(|plan| {
+        let active = plan.active;
+        for view in std::iter::once(None).chain(active.map(Some)) {
+            plan.active = view;
+            for &c in &codes {
+                let key = plan.key(c);
+                if hide.contains(c) {
+                    plan.set_visibility(key, Visibility::Hidden);
+                } else if ghost.contains(c) {
+                    plan.set_visibility(key, Visibility::Ghosted);
+                }
+            }
+        }
+        plan.active = active;
+    });
+    Ok(())
+}
+
 fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     // A typo in a tool fails before the mesh is loaded.
     let extra = Tool::parse_all(&a.ops)?;
     if a.anatomy.any() && a.plan.save_plan.is_none() {
         bail!("--tumour and --vessels are stored in the plan: give --save-plan FILE (resect report takes them too)");
+    }
+    if !(a.hide.is_empty() && a.ghost.is_empty()) && a.plan.save_plan.is_none() {
+        bail!("--hide and --ghost are stored in the plan: give --save-plan FILE");
     }
     let loaded = a.plan.open()?;
     let history = partition_history(loaded.as_ref(), extra)?;
@@ -938,7 +991,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     if let Some(l) = &loaded {
         l.check_mesh(&spec, &mesh, a.plan.force)?;
     }
-    let plan_doc = match &a.plan.save_plan {
+    let mut plan_doc = match &a.plan.save_plan {
         Some(p) => {
             let info = plan_args::MeshInfo::of(&spec, &mesh);
             let mut doc = plan_args::document(loaded.as_ref(), &info, history);
@@ -998,6 +1051,9 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         });
     }
     drop(bar);
+    if let Some((_, doc)) = &mut plan_doc {
+        store_visibility(&a, &part, &mut doc.history)?;
+    }
     let t_ex = Instant::now();
     let iface = partition::interface::extract_set(&part, &RegionSet::all());
     let extract_ms = t_ex.elapsed().as_secs_f64() * 1e3;

@@ -1,5 +1,6 @@
 //! `resect render` (a headless still) and the scene options it shares with `resect mirror`.
 
+pub(super) use super::patterns::Patterns;
 use super::{load_mesh, load_partition};
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -7,7 +8,7 @@ use resect::app::cut_colors::CutColors;
 use resect::app::legend::{legend_panel, legend_rows};
 use resect::app::scene::{build_scene, region_ids, View, VESSEL_COLOR};
 use resect::geom::{Tolerances, TriSurface};
-use resect::partition::region::{code_string, RegionSet};
+use resect::partition::region::code_string;
 use resect::partition::{Partition, Tool};
 use resect::render::{self, Camera, RendererOptions, Scene, Validation};
 use std::path::PathBuf;
@@ -99,66 +100,9 @@ pub struct RenderArgs {
     pub no_legend: bool,
 }
 
-/// A region-code option (`--hide`, `--ghost`): its name and its patterns.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Patterns<'a> {
-    /// The option, e.g. `--hide`.
-    pub option: &'a str,
-    /// Its values.
-    pub values: &'a [String],
-}
-
-impl Patterns<'_> {
-    /// The union of the patterns, each of which must name exactly `ops` operations.
-    pub fn parse(&self, ops: usize) -> Result<RegionSet> {
-        let mut s = RegionSet::none();
-        for p in self.values {
-            let one = RegionSet::parse_for_ops(p, ops)
-                .map_err(|e| anyhow::anyhow!("{} '{p}': {e}", self.option))?;
-            s = s.union(&one);
-        }
-        Ok(s)
-    }
-
-    /// One message per pattern that matches none of the regions `codes` (leaf codes of
-    /// a partition with `ops` operations), naming the regions there are.
-    pub fn unmatched(&self, codes: &[u64], ops: usize) -> Vec<String> {
-        let present = || {
-            codes
-                .iter()
-                .map(|&c| code_string(c, ops))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        self.values
-            .iter()
-            .filter(|p| {
-                let set = RegionSet::parse_for_ops(p, ops).unwrap_or_else(|_| RegionSet::none());
-                !codes.iter().any(|&c| set.contains(c))
-            })
-            .map(|p| {
-                format!(
-                    "{} '{p}' matches no region (the regions are {})",
-                    self.option,
-                    present()
-                )
-            })
-            .collect()
-    }
-}
-
 /// The `--hide` and `--ghost` patterns of `a`.
 pub(super) fn visibility_patterns(a: &SceneArgs) -> [Patterns<'_>; 2] {
-    [
-        Patterns {
-            option: "--hide",
-            values: &a.hide,
-        },
-        Patterns {
-            option: "--ghost",
-            values: &a.ghost,
-        },
-    ]
+    super::patterns::hide_and_ghost(&a.hide, &a.ghost)
 }
 
 /// Eye, target and (optionally) up direction of `--camera EX,EY,EZ,TX,TY,TZ[,UX,UY,UZ]`.
