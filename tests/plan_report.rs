@@ -484,6 +484,7 @@ fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
         c.radius_mm
     );
     assert!((c.angle_deg - 50.0).abs() < 0.5, "angle {}", c.angle_deg);
+    assert!(!c.branching, "an ellipse");
     // The loop is the ellipse of semi-axes r and r / sin 50°.
     let (a, b) = (r / 50f64.to_radians().sin(), r);
     let h = ((a - b) / (a + b)).powi(2);
@@ -979,5 +980,93 @@ fn partition_hide_is_the_saved_plans_resected_part() {
     assert!(
         text.contains("--hide '11' matches no region (the regions are 0, 1)"),
         "{text}"
+    );
+}
+
+/// A closed prism from z = `z0` to `z1` over the cross-section of two branches of a
+/// Y just where they merge: the union of the discs of radius 2.5 about (x ± 2, y),
+/// `n` points around it (the union is star-shaped about (x, y)).
+fn merged_branches(x: f64, y: f64, (z0, z1): (f64, f64), n: usize) -> resect::geom::TriSurface {
+    let (c, r) = (2.0f64, 2.5f64);
+    let reach = |phi: f64| {
+        let (cs, sn) = (phi.cos(), phi.sin());
+        let along = |cx: f64| cx * cs + (r * r - cx * cx * sn * sn).max(0.0).sqrt();
+        along(c).max(along(-c))
+    };
+    let mut positions = Vec::new();
+    for z in [z0, z1] {
+        for j in 0..n {
+            let phi = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
+            let d = reach(phi);
+            positions.push([x + d * phi.cos(), y + d * phi.sin(), z]);
+        }
+    }
+    positions.push([x, y, z0]);
+    positions.push([x, y, z1]);
+    let (bottom, top) = (2 * n as u32, 2 * n as u32 + 1);
+    let mut triangles = Vec::new();
+    for j in 0..n as u32 {
+        let (k, n) = ((j + 1) % n as u32, n as u32);
+        triangles.extend([
+            [j, k, n + k],
+            [j, n + k, n + j],
+            [bottom, k, j],
+            [top, n + j, n + k],
+        ]);
+    }
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+/// Where the cut meets a Y's two branches as they merge, the loop has a waist: it
+/// is flagged branching, with the radius of a circle of its area, not the waist's
+/// half-width (1.5 mm) and a near-zero angle.
+#[test]
+fn a_cut_where_two_branches_merge_is_flagged_branching() {
+    use resect::plan::report::{figures_of, Vessel};
+    let (part, plan) = cut_at_21_5();
+    let y = merged_branches(10.0, 10.0, (15.0, 28.0), 128);
+    assert!(y.edge_report().is_closed());
+    let vessels = [Vessel {
+        name: "y.ply",
+        surface: &y,
+    }];
+    let v = figures_of(&part, &plan, &[], &vessels).remove(0);
+    assert_eq!(v.vessels.len(), 1, "{:?}", v.vessels);
+    let c = &v.vessels[0];
+    assert!(c.branching, "{c:?}");
+    // The union of two discs of radius 2.5 whose centres are 4 apart.
+    let lens = 2.0 * 6.25 * (0.8f64).acos() - 2.0 * 3.0;
+    let union = 2.0 * std::f64::consts::PI * 6.25 - lens;
+    let want = (union / std::f64::consts::PI).sqrt();
+    assert!(
+        (c.radius_mm - want).abs() < 0.01 * want,
+        "radius {} against {want}",
+        c.radius_mm
+    );
+}
+
+/// Without vessels the report prints no vessel crossings (none given is not none
+/// crossed); a vessel named by a mesh material is refused, not skipped.
+#[test]
+fn vessels_by_material_are_refused_and_no_vessels_print_no_crossings() {
+    use resect::plan::file::{self, AnatomyRef};
+    let (dir, code, text) = box_plan("plan_report-no-vessels", &["--hide", "1"]);
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("resected (mL)") && !text.contains("vessel crossings"),
+        "{text}"
+    );
+    let mut doc = file::read(&dir.join("p.json")).unwrap();
+    doc.header.anatomy.vessels = vec![AnatomyRef::Material { material: 2 }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "anatomy.vessels[0]: material 2: vessels are measured from surface or centerline files",
     );
 }

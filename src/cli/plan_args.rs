@@ -345,9 +345,14 @@ pub fn read_vessel_files(
     force: bool,
 ) -> Result<(Vec<AnatomyFile>, Vec<CenterlineFile>)> {
     let (mut surfaces, mut centerlines) = (Vec::new(), Vec::new());
-    for r in refs {
+    for (k, r) in refs.iter().enumerate() {
         let AnatomyRef::File { path, hash } = r else {
-            continue;
+            bail!(
+                "anatomy.vessels[{k}]: {}: vessels are measured from surface or centerline files \
+                 (--vessels FILE), not from mesh materials (the phantom's vessels are not in its \
+                 mesh: `resect mesh phantom --vessels FILE` writes their surfaces)",
+                r.describe()
+            );
         };
         let (name, recorded) = (file_name(path), (path.as_str(), hash.as_ref()));
         if resect::mesh::io::is_centerline_file(Path::new(path)) {

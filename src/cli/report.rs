@@ -169,7 +169,8 @@ impl PlanPartition {
 pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
     let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force, &a.anatomy)?;
     let views = pp.views();
-    print_table(&views);
+    let vessels_given = !(pp.vessel_files.is_empty() && pp.centerline_files.is_empty());
+    print_table(&views, vessels_given);
     print_crossings(&views);
     if let Some(j) = &a.json {
         std::fs::write(j, report_json(&views)?).with_context(|| j.display().to_string())?;
@@ -189,13 +190,22 @@ fn print_crossings(views: &[ViewFigures]) {
     let at = |p: [f64; 3]| format!("{:.1},{:.1},{:.1}", p[0], p[1], p[2]);
     for v in views {
         for c in &v.vessels {
+            let figures = if c.branching {
+                format!(
+                    "branching: radius uncertain ({:.2} mm for the loop's area), angle unknown",
+                    c.radius_mm
+                )
+            } else {
+                format!(
+                    "radius {:.2} mm, at {:.0}° to the cut",
+                    c.radius_mm, c.angle_deg
+                )
+            };
             say!(
-                "{}: cut crosses {} (surface) at {}: radius {:.2} mm, at {:.0}° to the cut",
+                "{}: cut crosses {} (surface) at {}: {figures}",
                 v.name,
                 c.vessel,
-                at(c.point),
-                c.radius_mm,
-                c.angle_deg
+                at(c.point)
             );
         }
         for c in &v.centerlines {
@@ -221,7 +231,9 @@ fn print_crossings(views: &[ViewFigures]) {
     }
 }
 
-fn print_table(views: &[ViewFigures]) {
+/// The figures side by side; the vessel crossings' count only when vessels were
+/// given (none given is not "none crossed").
+fn print_table(views: &[ViewFigures], vessels_given: bool) {
     let row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
         let cells: Vec<String> = views.iter().map(|v| format!("{:>28}", cell(v))).collect();
         say!("{label:<26}{}", cells.join(""));
@@ -233,9 +245,11 @@ fn print_table(views: &[ViewFigures]) {
         format!("{:.1}", v.remnant_percent)
     });
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
-    row("vessel crossings", &|v| {
-        (v.vessels.len() + v.centerlines.len()).to_string()
-    });
+    if vessels_given {
+        row("vessel crossings", &|v| {
+            (v.vessels.len() + v.centerlines.len()).to_string()
+        });
+    }
     let Some(first) = views.first() else { return };
     for (k, t) in first.tumours.iter().enumerate() {
         let label = format!("tumour {} left (mL)", t.name);

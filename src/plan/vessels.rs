@@ -7,13 +7,27 @@
 //! per crossing. A tube of radius r crossing the cut at angle θ leaves an ellipse
 //! of semi-axes r and r / sin θ: the radius is the loop's smallest distance from
 //! its centre, and θ = asin(smallest / largest distance).
+//!
+//! A loop that is no such ellipse (where the cut passes a bifurcation, the two
+//! branches' loops merge into one with a waist) would give the waist as the radius
+//! and a near-zero angle. Such a loop is flagged `branching`: its area (a fan from
+//! the centre) differs from the ellipse's π·smallest·largest by more than
+//! [`ELLIPSE_AREA_TOLERANCE`], and its radius is then the area-equivalent one,
+//! √(area / π), with the angle unknown.
 
 use std::collections::HashMap;
 
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::geom::{distance::closest_on_segment, ray::ray_triangle, sub, Aabb, TriSurface, P3};
+use crate::geom::{
+    cross, distance::closest_on_segment, norm, ray::ray_triangle, sub, Aabb, TriSurface, P3,
+};
+
+/// How far (as a ratio either way) a loop's area may be from that of the ellipse of
+/// its smallest and largest distance from the centre before it is called branching.
+/// A polygon of 8 or more sides about a tube is within 1.1 of it at any angle.
+pub const ELLIPSE_AREA_TOLERANCE: f64 = 1.3;
 
 /// One place where the cut crosses a vessel.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -22,12 +36,17 @@ pub struct VesselCrossing {
     pub vessel: String,
     /// The crossing's centre on the cut surface (the loop's centroid).
     pub point: P3,
-    /// The vessel's radius there (mm): the loop's smallest distance from its centre.
+    /// The vessel's radius there (mm): the loop's smallest distance from its
+    /// centre, or (`branching`) the radius of a circle of the loop's area.
     pub radius_mm: f64,
-    /// Angle between the vessel and the cut surface (degrees; 90: square across).
+    /// Angle between the vessel and the cut surface (degrees; 90: square across);
+    /// meaningless when `branching`.
     pub angle_deg: f64,
     /// Length of the loop where the vessel wall meets the cut (mm).
     pub loop_mm: f64,
+    /// The loop is not ellipse-like (the cut passes a bifurcation, or the vessel
+    /// is not a tube there): the radius is uncertain and the angle unknown.
+    pub branching: bool,
 }
 
 /// Segment of a triangle–triangle intersection.
@@ -196,13 +215,30 @@ fn crossing_figures(vessel: &str, segs: &[Segment]) -> VesselCrossing {
     } else {
         90.0
     };
+    let area = fan_area(centre, segs);
+    let ellipse = std::f64::consts::PI * nearest * farthest;
+    let branching =
+        !(area <= ELLIPSE_AREA_TOLERANCE * ellipse && ellipse <= ELLIPSE_AREA_TOLERANCE * area);
     VesselCrossing {
         vessel: vessel.to_string(),
         point: centre,
-        radius_mm: nearest,
+        radius_mm: if branching {
+            (area / std::f64::consts::PI).sqrt()
+        } else {
+            nearest
+        },
         angle_deg: angle,
         loop_mm: total,
+        branching,
     }
+}
+
+/// The area of the triangles between `centre` and each segment (the loop's area
+/// when every ray from the centre crosses it once; more otherwise).
+fn fan_area(centre: P3, segs: &[Segment]) -> f64 {
+    segs.iter()
+        .map(|s| 0.5 * norm(cross(sub(s[0], centre), sub(s[1], centre))))
+        .sum()
 }
 
 /// Where the cut surface `cut` crosses the vessel surface `vessel` (named `name`):
