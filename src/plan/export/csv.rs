@@ -2,14 +2,56 @@
 //! (`region`), per tumour of each view (`tumour`), per crossing of a vessel surface
 //! (`vessel`) and per crossing of a vessel centerline (`centerline`), for
 //! spreadsheets. Strategy, tumour and crossing rows are the report's own JSON
-//! ([`ViewFigures`]) flattened, so every figure
-//! the report gains appears here too: a nested field becomes `parent_child` columns,
-//! a list of numbers `field_0`, `field_1`, …; columns are the union of all rows' in
-//! order of first appearance, empty where a row has no such figure.
+//! ([`ViewFigures`]) flattened: a nested field becomes `parent_child` columns, a
+//! list of numbers `field_0`, `field_1`, …. The columns are fixed ([`COLUMNS`]),
+//! whatever the plan holds, so every export has the same header; a cell is empty
+//! where a row has no such figure (or it is unknown: `null` in the JSON). A figure
+//! the report gains without a column here is an error, not a silent omission.
 
 use super::ExportModel;
 use crate::plan::report::ViewFigures;
 use serde_json::{Map, Value};
+
+/// The columns of every `report.csv`, in order: the row's kind and view, then the
+/// strategy figures, the region's, the tumour's, and the crossings'.
+pub const COLUMNS: &[&str] = &[
+    "row",
+    "strategy",
+    "strategy_index",
+    "resected_ml",
+    "remnant_ml",
+    "remnant_percent",
+    "cut_area_cm2",
+    "code",
+    "region_id",
+    "volume_ml",
+    "tets",
+    "resected",
+    "visibility",
+    "name",
+    "material",
+    "in_remnant_ml",
+    "r0",
+    "margin_mm",
+    "margin_at_0_0",
+    "margin_at_0_1",
+    "margin_at_0_2",
+    "margin_at_1_0",
+    "margin_at_1_1",
+    "margin_at_1_2",
+    "vessel",
+    "point_0",
+    "point_1",
+    "point_2",
+    "radius_mm",
+    "radius_from",
+    "radius_source",
+    "angle_deg",
+    "loop_mm",
+    "branching",
+    "line",
+    "segment",
+];
 
 /// Flattens `v` into `out` under `prefix` (lists of objects are left out: they get
 /// rows of their own).
@@ -28,7 +70,8 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
             .iter()
             .enumerate()
             .for_each(|(i, x)| flatten(&key(&i.to_string()), x, out)),
-        Value::Null => out.push((prefix.to_string(), String::new())),
+        // Unknown or absent: the cells of its columns stay empty.
+        Value::Null => {}
         Value::String(s) => out.push((prefix.to_string(), s.clone())),
         Value::Bool(_) | Value::Number(_) => out.push((prefix.to_string(), v.to_string())),
     }
@@ -91,22 +134,25 @@ pub fn report_csv(views: &[ViewFigures], model: &ExportModel) -> Result<String, 
     for v in views {
         rows.extend(view_rows(v, model).map_err(|e| e.to_string())?);
     }
-    let mut columns: Vec<String> = Vec::new();
-    for (c, _) in rows.iter().flatten() {
-        if !columns.contains(c) {
-            columns.push(c.clone());
-        }
+    if let Some((c, _)) = rows
+        .iter()
+        .flatten()
+        .find(|(c, _)| !COLUMNS.contains(&c.as_str()))
+    {
+        return Err(format!(
+            "the report's figure {c} has no column in report.csv"
+        ));
     }
     let mut w = ::csv::Writer::from_writer(Vec::new());
     let err = |e: ::csv::Error| e.to_string();
-    w.write_record(&columns).map_err(err)?;
+    w.write_record(COLUMNS).map_err(err)?;
     for r in &rows {
-        let cell = |c: &String| {
+        let cell = |c: &&str| {
             r.iter()
                 .find(|(k, _)| k == c)
                 .map_or("", |(_, v)| v.as_str())
         };
-        w.write_record(columns.iter().map(cell)).map_err(err)?;
+        w.write_record(COLUMNS.iter().map(cell)).map_err(err)?;
     }
     let bytes = w.into_inner().map_err(|e| e.to_string())?;
     String::from_utf8(bytes).map_err(|e| e.to_string())
@@ -174,5 +220,48 @@ mod tests {
             "",
             "a strategy row has no tumour figures"
         );
+        assert_eq!(head.iter().collect::<Vec<_>>(), COLUMNS);
+    }
+
+    /// Every figure of every row kind has its column: the header is the same for a
+    /// report with crossings and branching loops as for one without (and without
+    /// a cut, where the margin and its place are unknown).
+    #[test]
+    fn every_figure_has_a_fixed_column() {
+        use crate::plan::centerlines::{CenterlineCrossing, RadiusFrom};
+        use crate::plan::vessels::VesselCrossing;
+        let mut views = report();
+        views[0].vessels.push(VesselCrossing {
+            vessel: "v.ply".into(),
+            point: [1.0, 2.0, 3.0],
+            radius_mm: 2.0,
+            angle_deg: 40.0,
+            loop_mm: 14.0,
+            branching: true,
+        });
+        views[0].centerlines.push(CenterlineCrossing {
+            vessel: "v_centerline.vtp".into(),
+            point: [1.0, 2.0, 3.0],
+            radius_mm: None,
+            radius_from: RadiusFrom::Unknown,
+            radius_source: None,
+            angle_deg: 40.0,
+            line: 0,
+            segment: 3,
+        });
+        views[1].tumours[0].margin_mm = None;
+        views[1].tumours[0].margin_at = None;
+        let model = ExportModel { views: Vec::new() };
+        let text = report_csv(&views, &model).unwrap();
+        let mut r = ::csv::Reader::from_reader(text.as_bytes());
+        assert_eq!(r.headers().unwrap().iter().collect::<Vec<_>>(), COLUMNS);
+        let rows: Vec<::csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        let col = |c: &str| COLUMNS.iter().position(|x| *x == c).unwrap();
+        assert_eq!(&rows[2][col("branching")], "true");
+        assert_eq!(&rows[3][col("segment")], "3");
+        assert_eq!(&rows[3][col("radius_mm")], "", "unknown");
+        let no_cut = rows.iter().rposition(|r| &r[0] == "tumour").unwrap();
+        assert_eq!(&rows[no_cut][col("margin_at_0_0")], "");
+        assert!(rows.iter().all(|r| r.len() == COLUMNS.len()));
     }
 }
