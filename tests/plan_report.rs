@@ -819,7 +819,7 @@ fn centerline_files_are_kept_in_the_plan_and_reported_everywhere() {
     let refs = &doc.header.anatomy.vessels;
     assert!(
         refs.iter().any(
-            |r| matches!(r, resect::plan::file::AnatomyRef::File { path, hash: Some(h) }
+            |r| matches!(r, resect::plan::file::AnatomyRef::File { path, hash: Some(h), .. }
             if path.ends_with("tube_centerline.vtp") && *h == hash)
         ),
         "{refs:?}"
@@ -944,6 +944,7 @@ fn tumours_that_cannot_be_measured_are_refused() {
     doc.header.anatomy.tumours = vec![AnatomyRef::File {
         path: dir.join("half.ply").display().to_string(),
         hash: None,
+        relative: None,
     }];
     file::write(&dir.join("p.json"), &doc).unwrap();
     refused(&dir, &["report", "p.json"], "has 16 open edges");
@@ -1068,5 +1069,42 @@ fn vessels_by_material_are_refused_and_no_vessels_print_no_crossings() {
         &dir,
         &["report", "p.json"],
         "anatomy.vessels[0]: material 2: vessels are measured from surface or centerline files",
+    );
+}
+
+/// A plan keeps its files' paths relative to itself too: moved with them, it still
+/// finds them; a file gone from both places is named with the plan entry and both
+/// paths tried.
+#[test]
+fn a_plan_moved_with_its_files_finds_them_beside_it() {
+    let moved = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-moved");
+    let _ = std::fs::remove_dir_all(&moved);
+    let first = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-to-move");
+    std::fs::create_dir_all(first.join("anatomy")).unwrap();
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 8, 16);
+    resect::mesh::io::write_surface(&first.join("anatomy/ball.ply"), &ball).unwrap();
+    let (dir, code, text) = box_plan("plan_report-to-move", &["--tumour", "anatomy/ball.ply"]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    assert_eq!(
+        plan["anatomy"]["tumours"][1]["relative"], "anatomy/ball.ply",
+        "{plan}"
+    );
+    std::fs::rename(&dir, &moved).unwrap();
+    // The mesh moved too: give it.
+    let (code, text) = cli::resect_in(&moved, &["report", "p.json", "box.vtu"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("tumour ball.ply left"), "{text}");
+    std::fs::remove_file(moved.join("anatomy/ball.ply")).unwrap();
+    let (code, text) = cli::resect_in(&moved, &["report", "p.json", "box.vtu", "--force"]);
+    assert_eq!(code, Some(1), "{text}");
+    let tried = [dir.join("anatomy/ball.ply"), moved.join("anatomy/ball.ply")];
+    assert!(
+        text.contains("anatomy.tumours[1]: the file is neither at")
+            && tried
+                .iter()
+                .all(|p| text.contains(&p.display().to_string())),
+        "{text}"
     );
 }

@@ -996,6 +996,7 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
             let info = plan_args::MeshInfo::of(&spec, &mesh);
             let mut doc = plan_args::document(loaded.as_ref(), &info, history);
             a.anatomy.add_to(&mut doc.header.anatomy)?;
+            plan_args::store_relative(&mut doc.header.anatomy, p);
             Some((p, doc))
         }
         None => None,

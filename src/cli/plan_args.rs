@@ -240,6 +240,7 @@ impl AnatomyArgs {
             Ok(AnatomyRef::File {
                 path: mesh_spec_of_path(p),
                 hash: Some(file_hash(p)?),
+                relative: None,
             })
         };
         let add = |list: &mut Vec<AnatomyRef>, r: AnatomyRef| {
@@ -320,52 +321,131 @@ fn read_checked<T, E: std::error::Error + Send + Sync + 'static>(
     Ok(value)
 }
 
-/// Reads the surface files among `refs`, refusing one whose content hash is not the
-/// one recorded unless `force` (and a centerline: tumours are surfaces).
-pub fn read_anatomy_files(refs: &[AnatomyRef], force: bool) -> Result<Vec<AnatomyFile>> {
+/// Where the plan entry `entry` (e.g. `anatomy.tumours[0]`) finds its file: at
+/// its absolute `path`, or when that is gone at its path `relative` to the folder
+/// of the plan file `plan` (the plan and its files moved together).
+fn locate(
+    entry: &str,
+    (path, relative): (&str, Option<&String>),
+    plan: Option<&Path>,
+) -> Result<PathBuf> {
+    let absolute = Path::new(path);
+    if absolute.exists() {
+        return Ok(absolute.to_path_buf());
+    }
+    let folder = plan
+        .and_then(|p| std::path::absolute(p).ok())
+        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let beside = relative.zip(folder).map(|(r, d)| d.join(r));
+    match beside {
+        Some(b) if b.exists() => Ok(b),
+        Some(b) => bail!(
+            "{entry}: the file is neither at {path} nor at {} (its path relative to the plan)",
+            b.display()
+        ),
+        None => bail!(
+            "{entry}: the file is not at {path}, and the plan records no path relative to itself"
+        ),
+    }
+}
+
+/// The file of plan entry `entry` ([`locate`]): its path and recorded hash.
+fn entry_file(
+    entry: &str,
+    r: &AnatomyRef,
+    plan: Option<&Path>,
+) -> Result<(String, Option<String>)> {
+    match r {
+        AnatomyRef::File {
+            path,
+            hash,
+            relative,
+        } => {
+            let found = locate(entry, (path, relative.as_ref()), plan)?;
+            Ok((found.display().to_string(), hash.clone()))
+        }
+        _ => bail!("{entry}: {} is no file", r.describe()),
+    }
+}
+
+/// Reads the surface files among `refs` (the entries of `anatomy.tumours` of the
+/// plan file `plan`, found as [`locate`] says), refusing one whose content hash is
+/// not the one recorded unless `force` (and a centerline: tumours are surfaces).
+pub fn read_anatomy_files(
+    refs: &[AnatomyRef],
+    force: bool,
+    plan: Option<&Path>,
+) -> Result<Vec<AnatomyFile>> {
     let mut out = Vec::new();
-    for r in refs {
-        let AnatomyRef::File { path, hash } = r else {
+    for (k, r) in refs.iter().enumerate() {
+        if r.material().is_some() {
             continue;
-        };
-        refuse_centerline_tumour(Path::new(path))?;
+        }
+        let entry = format!("anatomy.tumours[{k}]");
+        let (path, hash) = entry_file(&entry, r, plan)?;
+        refuse_centerline_tumour(Path::new(&path))?;
+        let surface = read_checked((&path, hash.as_ref()), force, read_surface, surface_hash)
+            .with_context(|| entry.clone())?;
         out.push(AnatomyFile {
-            name: file_name(path),
-            path: path.clone(),
-            surface: read_checked((path, hash.as_ref()), force, read_surface, surface_hash)?,
+            name: file_name(&path),
+            path,
+            surface,
         });
     }
     Ok(out)
 }
 
-/// Reads the vessel files among `refs`: surfaces and centerlines (`.vtp`), each
-/// refused when its content hash is not the one recorded unless `force`.
+/// Reads the vessel files among `refs` (the entries of `anatomy.vessels` of the
+/// plan file `plan`, found as [`locate`] says): surfaces and centerlines (`.vtp`),
+/// each refused when its content hash is not the one recorded unless `force`.
 pub fn read_vessel_files(
     refs: &[AnatomyRef],
     force: bool,
+    plan: Option<&Path>,
 ) -> Result<(Vec<AnatomyFile>, Vec<CenterlineFile>)> {
     let (mut surfaces, mut centerlines) = (Vec::new(), Vec::new());
     for (k, r) in refs.iter().enumerate() {
-        let AnatomyRef::File { path, hash } = r else {
+        let entry = format!("anatomy.vessels[{k}]");
+        if r.material().is_some() {
             bail!(
-                "anatomy.vessels[{k}]: {}: vessels are measured from surface or centerline files \
+                "{entry}: {}: vessels are measured from surface or centerline files \
                  (--vessels FILE), not from mesh materials (the phantom's vessels are not in its \
                  mesh: `resect mesh phantom --vessels FILE` writes their surfaces)",
                 r.describe()
             );
-        };
-        let (name, recorded) = (file_name(path), (path.as_str(), hash.as_ref()));
-        if resect::mesh::io::is_centerline_file(Path::new(path)) {
-            let centerline = read_checked(recorded, force, read_centerline, centerline_hash)?;
+        }
+        let (path, hash) = entry_file(&entry, r, plan)?;
+        let (name, recorded) = (file_name(&path), (path.as_str(), hash.as_ref()));
+        if resect::mesh::io::is_centerline_file(Path::new(&path)) {
+            let centerline = read_checked(recorded, force, read_centerline, centerline_hash)
+                .with_context(|| entry.clone())?;
             centerlines.push(CenterlineFile { name, centerline });
         } else {
-            let surface = read_checked(recorded, force, read_surface, surface_hash)?;
+            let surface = read_checked(recorded, force, read_surface, surface_hash)
+                .with_context(|| entry.clone())?;
             surfaces.push(AnatomyFile {
                 name,
-                path: path.clone(),
+                path,
                 surface,
             });
         }
     }
     Ok((surfaces, centerlines))
+}
+
+/// Records beside each file of `anatomy` its path relative to the folder of the
+/// plan file `plan` (written next), so the plan finds its files when both move.
+pub fn store_relative(anatomy: &mut Anatomy, plan: &Path) {
+    let Some(folder) = std::path::absolute(plan)
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+    else {
+        return;
+    };
+    for r in anatomy.tumours.iter_mut().chain(anatomy.vessels.iter_mut()) {
+        if let AnatomyRef::File { path, relative, .. } = r {
+            *relative =
+                pathdiff::diff_paths(path.as_str(), &folder).map(|p| p.display().to_string());
+        }
+    }
 }

@@ -97,8 +97,8 @@ pub fn open_plan_partition(
     // The plan's surface files, and those given here (read before the mesh).
     let mut anatomy = loaded.opened.doc.header.anatomy.clone();
     extra.add_to(&mut anatomy)?;
-    let tumour_files = read_anatomy_files(&anatomy.tumours, force)?;
-    let (vessel_files, centerline_files) = read_vessel_files(&anatomy.vessels, force)?;
+    let tumour_files = read_anatomy_files(&anatomy.tumours, force, Some(plan))?;
+    let (vessel_files, centerline_files) = read_vessel_files(&anatomy.vessels, force, Some(plan))?;
     let spec = match mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),

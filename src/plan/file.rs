@@ -169,6 +169,10 @@ pub enum AnatomyRef {
         /// Its content hash, when known.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         hash: Option<String>,
+        /// Its path relative to the plan file's folder, tried when `path` is gone
+        /// (the plan and its files moved together).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        relative: Option<String>,
     },
 }
 
