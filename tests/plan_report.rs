@@ -1108,3 +1108,36 @@ fn a_plan_moved_with_its_files_finds_them_beside_it() {
         "{text}"
     );
 }
+
+/// The report's table keeps its columns aligned whatever the labels' lengths, and
+/// a change to the plan's own mesh file is named as such (not as "the mesh given").
+#[test]
+fn the_table_is_aligned_and_a_changed_own_mesh_is_named() {
+    let (dir, code, text) = box_plan("plan_report-table", &["--hide", "1"]);
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    let table: Vec<&str> = text.lines().filter(|l| !l.contains(" INFO ")).collect();
+    assert!(
+        table
+            .iter()
+            .any(|l| l.starts_with("tumour material 2 margin (mm)")),
+        "{text}"
+    );
+    let widths: Vec<usize> = table.iter().map(|l| l.chars().count()).collect();
+    assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}\n{text}");
+    resect::mesh::io::write_tet_mesh(
+        &dir.join("box.vtu"),
+        &organ(10, |_| false),
+        Default::default(),
+    )
+    .unwrap();
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("the plan's own mesh")
+            && text.contains("box.vtu changed")
+            && !text.contains("the mesh given"),
+        "{text}"
+    );
+}

@@ -68,6 +68,14 @@ impl Loaded {
     /// on, unless `force`.
     pub fn check_mesh(&self, spec: &str, mesh: &TetMesh, force: bool) -> Result<()> {
         let hash = resect::plan::hash::mesh_hash(mesh);
+        let recorded = &self.opened.doc.header.mesh.hash;
+        if !force && spec == self.mesh_spec() && *recorded != hash {
+            bail!(
+                "{}: the plan's own mesh {spec} changed since the plan was made (content hash \
+                 {recorded} then, {hash} now); pass --force to use it anyway",
+                self.path.display()
+            );
+        }
         self.opened.doc.check_mesh(&self.path, spec, &hash, force)?;
         Ok(())
     }
@@ -189,13 +197,14 @@ pub fn start_autosave(
 pub struct AnatomyArgs {
     /// A tumour as a closed surface file (.stl, .obj, .ply, .gltf, .glb), measured as
     /// the mesh's tumour materials are (volume left in the remnant, R0, margin to the
-    /// cut); a saved plan keeps its path and content hash. Repeatable.
+    /// cut). A plan saved with it (--save-plan) keeps its path and content hash;
+    /// otherwise (`resect report`) it is measured in that run only. Repeatable.
     #[arg(long = "tumour")]
     pub tumours: Vec<PathBuf>,
     /// A vessel: a surface file, or a centerline (.vtp polylines; its radius from its
     /// radius array, else from the surface of the same vessel, NAME.ply for
-    /// NAME_centerline.vtp). The report lists where the cut crosses it. A saved plan
-    /// keeps its path and content hash. Repeatable.
+    /// NAME_centerline.vtp). The report lists where the cut crosses it. Kept in a
+    /// saved plan as --tumour is, or measured in that run only. Repeatable.
     #[arg(long = "vessels")]
     pub vessels: Vec<PathBuf>,
 }

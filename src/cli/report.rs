@@ -234,9 +234,9 @@ fn print_crossings(views: &[ViewFigures]) {
 /// The figures side by side; the vessel crossings' count only when vessels were
 /// given (none given is not "none crossed").
 fn print_table(views: &[ViewFigures], vessels_given: bool) {
-    let row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
-        let cells: Vec<String> = views.iter().map(|v| format!("{:>28}", cell(v))).collect();
-        say!("{label:<26}{}", cells.join(""));
+    let mut rows: Vec<(String, Vec<String>)> = Vec::new();
+    let mut row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
+        rows.push((label.to_string(), views.iter().map(cell).collect()));
     };
     row("", &|v| v.name.clone());
     row("resected (mL)", &|v| format!("{:.2}", v.resected_ml));
@@ -250,26 +250,46 @@ fn print_table(views: &[ViewFigures], vessels_given: bool) {
             (v.vessels.len() + v.centerlines.len()).to_string()
         });
     }
-    let Some(first) = views.first() else { return };
-    for (k, t) in first.tumours.iter().enumerate() {
-        let label = format!("tumour {} left (mL)", t.name);
-        row(&label, &|v| {
-            let t = &v.tumours[k];
-            format!(
-                "{:.3}{}",
-                t.in_remnant_ml,
-                if t.r0 { " (R0)" } else { " (not R0)" }
-            )
-        });
-        let label = format!("tumour {} margin (mm)", t.name);
-        row(
-            &label,
-            &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {
-                (Some(m), Some([p, _])) => {
-                    format!("{m:.2} at {:.0},{:.0},{:.0}", p[0], p[1], p[2])
-                }
-                _ => "no cut".into(),
-            },
-        );
+    if let Some(first) = views.first() {
+        for (k, t) in first.tumours.iter().enumerate() {
+            let label = format!("tumour {} left (mL)", t.name);
+            row(&label, &|v| {
+                let t = &v.tumours[k];
+                format!(
+                    "{:.3}{}",
+                    t.in_remnant_ml,
+                    if t.r0 { " (R0)" } else { " (not R0)" }
+                )
+            });
+            let label = format!("tumour {} margin (mm)", t.name);
+            row(
+                &label,
+                &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {
+                    (Some(m), Some([p, _])) => {
+                        format!("{m:.2} at {:.0},{:.0},{:.0}", p[0], p[1], p[2])
+                    }
+                    _ => "no cut".into(),
+                },
+            );
+        }
+    }
+    print_aligned(&rows);
+}
+
+/// Rows of a label and one cell per view, the labels padded to the longest and
+/// each cell right-aligned in a column wide enough for every cell.
+fn print_aligned(rows: &[(String, Vec<String>)]) {
+    let width = |s: &String| s.chars().count();
+    let label = rows.iter().map(|r| width(&r.0)).max().unwrap_or(0) + 2;
+    let cell = rows
+        .iter()
+        .flat_map(|r| r.1.iter().map(width))
+        .max()
+        .unwrap_or(0)
+        .max(26)
+        + 2;
+    for (l, cells) in rows {
+        let cells: Vec<String> = cells.iter().map(|c| format!("{c:>cell$}")).collect();
+        say!("{l:<label$}{}", cells.join(""));
     }
 }
