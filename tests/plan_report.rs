@@ -484,6 +484,7 @@ fn a_straight_vessel_crossing_a_plane_cut_at_a_known_point_and_angle() {
         c.radius_mm
     );
     assert!((c.angle_deg - 50.0).abs() < 0.5, "angle {}", c.angle_deg);
+    assert!(!c.branching, "an ellipse");
     // The loop is the ellipse of semi-axes r and r / sin 50°.
     let (a, b) = (r / 50f64.to_radians().sin(), r);
     let h = ((a - b) / (a + b)).powi(2);
@@ -818,7 +819,7 @@ fn centerline_files_are_kept_in_the_plan_and_reported_everywhere() {
     let refs = &doc.header.anatomy.vessels;
     assert!(
         refs.iter().any(
-            |r| matches!(r, resect::plan::file::AnatomyRef::File { path, hash: Some(h) }
+            |r| matches!(r, resect::plan::file::AnatomyRef::File { path, hash: Some(h), .. }
             if path.ends_with("tube_centerline.vtp") && *h == hash)
         ),
         "{refs:?}"
@@ -875,4 +876,268 @@ fn centerline_files_are_kept_in_the_plan_and_reported_everywhere() {
         "tube_centerline.vtp",
     ];
     refused(&dir, &args, "not a tumour surface");
+}
+
+/// A box-organ plan `p.json` in a fresh folder `name` (one plane, its inside hidden:
+/// partition's `--hide`), and the folder.
+fn box_plan(name: &str, extra: &[&str]) -> (std::path::PathBuf, Option<i32>, String) {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["p.json", "p.json.journal"] {
+        let _ = std::fs::remove_file(dir.join(f));
+    }
+    resect::mesh::io::write_tet_mesh(&dir.join("box.vtu"), &cube_tumour(10), Default::default())
+        .unwrap();
+    let mut args = vec![
+        "partition",
+        "box.vtu",
+        "--op",
+        "plane:0,0,30,0,0,1",
+        "--save-plan",
+        "p.json",
+    ];
+    args.extend_from_slice(extra);
+    let (code, text) = cli::resect_in(&dir, &args);
+    (dir, code, text)
+}
+
+/// A tumour the report cannot measure is refused, saying why, never reported R0: a
+/// material the mesh lacks, a surface wholly outside the organ, an open surface.
+#[test]
+fn tumours_that_cannot_be_measured_are_refused() {
+    use resect::plan::file::{self, AnatomyRef};
+    let (dir, code, text) = box_plan("plan_report-refused", &[]);
+    assert_eq!(code, Some(0), "{text}");
+    let mut doc = file::read(&dir.join("p.json")).unwrap();
+    doc.header.anatomy.tumours = vec![AnatomyRef::Material { material: 9 }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "anatomy.tumours[0]: material 9 is not in the mesh (its materials are 1, 2)",
+    );
+    // A ball 1 m away: another frame.
+    let far = uv_sphere([1000.0, 1000.0, 1000.0], 4.0, 8, 16);
+    resect::mesh::io::write_surface(&dir.join("far.ply"), &far).unwrap();
+    let (_, code, text) = box_plan("plan_report-refused", &["--tumour", "far.ply"]);
+    assert_eq!(code, Some(0), "{text}");
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "far.ply lies wholly outside the organ",
+    );
+    // The upper half of a ball: open along its equator (16 edges).
+    let mut half = uv_sphere([10.0, 10.0, 10.0], 4.0, 8, 16);
+    half.triangles.retain(|t| {
+        t.iter()
+            .all(|&v| half.positions[v as usize][2] >= 10.0 - 1e-9)
+    });
+    resect::mesh::io::write_surface(&dir.join("half.ply"), &half).unwrap();
+    let args = ["--tumour", "half.ply"];
+    let (_, code, text) = box_plan("plan_report-refused", &args);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("half.ply") && text.contains("has 16 open edges"),
+        "{text}"
+    );
+    // Also in a plan that names it.
+    doc.header.anatomy.tumours = vec![AnatomyRef::File {
+        path: dir.join("half.ply").display().to_string(),
+        hash: None,
+        relative: None,
+    }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(&dir, &["report", "p.json"], "has 16 open edges");
+}
+
+/// `partition --hide` stores the resected part in the saved plan, so its report
+/// measures it: the plane z = 30 with its inside hidden resects 20 × 20 × 30 mm of
+/// the box (12 mL) and leaves the cube tumour [6, 14]³ 16 mm below the cut (R0).
+#[test]
+fn partition_hide_is_the_saved_plans_resected_part() {
+    let (dir, code, text) = box_plan("plan_report-hide", &["--hide", "1", "--ghost", "0"]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    let modes: Vec<(&str, &str)> = plan["plan"]["visibility"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| (e["region"].as_str().unwrap(), e["mode"].as_str().unwrap()))
+        .collect();
+    assert_eq!(modes, [("o0-", "ghosted"), ("o0+", "hidden")], "{plan}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json", "--json", "r.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r.json")).unwrap()).unwrap();
+    close(r[0]["resected_ml"].as_f64().unwrap(), 12.0, "resected");
+    close(r[0]["remnant_ml"].as_f64().unwrap(), 4.0, "remnant");
+    let t = &r[0]["tumours"][0];
+    assert_eq!(t["r0"], true, "{t}");
+    close(t["margin_mm"].as_f64().unwrap(), 16.0, "margin");
+    // A pattern matching no region is refused, naming the regions there are.
+    let (_, code, text) = box_plan("plan_report-hide", &["--hide", "11"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("--hide '11' matches no region (the regions are 0, 1)"),
+        "{text}"
+    );
+}
+
+/// A closed prism from z = `z0` to `z1` over the cross-section of two branches of a
+/// Y just where they merge: the union of the discs of radius 2.5 about (x ± 2, y),
+/// `n` points around it (the union is star-shaped about (x, y)).
+fn merged_branches(x: f64, y: f64, (z0, z1): (f64, f64), n: usize) -> resect::geom::TriSurface {
+    let (c, r) = (2.0f64, 2.5f64);
+    let reach = |phi: f64| {
+        let (cs, sn) = (phi.cos(), phi.sin());
+        let along = |cx: f64| cx * cs + (r * r - cx * cx * sn * sn).max(0.0).sqrt();
+        along(c).max(along(-c))
+    };
+    let mut positions = Vec::new();
+    for z in [z0, z1] {
+        for j in 0..n {
+            let phi = 2.0 * std::f64::consts::PI * j as f64 / n as f64;
+            let d = reach(phi);
+            positions.push([x + d * phi.cos(), y + d * phi.sin(), z]);
+        }
+    }
+    positions.push([x, y, z0]);
+    positions.push([x, y, z1]);
+    let (bottom, top) = (2 * n as u32, 2 * n as u32 + 1);
+    let mut triangles = Vec::new();
+    for j in 0..n as u32 {
+        let (k, n) = ((j + 1) % n as u32, n as u32);
+        triangles.extend([
+            [j, k, n + k],
+            [j, n + k, n + j],
+            [bottom, k, j],
+            [top, n + j, n + k],
+        ]);
+    }
+    resect::geom::TriSurface {
+        positions,
+        triangles,
+    }
+}
+
+/// Where the cut meets a Y's two branches as they merge, the loop has a waist: it
+/// is flagged branching, with the radius of a circle of its area, not the waist's
+/// half-width (1.5 mm) and a near-zero angle.
+#[test]
+fn a_cut_where_two_branches_merge_is_flagged_branching() {
+    use resect::plan::report::{figures_of, Vessel};
+    let (part, plan) = cut_at_21_5();
+    let y = merged_branches(10.0, 10.0, (15.0, 28.0), 128);
+    assert!(y.edge_report().is_closed());
+    let vessels = [Vessel {
+        name: "y.ply",
+        surface: &y,
+    }];
+    let v = figures_of(&part, &plan, &[], &vessels).remove(0);
+    assert_eq!(v.vessels.len(), 1, "{:?}", v.vessels);
+    let c = &v.vessels[0];
+    assert!(c.branching, "{c:?}");
+    // The union of two discs of radius 2.5 whose centres are 4 apart.
+    let lens = 2.0 * 6.25 * (0.8f64).acos() - 2.0 * 3.0;
+    let union = 2.0 * std::f64::consts::PI * 6.25 - lens;
+    let want = (union / std::f64::consts::PI).sqrt();
+    assert!(
+        (c.radius_mm - want).abs() < 0.01 * want,
+        "radius {} against {want}",
+        c.radius_mm
+    );
+}
+
+/// Without vessels the report prints no vessel crossings (none given is not none
+/// crossed); a vessel named by a mesh material is refused, not skipped.
+#[test]
+fn vessels_by_material_are_refused_and_no_vessels_print_no_crossings() {
+    use resect::plan::file::{self, AnatomyRef};
+    let (dir, code, text) = box_plan("plan_report-no-vessels", &["--hide", "1"]);
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("resected (mL)") && !text.contains("vessel crossings"),
+        "{text}"
+    );
+    let mut doc = file::read(&dir.join("p.json")).unwrap();
+    doc.header.anatomy.vessels = vec![AnatomyRef::Material { material: 2 }];
+    file::write(&dir.join("p.json"), &doc).unwrap();
+    refused(
+        &dir,
+        &["report", "p.json"],
+        "anatomy.vessels[0]: material 2: vessels are measured from surface or centerline files",
+    );
+}
+
+/// A plan keeps its files' paths relative to itself too: moved with them, it still
+/// finds them; a file gone from both places is named with the plan entry and both
+/// paths tried.
+#[test]
+fn a_plan_moved_with_its_files_finds_them_beside_it() {
+    let moved = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-moved");
+    let _ = std::fs::remove_dir_all(&moved);
+    let first = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_report-to-move");
+    std::fs::create_dir_all(first.join("anatomy")).unwrap();
+    let ball = uv_sphere([10.0, 10.0, 10.0], 4.0, 8, 16);
+    resect::mesh::io::write_surface(&first.join("anatomy/ball.ply"), &ball).unwrap();
+    let (dir, code, text) = box_plan("plan_report-to-move", &["--tumour", "anatomy/ball.ply"]);
+    assert_eq!(code, Some(0), "{text}");
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("p.json")).unwrap()).unwrap();
+    assert_eq!(
+        plan["anatomy"]["tumours"][1]["relative"], "anatomy/ball.ply",
+        "{plan}"
+    );
+    std::fs::rename(&dir, &moved).unwrap();
+    // The mesh moved too: give it.
+    let (code, text) = cli::resect_in(&moved, &["report", "p.json", "box.vtu"]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("tumour ball.ply left"), "{text}");
+    std::fs::remove_file(moved.join("anatomy/ball.ply")).unwrap();
+    let (code, text) = cli::resect_in(&moved, &["report", "p.json", "box.vtu", "--force"]);
+    assert_eq!(code, Some(1), "{text}");
+    let tried = [dir.join("anatomy/ball.ply"), moved.join("anatomy/ball.ply")];
+    assert!(
+        text.contains("anatomy.tumours[1]: the file is neither at")
+            && tried
+                .iter()
+                .all(|p| text.contains(&p.display().to_string())),
+        "{text}"
+    );
+}
+
+/// The report's table keeps its columns aligned whatever the labels' lengths, and
+/// a change to the plan's own mesh file is named as such (not as "the mesh given").
+#[test]
+fn the_table_is_aligned_and_a_changed_own_mesh_is_named() {
+    let (dir, code, text) = box_plan("plan_report-table", &["--hide", "1"]);
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(0), "{text}");
+    let table: Vec<&str> = text.lines().filter(|l| !l.contains(" INFO ")).collect();
+    assert!(
+        table
+            .iter()
+            .any(|l| l.starts_with("tumour material 2 margin (mm)")),
+        "{text}"
+    );
+    let widths: Vec<usize> = table.iter().map(|l| l.chars().count()).collect();
+    assert!(widths.iter().all(|&w| w == widths[0]), "{widths:?}\n{text}");
+    resect::mesh::io::write_tet_mesh(
+        &dir.join("box.vtu"),
+        &organ(10, |_| false),
+        Default::default(),
+    )
+    .unwrap();
+    let (code, text) = cli::resect_in(&dir, &["report", "p.json"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("the plan's own mesh")
+            && text.contains("box.vtu changed")
+            && !text.contains("the mesh given"),
+        "{text}"
+    );
 }

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use resect::mesh::io::{read_centerline, read_surface};
@@ -68,6 +68,14 @@ impl Loaded {
     /// on, unless `force`.
     pub fn check_mesh(&self, spec: &str, mesh: &TetMesh, force: bool) -> Result<()> {
         let hash = resect::plan::hash::mesh_hash(mesh);
+        let recorded = &self.opened.doc.header.mesh.hash;
+        if !force && spec == self.mesh_spec() && *recorded != hash {
+            bail!(
+                "{}: the plan's own mesh {spec} changed since the plan was made (content hash \
+                 {recorded} then, {hash} now); pass --force to use it anyway",
+                self.path.display()
+            );
+        }
         self.opened.doc.check_mesh(&self.path, spec, &hash, force)?;
         Ok(())
     }
@@ -194,13 +202,14 @@ pub fn start_autosave(
 pub struct AnatomyArgs {
     /// A tumour as a closed surface file (.stl, .obj, .ply, .gltf, .glb), measured as
     /// the mesh's tumour materials are (volume left in the remnant, R0, margin to the
-    /// cut); a saved plan keeps its path and content hash. Repeatable.
+    /// cut). A plan saved with it (--save-plan) keeps its path and content hash;
+    /// otherwise (`resect report`) it is measured in that run only. Repeatable.
     #[arg(long = "tumour")]
     pub tumours: Vec<PathBuf>,
     /// A vessel: a surface file, or a centerline (.vtp polylines; its radius from its
     /// radius array, else from the surface of the same vessel, NAME.ply for
-    /// NAME_centerline.vtp). The report lists where the cut crosses it. A saved plan
-    /// keeps its path and content hash. Repeatable.
+    /// NAME_centerline.vtp). The report lists where the cut crosses it. Kept in a
+    /// saved plan as --tumour is, or measured in that run only. Repeatable.
     #[arg(long = "vessels")]
     pub vessels: Vec<PathBuf>,
 }
@@ -209,6 +218,8 @@ pub struct AnatomyArgs {
 pub struct AnatomyFile {
     /// How the report names it: the file's name.
     pub name: String,
+    /// Where it was read.
+    pub path: String,
     /// The surface.
     pub surface: resect::geom::TriSurface,
 }
@@ -243,6 +254,7 @@ impl AnatomyArgs {
             Ok(AnatomyRef::File {
                 path: mesh_spec_of_path(p),
                 hash: Some(file_hash(p)?),
+                relative: None,
             })
         };
         let add = |list: &mut Vec<AnatomyRef>, r: AnatomyRef| {
@@ -257,6 +269,10 @@ impl AnatomyArgs {
         };
         for p in &self.tumours {
             refuse_centerline_tumour(p)?;
+            let surface = read_surface(p).context("--tumour")?;
+            if let Some(why) = resect::plan::anatomy::open_tumour(&file_name_of(p), &surface) {
+                bail!("--tumour {}: {why}", p.display());
+            }
             add(&mut anatomy.tumours, refer(p).context("--tumour")?);
         }
         for p in &self.vessels {
@@ -296,9 +312,14 @@ fn check_hash(path: &str, now: &str, recorded: Option<&String>, force: bool) -> 
 
 /// The file's name, as reports name it.
 fn file_name(path: &str) -> String {
-    Path::new(path)
-        .file_name()
-        .map_or(path.to_string(), |n| n.to_string_lossy().into_owned())
+    file_name_of(Path::new(path))
+}
+
+/// The name of the file `path`, as reports name it.
+fn file_name_of(path: &Path) -> String {
+    path.file_name().map_or(path.display().to_string(), |n| {
+        n.to_string_lossy().into_owned()
+    })
 }
 
 /// Reads the file `path` with `read`, refusing it when its content hash (by
@@ -314,42 +335,131 @@ fn read_checked<T, E: std::error::Error + Send + Sync + 'static>(
     Ok(value)
 }
 
-/// Reads the surface files among `refs`, refusing one whose content hash is not the
-/// one recorded unless `force` (and a centerline: tumours are surfaces).
-pub fn read_anatomy_files(refs: &[AnatomyRef], force: bool) -> Result<Vec<AnatomyFile>> {
+/// Where the plan entry `entry` (e.g. `anatomy.tumours[0]`) finds its file: at
+/// its absolute `path`, or when that is gone at its path `relative` to the folder
+/// of the plan file `plan` (the plan and its files moved together).
+fn locate(
+    entry: &str,
+    (path, relative): (&str, Option<&String>),
+    plan: Option<&Path>,
+) -> Result<PathBuf> {
+    let absolute = Path::new(path);
+    if absolute.exists() {
+        return Ok(absolute.to_path_buf());
+    }
+    let folder = plan
+        .and_then(|p| std::path::absolute(p).ok())
+        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let beside = relative.zip(folder).map(|(r, d)| d.join(r));
+    match beside {
+        Some(b) if b.exists() => Ok(b),
+        Some(b) => bail!(
+            "{entry}: the file is neither at {path} nor at {} (its path relative to the plan)",
+            b.display()
+        ),
+        None => bail!(
+            "{entry}: the file is not at {path}, and the plan records no path relative to itself"
+        ),
+    }
+}
+
+/// The file of plan entry `entry` ([`locate`]): its path and recorded hash.
+fn entry_file(
+    entry: &str,
+    r: &AnatomyRef,
+    plan: Option<&Path>,
+) -> Result<(String, Option<String>)> {
+    match r {
+        AnatomyRef::File {
+            path,
+            hash,
+            relative,
+        } => {
+            let found = locate(entry, (path, relative.as_ref()), plan)?;
+            Ok((found.display().to_string(), hash.clone()))
+        }
+        _ => bail!("{entry}: {} is no file", r.describe()),
+    }
+}
+
+/// Reads the surface files among `refs` (the entries of `anatomy.tumours` of the
+/// plan file `plan`, found as [`locate`] says), refusing one whose content hash is
+/// not the one recorded unless `force` (and a centerline: tumours are surfaces).
+pub fn read_anatomy_files(
+    refs: &[AnatomyRef],
+    force: bool,
+    plan: Option<&Path>,
+) -> Result<Vec<AnatomyFile>> {
     let mut out = Vec::new();
-    for r in refs {
-        let AnatomyRef::File { path, hash } = r else {
+    for (k, r) in refs.iter().enumerate() {
+        if r.material().is_some() {
             continue;
-        };
-        refuse_centerline_tumour(Path::new(path))?;
+        }
+        let entry = format!("anatomy.tumours[{k}]");
+        let (path, hash) = entry_file(&entry, r, plan)?;
+        refuse_centerline_tumour(Path::new(&path))?;
+        let surface = read_checked((&path, hash.as_ref()), force, read_surface, surface_hash)
+            .with_context(|| entry.clone())?;
         out.push(AnatomyFile {
-            name: file_name(path),
-            surface: read_checked((path, hash.as_ref()), force, read_surface, surface_hash)?,
+            name: file_name(&path),
+            path,
+            surface,
         });
     }
     Ok(out)
 }
 
-/// Reads the vessel files among `refs`: surfaces and centerlines (`.vtp`), each
-/// refused when its content hash is not the one recorded unless `force`.
+/// Reads the vessel files among `refs` (the entries of `anatomy.vessels` of the
+/// plan file `plan`, found as [`locate`] says): surfaces and centerlines (`.vtp`),
+/// each refused when its content hash is not the one recorded unless `force`.
 pub fn read_vessel_files(
     refs: &[AnatomyRef],
     force: bool,
+    plan: Option<&Path>,
 ) -> Result<(Vec<AnatomyFile>, Vec<CenterlineFile>)> {
     let (mut surfaces, mut centerlines) = (Vec::new(), Vec::new());
-    for r in refs {
-        let AnatomyRef::File { path, hash } = r else {
-            continue;
-        };
-        let (name, recorded) = (file_name(path), (path.as_str(), hash.as_ref()));
-        if resect::mesh::io::is_centerline_file(Path::new(path)) {
-            let centerline = read_checked(recorded, force, read_centerline, centerline_hash)?;
+    for (k, r) in refs.iter().enumerate() {
+        let entry = format!("anatomy.vessels[{k}]");
+        if r.material().is_some() {
+            bail!(
+                "{entry}: {}: vessels are measured from surface or centerline files \
+                 (--vessels FILE), not from mesh materials (the phantom's vessels are not in its \
+                 mesh: `resect mesh phantom --vessels FILE` writes their surfaces)",
+                r.describe()
+            );
+        }
+        let (path, hash) = entry_file(&entry, r, plan)?;
+        let (name, recorded) = (file_name(&path), (path.as_str(), hash.as_ref()));
+        if resect::mesh::io::is_centerline_file(Path::new(&path)) {
+            let centerline = read_checked(recorded, force, read_centerline, centerline_hash)
+                .with_context(|| entry.clone())?;
             centerlines.push(CenterlineFile { name, centerline });
         } else {
-            let surface = read_checked(recorded, force, read_surface, surface_hash)?;
-            surfaces.push(AnatomyFile { name, surface });
+            let surface = read_checked(recorded, force, read_surface, surface_hash)
+                .with_context(|| entry.clone())?;
+            surfaces.push(AnatomyFile {
+                name,
+                path,
+                surface,
+            });
         }
     }
     Ok((surfaces, centerlines))
+}
+
+/// Records beside each file of `anatomy` its path relative to the folder of the
+/// plan file `plan` (written next), so the plan finds its files when both move.
+pub fn store_relative(anatomy: &mut Anatomy, plan: &Path) {
+    let Some(folder) = std::path::absolute(plan)
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+    else {
+        return;
+    };
+    for r in anatomy.tumours.iter_mut().chain(anatomy.vessels.iter_mut()) {
+        if let AnatomyRef::File { path, relative, .. } = r {
+            *relative =
+                pathdiff::diff_paths(path.as_str(), &folder).map(|p| p.display().to_string());
+        }
+    }
 }

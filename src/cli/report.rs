@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 
 use resect::geom::Tolerances;
@@ -34,22 +34,36 @@ pub struct ReportArgs {
     pub anatomy: AnatomyArgs,
 }
 
-/// The tumour materials the plan names (all the mesh's when it names none).
-pub(super) fn tumour_materials(anatomy: &Anatomy, mesh: &resect::mesh::TetMesh) -> Vec<u32> {
-    let named: Vec<u32> = anatomy
-        .tumours
-        .iter()
-        .filter_map(|t| t.material())
-        .collect();
+/// The tumour materials the plan names (all the mesh's when it names none),
+/// refusing one the mesh does not have (it would be reported R0: nothing of it is
+/// left anywhere).
+pub(super) fn tumour_materials(
+    anatomy: &Anatomy,
+    mesh: &resect::mesh::TetMesh,
+) -> Result<Vec<u32>> {
+    let mut present: Vec<u32> = mesh.materials.clone();
+    present.sort_unstable();
+    present.dedup();
+    let mut named = Vec::new();
+    for (k, t) in anatomy.tumours.iter().enumerate() {
+        let Some(m) = t.material() else { continue };
+        if present.binary_search(&m).is_err() {
+            let list: Vec<String> = present.iter().map(u32::to_string).collect();
+            bail!(
+                "anatomy.tumours[{k}]: material {m} is not in the mesh (its materials are {})",
+                list.join(", ")
+            );
+        }
+        named.push(m);
+    }
     if named.is_empty() {
-        Anatomy::from_materials(mesh)
+        return Ok(Anatomy::from_materials(mesh)
             .tumours
             .iter()
             .filter_map(|t| t.material())
-            .collect()
-    } else {
-        named
+            .collect());
     }
+    Ok(named)
 }
 
 /// A plan opened on its mesh and partitioned with its operations.
@@ -86,20 +100,25 @@ pub fn open_plan_partition(
     // The plan's surface files, and those given here (read before the mesh).
     let mut anatomy = loaded.opened.doc.header.anatomy.clone();
     extra.add_to(&mut anatomy)?;
-    let tumour_files = read_anatomy_files(&anatomy.tumours, force)?;
-    let (vessel_files, centerline_files) = read_vessel_files(&anatomy.vessels, force)?;
+    let tumour_files = read_anatomy_files(&anatomy.tumours, force, Some(plan))?;
+    let (vessel_files, centerline_files) = read_vessel_files(&anatomy.vessels, force, Some(plan))?;
     let spec = match mesh {
         Some(p) => mesh_spec_of_path(p),
         None => loaded.mesh_spec().to_string(),
     };
     let mesh = super::spec_mesh(&spec)?;
     loaded.check_mesh(&spec, &mesh, force)?;
-    let tumours = tumour_materials(&anatomy, &mesh);
+    let tumours = tumour_materials(&anatomy, &mesh)?;
     let plan = loaded.opened.doc.history.plan().clone();
     let mut part = Partition::new(mesh, Tolerances::default())?;
     for (k, tool) in plan.tools().iter().enumerate() {
         part.apply(tool)
             .with_context(|| format!("operation {k} ({})", tool.describe()))?;
+    }
+    for f in &tumour_files {
+        if let Some(why) = resect::plan::anatomy::tumour_problem(&part, &f.name, &f.surface) {
+            bail!("{}: {why}", f.path);
+        }
     }
     Ok(PlanPartition {
         part,
@@ -134,7 +153,8 @@ impl PlanPartition {
 pub fn report_cmd(a: ReportArgs) -> Result<ExitCode> {
     let pp = open_plan_partition(&a.plan, a.mesh.as_deref(), a.force, &a.anatomy)?;
     let views = pp.views();
-    print_table(&views);
+    let vessels_given = !(pp.vessel_files.is_empty() && pp.centerline_files.is_empty());
+    print_table(&views, vessels_given);
     print_crossings(&views);
     if let Some(j) = &a.json {
         std::fs::write(j, report_json(&views)?).with_context(|| j.display().to_string())?;
@@ -154,13 +174,22 @@ fn print_crossings(views: &[ViewFigures]) {
     let at = |p: [f64; 3]| format!("{:.1},{:.1},{:.1}", p[0], p[1], p[2]);
     for v in views {
         for c in &v.vessels {
+            let figures = if c.branching {
+                format!(
+                    "branching: radius uncertain ({:.2} mm for the loop's area), angle unknown",
+                    c.radius_mm
+                )
+            } else {
+                format!(
+                    "radius {:.2} mm, at {:.0}° to the cut",
+                    c.radius_mm, c.angle_deg
+                )
+            };
             say!(
-                "{}: cut crosses {} (surface) at {}: radius {:.2} mm, at {:.0}° to the cut",
+                "{}: cut crosses {} (surface) at {}: {figures}",
                 v.name,
                 c.vessel,
-                at(c.point),
-                c.radius_mm,
-                c.angle_deg
+                at(c.point)
             );
         }
         for c in &v.centerlines {
@@ -186,10 +215,12 @@ fn print_crossings(views: &[ViewFigures]) {
     }
 }
 
-fn print_table(views: &[ViewFigures]) {
-    let row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
-        let cells: Vec<String> = views.iter().map(|v| format!("{:>28}", cell(v))).collect();
-        say!("{label:<26}{}", cells.join(""));
+/// The figures side by side; the vessel crossings' count only when vessels were
+/// given (none given is not "none crossed").
+fn print_table(views: &[ViewFigures], vessels_given: bool) {
+    let mut rows: Vec<(String, Vec<String>)> = Vec::new();
+    let mut row = |label: &str, cell: &dyn Fn(&ViewFigures) -> String| {
+        rows.push((label.to_string(), views.iter().map(cell).collect()));
     };
     row("", &|v| v.name.clone());
     row("resected (mL)", &|v| format!("{:.2}", v.resected_ml));
@@ -198,29 +229,51 @@ fn print_table(views: &[ViewFigures]) {
         format!("{:.1}", v.remnant_percent)
     });
     row("cut surface (cm²)", &|v| format!("{:.2}", v.cut_area_cm2));
-    row("vessel crossings", &|v| {
-        (v.vessels.len() + v.centerlines.len()).to_string()
-    });
-    let Some(first) = views.first() else { return };
-    for (k, t) in first.tumours.iter().enumerate() {
-        let label = format!("tumour {} left (mL)", t.name);
-        row(&label, &|v| {
-            let t = &v.tumours[k];
-            format!(
-                "{:.3}{}",
-                t.in_remnant_ml,
-                if t.r0 { " (R0)" } else { " (not R0)" }
-            )
+    if vessels_given {
+        row("vessel crossings", &|v| {
+            (v.vessels.len() + v.centerlines.len()).to_string()
         });
-        let label = format!("tumour {} margin (mm)", t.name);
-        row(
-            &label,
-            &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {
-                (Some(m), Some([p, _])) => {
-                    format!("{m:.2} at {:.0},{:.0},{:.0}", p[0], p[1], p[2])
-                }
-                _ => "no cut".into(),
-            },
-        );
+    }
+    if let Some(first) = views.first() {
+        for (k, t) in first.tumours.iter().enumerate() {
+            let label = format!("tumour {} left (mL)", t.name);
+            row(&label, &|v| {
+                let t = &v.tumours[k];
+                format!(
+                    "{:.3}{}",
+                    t.in_remnant_ml,
+                    if t.r0 { " (R0)" } else { " (not R0)" }
+                )
+            });
+            let label = format!("tumour {} margin (mm)", t.name);
+            row(
+                &label,
+                &|v| match (v.tumours[k].margin_mm, v.tumours[k].margin_at) {
+                    (Some(m), Some([p, _])) => {
+                        format!("{m:.2} at {:.0},{:.0},{:.0}", p[0], p[1], p[2])
+                    }
+                    _ => "no cut".into(),
+                },
+            );
+        }
+    }
+    print_aligned(&rows);
+}
+
+/// Rows of a label and one cell per view, the labels padded to the longest and
+/// each cell right-aligned in a column wide enough for every cell.
+fn print_aligned(rows: &[(String, Vec<String>)]) {
+    let width = |s: &String| s.chars().count();
+    let label = rows.iter().map(|r| width(&r.0)).max().unwrap_or(0) + 2;
+    let cell = rows
+        .iter()
+        .flat_map(|r| r.1.iter().map(width))
+        .max()
+        .unwrap_or(0)
+        .max(26)
+        + 2;
+    for (l, cells) in rows {
+        let cells: Vec<String> = cells.iter().map(|c| format!("{c:>cell$}")).collect();
+        say!("{l:<label$}{}", cells.join(""));
     }
 }

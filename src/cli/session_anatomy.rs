@@ -26,6 +26,7 @@ impl AnatomyArgs {
         info: &mut MeshInfo,
         force: bool,
     ) -> Result<()> {
+        let plan_path = loaded.as_ref().map(|l| l.path.clone());
         let anatomy = match loaded {
             Some(l) => &mut l.opened.doc.header.anatomy,
             None => info.anatomy_mut(),
@@ -40,10 +41,15 @@ impl AnatomyArgs {
                 })
                 .collect()
         };
-        let (vessel_files, centerlines) = read_vessel_files(&anatomy.vessels, force)?;
+        let (vessel_files, centerlines) =
+            read_vessel_files(&anatomy.vessels, force, plan_path.as_deref())?;
         let figures = FigureAnatomy {
-            materials: super::report::tumour_materials(anatomy, &client.snapshot().partition.mesh),
-            tumour_files: named(read_anatomy_files(&anatomy.tumours, force)?),
+            materials: super::report::tumour_materials(anatomy, &client.snapshot().partition.mesh)?,
+            tumour_files: named(read_anatomy_files(
+                &anatomy.tumours,
+                force,
+                plan_path.as_deref(),
+            )?),
             vessel_files: named(vessel_files),
             centerlines: centerlines
                 .into_iter()
@@ -53,6 +59,13 @@ impl AnatomyArgs {
                 })
                 .collect(),
         };
+        for f in &figures.tumour_files {
+            // As `resect report` does: a tumour it cannot measure is refused.
+            let part = &client.snapshot().partition;
+            if let Some(why) = resect::plan::anatomy::tumour_problem(part, &f.name, &f.surface) {
+                anyhow::bail!(why);
+            }
+        }
         for f in &figures.tumour_files {
             client.add_surface(&f.surface, TUMOUR_COLOR);
         }
