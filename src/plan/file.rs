@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::colors::Rgb;
-use super::{ColorEntry, History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_OPS};
+use super::{
+    ColorEntry, History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_NEXT_OP_ID,
+    MAX_OPS,
+};
 use crate::partition::tool::Tool;
 
 /// The `format` field of every plan file.
@@ -384,17 +387,22 @@ impl PlanOnDisk {
                 self.ops.len()
             ));
         }
+        if self.next_op_id > MAX_NEXT_OP_ID {
+            return Err(format!(
+                "{at}.next_op_id: {} is above the largest id a plan uses, {MAX_NEXT_OP_ID}",
+                self.next_op_id
+            ));
+        }
         let strategies = self.strategies.len();
-        let strategy_ok = |s: Option<usize>| s.is_none_or(|s| s < strategies);
         let mut ops: Vec<PlanOp> = Vec::with_capacity(self.ops.len());
         for (k, o) in self.ops.into_iter().enumerate() {
             o.tool
                 .check()
                 .map_err(|e| format!("{at}.ops[{k}] (id {}): {e}", o.id))?;
-            if !strategy_ok(o.strategy) {
+            if let Some(s) = o.strategy.filter(|&s| s >= strategies) {
                 return Err(format!(
-                    "{at}.ops[{k}] (id {}): strategy {:?} does not exist ({} strategies)",
-                    o.id, o.strategy, strategies
+                    "{at}.ops[{k}] (id {}): strategy {s} does not exist ({strategies} strategies)",
+                    o.id
                 ));
             }
             if o.id >= self.next_op_id || ops.iter().any(|p| p.id == o.id) {
@@ -412,11 +420,8 @@ impl PlanOnDisk {
         if let Some(t) = &self.pending {
             t.check().map_err(|e| format!("{at}.pending: {e}"))?;
         }
-        if !strategy_ok(self.active) {
-            return Err(format!(
-                "{at}.active: strategy {:?} does not exist",
-                self.active
-            ));
+        if let Some(s) = self.active.filter(|&s| s >= strategies) {
+            return Err(format!("{at}.active: strategy {s} does not exist"));
         }
         let mut plan = Plan {
             ops,
@@ -429,11 +434,8 @@ impl PlanOnDisk {
         };
         let mut visibility = Vec::with_capacity(self.visibility.len());
         for (k, e) in self.visibility.into_iter().enumerate() {
-            if !strategy_ok(e.strategy) {
-                return Err(format!(
-                    "{at}.visibility[{k}]: strategy {:?} does not exist",
-                    e.strategy
-                ));
+            if let Some(s) = e.strategy.filter(|&s| s >= strategies) {
+                return Err(format!("{at}.visibility[{k}]: strategy {s} does not exist"));
             }
             let key = plan
                 .key_of_region_id(e.strategy, &e.region)
@@ -457,11 +459,8 @@ fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<Col
     let strategies = plan.strategies.len();
     let mut colors: Vec<ColorEntry> = Vec::with_capacity(on_disk.len());
     for (k, e) in on_disk.into_iter().enumerate() {
-        if e.strategy.is_some_and(|s| s >= strategies) {
-            return Err(format!(
-                "{at}.colors[{k}]: strategy {:?} does not exist",
-                e.strategy
-            ));
+        if let Some(s) = e.strategy.filter(|&s| s >= strategies) {
+            return Err(format!("{at}.colors[{k}]: strategy {s} does not exist"));
         }
         let key = plan
             .key_of_region_id(e.strategy, &e.region)
@@ -820,6 +819,25 @@ mod tests {
             .to_string();
         assert!(
             e.contains("plan.ops[0] (id 0)") && e.contains("radius"),
+            "{e}"
+        );
+        let max_id = text.replace(
+            "\"next_op_id\": 2",
+            &format!("\"next_op_id\": {}", u64::MAX),
+        );
+        let e = from_text(Path::new("p.json"), &max_id)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("plan.next_op_id") && e.contains(&u64::MAX.to_string()),
+            "{e}"
+        );
+        let no_strategy = text.replacen("\"strategy\": 0", "\"strategy\": 3", 1);
+        let e = from_text(Path::new("p.json"), &no_strategy)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("plan.ops[1] (id 1): strategy 3 does not exist (1 strategies)"),
             "{e}"
         );
         let unknown_tool = text.replace("\"kind\": \"sphere\"", "\"kind\": \"surface\"");

@@ -121,7 +121,14 @@ pub enum PlanError {
     /// A strategy index out of range.
     #[error("no strategy {0}")]
     NoStrategy(usize),
+    /// Every operation id up to [`MAX_NEXT_OP_ID`] is used.
+    #[error("the plan has used every operation id (up to {MAX_NEXT_OP_ID})")]
+    IdsUsedUp,
 }
+
+/// The largest `next_op_id` a plan holds: ids stay exact in every JSON reader
+/// (2^53), and a plan file with more is refused when read.
+pub const MAX_NEXT_OP_ID: u64 = 1 << 53;
 
 impl Plan {
     /// A plan of `tools` in the trunk, in order; refused when they are more than a
@@ -296,11 +303,15 @@ impl Plan {
         if self.ops.len() >= MAX_OPS {
             return Err(PlanError::Full);
         }
+        let id = self.next_op_id;
+        let next_op_id = id
+            .checked_add(1)
+            .filter(|&n| n <= MAX_NEXT_OP_ID)
+            .ok_or(PlanError::IdsUsedUp)?;
         let tool = self.pending.take().ok_or(PlanError::NoPendingTool)?;
         let bit = 1u64 << self.ops.len();
         let strategy = self.active;
-        let id = self.next_op_id;
-        self.next_op_id += 1;
+        self.next_op_id = next_op_id;
         self.ops.push(PlanOp { id, tool, strategy });
         // A region split by the new operation keeps its look on both sides, in every
         // view where the operation is active.
@@ -861,6 +872,29 @@ mod tests {
         assert_eq!(
             Plan::from_tools(vec![sphere(1.0); MAX_OPS + 1]),
             Err(PlanError::Full)
+        );
+    }
+
+    #[test]
+    fn the_last_operation_id_is_refused_not_overflowed() {
+        for next in [MAX_NEXT_OP_ID, u64::MAX] {
+            let mut p = Plan {
+                next_op_id: next,
+                pending: Some(sphere(1.0)),
+                ..Plan::default()
+            };
+            assert_eq!(p.commit_pending(), Err(PlanError::IdsUsedUp));
+            assert!(p.ops.is_empty() && p.pending.is_some(), "nothing changed");
+        }
+        let mut p = Plan {
+            next_op_id: MAX_NEXT_OP_ID - 1,
+            pending: Some(sphere(1.0)),
+            ..Plan::default()
+        };
+        p.commit_pending().unwrap();
+        assert_eq!(
+            (p.ops[0].id, p.next_op_id),
+            (MAX_NEXT_OP_ID - 1, MAX_NEXT_OP_ID)
         );
     }
 
