@@ -213,8 +213,10 @@ impl FrameTarget for ReplayTarget<'_> {
                 }
                 let every = self.opts.every;
                 // The last frame is drawn once the client has settled (Final).
-                self.drawing =
-                    every > 0 && self.step % every == 0 && !last && self.renderer.is_some();
+                self.drawing = every > 0
+                    && self.step.is_multiple_of(every)
+                    && !last
+                    && self.renderer.is_some();
                 Ok(Tick::Frame {
                     t,
                     draw: self.drawing,

@@ -310,7 +310,7 @@ pub(crate) const BOX_SUB: usize = 128;
 
 /// Sub-chunk boxes per chunk.
 pub(crate) const SUBS: usize = VOLUME_CHUNK / BOX_SUB;
-const _: () = assert!(VOLUME_CHUNK % BOX_SUB == 0);
+const _: () = assert!(VOLUME_CHUNK.is_multiple_of(BOX_SUB));
 
 /// The compensated volume sum of each fixed chunk of [`VOLUME_CHUNK`] tet ids,
 /// in id order, and the bounding boxes of the chunk's vertices (of the whole

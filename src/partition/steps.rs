@@ -138,7 +138,8 @@ struct ChunkSides {
 /// has that sign.
 pub(super) fn assign_sides(p: &Partition, tool: &dyn Classifier, signs: &[i8]) -> Sides {
     const SUB: usize = region::VOLUME_CHUNK;
-    const _: () = assert!(crate::mesh::CHUNK % SUB == 0 && region::BOX_SUB % 64 == 0);
+    const _: () =
+        assert!(crate::mesh::CHUNK.is_multiple_of(SUB) && region::BOX_SUB.is_multiple_of(64));
     let n = p.mesh.tets.len();
     // Per volume chunk, the sign the tool gives each of its sub-chunks' boxes.
     let boxes: Vec<_> = p.volumes.boxes().take(n.div_ceil(SUB)).collect();

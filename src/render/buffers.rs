@@ -144,7 +144,7 @@ pub(crate) fn expand(
         what: what.to_owned(),
         detail,
     };
-    if mesh.indices.len() % 3 != 0 {
+    if !mesh.indices.len().is_multiple_of(3) {
         return Err(invalid(format!(
             "{} indices is not a multiple of 3",
             mesh.indices.len()

@@ -647,7 +647,7 @@ impl Xr {
         let dump = opts
             .dump
             .as_ref()
-            .filter(|(_, every)| *every > 0 && index % every == 0);
+            .filter(|(_, every)| *every > 0 && index.is_multiple_of(*every));
         if let Some(leave) = self.draw(
             client,
             out,

@@ -468,7 +468,7 @@ fn read_primitive(
     let tri = |a: u32, b: u32, c: u32| [a + base, b + base, c + base];
     match mode {
         Mode::Triangles => {
-            if idx.len() % 3 != 0 {
+            if !idx.len().is_multiple_of(3) {
                 return perr(
                     at,
                     format!(
@@ -560,11 +560,11 @@ pub(crate) fn write_glb(s: &TriSurface) -> Result<Vec<u8>, String> {
 /// with spaces and the BIN chunk with zeros to four bytes, as the format requires.
 pub(crate) fn glb_container(json: String, bin: Vec<u8>) -> Vec<u8> {
     let mut j = json.into_bytes();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin;
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();

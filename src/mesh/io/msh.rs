@@ -607,7 +607,7 @@ fn nodes41<S: Src>(s: &mut S, st: &mut State, progress: &Progress) -> PResult<()
                 s.dbl("a parametric node coordinate")?;
             }
             st.positions.push([x, y, z]);
-            if st.positions.len() % 65536 == 0 {
+            if st.positions.len().is_multiple_of(65536) {
                 progress.set(s.pos());
             }
         }
@@ -775,7 +775,7 @@ fn elements41<S: Src>(s: &mut S, st: &mut State, progress: &Progress) -> PResult
                 *v = lookup(st, nt, s.at(), tag)?;
             }
             st.elems.push(tag, t, mat, code);
-            if st.elems.len() % 65536 == 0 {
+            if st.elems.len().is_multiple_of(65536) {
                 progress.set(s.pos());
             }
         }

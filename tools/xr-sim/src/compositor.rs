@@ -182,7 +182,7 @@ unsafe fn check_projection(
 pub(crate) fn dump(s: &Session, frame: u64, views: &[SubmittedView]) {
     let config = &s.instance.config;
     let Some(dir) = &config.dump else { return };
-    if frame % config.dump_every != 0 {
+    if !frame.is_multiple_of(config.dump_every) {
         return;
     }
     for (eye, v) in views.iter().enumerate() {
