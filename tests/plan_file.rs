@@ -223,3 +223,110 @@ fn the_command_line_saves_opens_and_refuses_plans() {
     let (ok, text) = resect(&["partition", "--plan", "t.json"], &d);
     assert!(!ok && text.contains("t.json: line 12"), "{text}");
 }
+
+/// Journals `tools` as changes of the plan at `path`, as a session killed before
+/// saving leaves them.
+fn journal_unsaved(path: &Path, tools: &[Tool]) {
+    use resect::plan::journal;
+    let doc = journal::open(path, false).unwrap().doc;
+    let mut a = journal::Autosave::start(path, &doc, false).unwrap();
+    let mut h = doc.history.clone();
+    for t in tools {
+        h.edit(|p| {
+            p.pending = Some(t.clone());
+            p.commit_pending()
+        })
+        .unwrap();
+        a.record(&h).unwrap();
+    }
+}
+
+/// The number of operations of the plan at `path`.
+fn ops_in(path: &Path) -> usize {
+    file::read(path).unwrap().history.plan().ops.len()
+}
+
+#[test]
+fn save_plan_keeps_unsaved_changes_and_damaged_journals() {
+    let d = scratch("targets");
+    let phantom = ["partition", "--phantom-tets", "8000"];
+    let (ok, text) = resect(
+        &[
+            &phantom[..],
+            &["--op", "plane:0,0,0,0,0,1", "--save-plan", "k.json"],
+        ]
+        .concat(),
+        &d,
+    );
+    assert!(ok, "{text}");
+    let ball = |r: f64| Tool::Sphere {
+        center: [0.0; 3],
+        radius: r,
+    };
+    journal_unsaved(&d.join("k.json"), &[ball(5.0), ball(9.0)]);
+    let (plan, journal) = (
+        std::fs::read(d.join("k.json")).unwrap(),
+        std::fs::read(d.join("k.json.journal")).unwrap(),
+    );
+    // A new plan over it: refused, naming the file, the changes and the way back.
+    let again = [&phantom[..], &["--op", "sphere:1,1,1,4", "--save-plan"]].concat();
+    let (ok, text) = resect(&[&again[..], &["k.json"]].concat(), &d);
+    assert!(
+        !ok && text.contains("k.json: not written")
+            && text.contains("holds 2 change(s)")
+            && text.contains("--plan k.json"),
+        "{text}"
+    );
+    assert!(
+        !text.contains("partition hash"),
+        "refused before partitioning: {text}"
+    );
+    assert_eq!(std::fs::read(d.join("k.json")).unwrap(), plan);
+    assert_eq!(std::fs::read(d.join("k.json.journal")).unwrap(), journal);
+    // Opened and saved into itself: the changes are folded in.
+    let (ok, text) = resect(
+        &["partition", "--plan", "k.json", "--save-plan", "k.json"],
+        &d,
+    );
+    assert!(ok && text.contains("restored 2 change(s)"), "{text}");
+    assert_eq!(ops_in(&d.join("k.json")), 3);
+    assert!(!d.join("k.json.journal").exists());
+    // A plan that cannot be read is not written over.
+    std::fs::write(d.join("c.json"), "{\"format\": \"resect-plan\",").unwrap();
+    let (ok, text) = resect(&[&again[..], &["c.json"]].concat(), &d);
+    assert!(
+        !ok && text.contains("c.json: not written") && text.contains("cannot be read"),
+        "{text}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("c.json")).unwrap(),
+        "{\"format\": \"resect-plan\","
+    );
+    // A damaged journal opened with --force and written back is kept aside.
+    journal_unsaved(&d.join("k.json"), &[ball(3.0), ball(4.0)]);
+    let mut bad = std::fs::read(d.join("k.json.journal")).unwrap();
+    let n = bad.len();
+    bad[n - 30] ^= 0x02;
+    std::fs::write(d.join("k.json.journal"), &bad).unwrap();
+    let (ok, text) = resect(
+        &[
+            "partition",
+            "--plan",
+            "k.json",
+            "--force",
+            "--save-plan",
+            "k.json",
+        ],
+        &d,
+    );
+    assert!(
+        ok && text.contains("continuing from the last good state"),
+        "{text}"
+    );
+    assert!(!text.contains("left as they are"), "{text}");
+    assert_eq!(
+        std::fs::read(d.join("k.json.journal.damaged")).unwrap(),
+        bad
+    );
+    assert_eq!(ops_in(&d.join("k.json")), 4);
+}

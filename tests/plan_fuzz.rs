@@ -14,7 +14,8 @@ use resect::plan::journal::{self, Autosave};
 use resect::plan::{History, Plan, Visibility, MAX_OPS};
 
 /// A document with strategies, visibility and undo steps, and its journal of
-/// three changes (written by [`Autosave`]).
+/// four changes (written by [`Autosave`]): three edits, each line holding its new
+/// plan, and an undo, whose line holds plan keys only.
 fn seeds(dir: &Path) -> (Vec<u8>, Vec<u8>) {
     let path = dir.join("seed.plan.json");
     let doc = PlanDoc {
@@ -60,6 +61,10 @@ fn seeds(dir: &Path) -> (Vec<u8>, Vec<u8>) {
         .unwrap();
         a.record(&h).unwrap();
     }
+    // An undo: a line of plan keys only, naming plans of earlier lines and of the
+    // plan file.
+    assert!(h.undo());
+    a.record(&h).unwrap();
     let plan = file::to_text(&PlanDoc { history: h, ..doc });
     let journal = std::fs::read(journal::journal_path(&path)).unwrap();
     (plan.into_bytes(), journal)
@@ -190,7 +195,7 @@ proptest! {
             make(&mut journal_bytes, c);
         }
         let path = d.join("fuzzed-j.plan.json");
-        // The plan as saved before the three journaled changes.
+        // The plan as saved before the four journaled changes.
         let base = file::from_text(&path, std::str::from_utf8(&plan).unwrap()).unwrap();
         let empty = PlanDoc { history: History::new(Plan::default()), journal_seq: 0, ..base };
         file::write(&path, &empty).unwrap();
@@ -200,11 +205,11 @@ proptest! {
         match got {
             Ok(o) => {
                 sound(&o.doc);
-                prop_assert!(o.restored <= 3 + 3, "restored {}", o.restored);
+                prop_assert!(o.restored <= 4 + 4, "restored {}", o.restored);
             }
             Err(PlanFileError::Journal { byte, line, last_good, .. }) => {
                 prop_assert!((byte as usize) < journal_bytes.len());
-                prop_assert!(line >= 1 && last_good <= 3);
+                prop_assert!(line >= 1 && last_good <= 4);
                 // With --force the last good state opens.
                 let o = journal::open(&path, true).unwrap();
                 prop_assert_eq!(o.doc.journal_seq, last_good);

@@ -924,6 +924,10 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         bail!("--tumour and --vessels are stored in the plan: give --save-plan FILE (resect report takes them too)");
     }
     let loaded = a.plan.open()?;
+    let opened = loaded.as_ref().map(|l| l.path.as_path());
+    if let Some(target) = &a.plan.save_plan {
+        resect::plan::journal::check_target(target, opened)?;
+    }
     let history = partition_history(loaded.as_ref(), extra)?;
     let tools = history.plan().tools();
     let write_options = match &a.out {
@@ -1021,7 +1025,11 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     let hash = resect::plan::hash::partition_hash(&part);
     say!("partition hash {hash}");
     if let Some((path, doc)) = &plan_doc {
-        resect::plan::journal::write_new(path, doc)?;
+        // A damaged journal (--force) is the opened file's own.
+        let damaged = loaded
+            .as_ref()
+            .is_some_and(|l| l.opened.damaged && resect::plan::journal::same_file(&l.path, path));
+        resect::plan::journal::write_new(path, doc, damaged)?;
         say!("wrote the plan {}", path.display());
     }
     if let Some(out) = &a.out {

@@ -171,8 +171,9 @@ pub fn start_autosave(
     info: &MeshInfo,
 ) -> Result<()> {
     let doc = document(loaded, info, client.history().clone());
+    journal::check_target(target, loaded.map(|l| l.path.as_path()))?;
     // A damaged journal is the opened file's own; a new target has none of ours.
-    let damaged = loaded.is_some_and(|l| l.opened.damaged && l.path == target);
+    let damaged = loaded.is_some_and(|l| l.opened.damaged && journal::same_file(&l.path, target));
     let a = journal::Autosave::start(target, &doc, damaged)?;
     say!(
         "autosaving the plan to {} (every change journaled to {})",

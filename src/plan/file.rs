@@ -90,7 +90,7 @@ pub enum PlanFileError {
         mesh_hash: String,
     },
     /// A journal line that is complete but damaged, or out of sequence.
-    #[error("{path}: line {line} (byte {byte}): {what}; the plan file and the journal are left as they are (the last good state is change {last_good}); move the journal aside, or open with --force to continue from the last good state")]
+    #[error("{path}: line {line} (byte {byte}): {what}; the plan file and the journal are left as they are (the last good state is change {last_good}); move the journal aside, or open with --force to continue from the last good state (the journal is then kept aside as .damaged when the plan is written)")]
     Journal {
         /// The journal.
         path: PathBuf,
@@ -102,6 +102,22 @@ pub enum PlanFileError {
         what: String,
         /// Number of the last change that was read intact.
         last_good: u64,
+    },
+    /// A plan is not written over one whose content writing would destroy.
+    #[error("{path}: not written: {what}")]
+    Target {
+        /// The plan file that would be written.
+        path: PathBuf,
+        /// What is there and how to keep or recover it.
+        what: String,
+    },
+    /// Another session holds the plan's journal.
+    #[error("{path}: another resect has this plan open (its journal {journal} is locked); close that session first, or give another file")]
+    InUse {
+        /// The plan file.
+        path: PathBuf,
+        /// Its journal.
+        journal: PathBuf,
     },
 }
 
@@ -484,7 +500,7 @@ fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<Col
     Ok(colors)
 }
 
-/// The history's steps as written (in journals and plan files).
+/// The history's steps as a plan file holds them.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct StepsOnDisk {
@@ -640,10 +656,7 @@ pub fn read(path: &Path) -> Result<PlanDoc, PlanFileError> {
 /// rename over `path`, fsync of the folder. On error the old file is untouched and
 /// the temporary file is removed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlanFileError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let dir = folder_of(path);
     let name = path
         .file_name()
         .ok_or_else(|| PlanFileError::Invalid {
@@ -667,6 +680,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlanFileError> {
         return Err(PlanFileError::io(path, e));
     }
     sync_dir(&dir).map_err(|e| PlanFileError::io(&dir, e))
+}
+
+/// The folder holding `path`: its parent, or `.` for a bare file name.
+pub(crate) fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
 }
 
 /// fsync of a folder, so a rename or a new file in it is durable.
