@@ -203,8 +203,43 @@ fn the_command_line_saves_opens_and_refuses_plans() {
     );
     let plan_hash = file::read(&d.join("p.json")).unwrap().header.mesh.hash;
     assert!(text.contains(&plan_hash), "{text}");
-    let (ok, text) = resect(&["partition", "m.msh", "--plan", "p.json", "--force"], &d);
+    let (ok, text) = resect(
+        &[
+            "partition",
+            "m.msh",
+            "--plan",
+            "p.json",
+            "--force",
+            "--report",
+            "r.json",
+        ],
+        &d,
+    );
     assert!(ok, "{text}");
+    let warning = text
+        .lines()
+        .find(|l| l.contains("anyway (--force)"))
+        .unwrap_or_else(|| panic!("no warning of the forced mesh in {text}"));
+    assert!(
+        warning.contains(&plan_hash) && warning.contains("m.msh") && warning.contains("fnv1a64:"),
+        "{warning}"
+    );
+    assert_eq!(warning.matches("fnv1a64:").count(), 2, "{warning}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).unwrap()).unwrap();
+    let forced = &report["mesh_forced"];
+    assert_eq!(forced["plan_mesh_hash"], plan_hash.as_str(), "{report}");
+    assert!(
+        forced["mesh_hash"].as_str().is_some_and(|h| h != plan_hash),
+        "{report}"
+    );
+    let (ok, text) = resect(&["partition", "--plan", "p.json", "--report", "r.json"], &d);
+    assert!(ok && !text.contains("--force"), "{text}");
+    let report = std::fs::read_to_string(d.join("r.json")).unwrap();
+    assert!(
+        !report.contains("mesh_forced"),
+        "only when forced: {report}"
+    );
     // A newer version: refused naming both versions.
     let newer = std::fs::read_to_string(d.join("p.json"))
         .unwrap()

@@ -939,9 +939,10 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     };
     let t0 = Instant::now();
     let (spec, mesh) = partition_mesh(&a, loaded.as_ref())?;
-    if let Some(l) = &loaded {
-        l.check_mesh(&spec, &mesh, a.plan.force)?;
-    }
+    let mesh_forced = match &loaded {
+        Some(l) => l.check_mesh(&spec, &mesh, a.plan.force)?,
+        None => None,
+    };
     let plan_doc = match &a.plan.save_plan {
         Some(p) => {
             let info = plan_args::MeshInfo::of(&spec, &mesh);
@@ -1051,6 +1052,9 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     if let Some(r) = &a.report {
         let mut rep = partition::report::build(&part, input, &timings);
         rep["partition_hash"] = hash.clone().into();
+        if let Some(forced) = mesh_forced {
+            rep["mesh_forced"] = forced;
+        }
         std::fs::write(r, serde_json::to_string_pretty(&rep)?)
             .with_context(|| r.display().to_string())?;
         say!("wrote {}", r.display());

@@ -66,10 +66,33 @@ impl Loaded {
 
     /// Refuses the plan when `mesh` (read from `spec`) is not the one it was made
     /// on, unless `force`.
-    pub fn check_mesh(&self, spec: &str, mesh: &TetMesh, force: bool) -> Result<()> {
+    /// A plan forced onto another mesh is used with a warning naming both hashes,
+    /// and returned as what a report records of it.
+    pub fn check_mesh(
+        &self,
+        spec: &str,
+        mesh: &TetMesh,
+        force: bool,
+    ) -> Result<Option<serde_json::Value>> {
         let hash = resect::plan::hash::mesh_hash(mesh);
         self.opened.doc.check_mesh(&self.path, spec, &hash, force)?;
-        Ok(())
+        let made_on = &self.opened.doc.header.mesh;
+        if made_on.hash == hash {
+            return Ok(None);
+        }
+        tracing::warn!(
+            "{}: the plan was made on mesh {} ({}), used on {spec} with content hash {hash} anyway (--force)",
+            self.path.display(),
+            made_on.path,
+            made_on.hash
+        );
+        Ok(Some(serde_json::json!({
+            "plan": self.path.display().to_string(),
+            "plan_mesh": made_on.path,
+            "plan_mesh_hash": made_on.hash,
+            "mesh": spec,
+            "mesh_hash": hash,
+        })))
     }
 }
 
