@@ -500,7 +500,8 @@ fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<Col
     Ok(colors)
 }
 
-/// The history's steps as a plan file holds them.
+/// The history's steps as a plan file holds them (and the lines of the first
+/// journal format).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct StepsOnDisk {

@@ -30,7 +30,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::file::{self, PlanDoc, PlanFileError, PlanHeader, PlanOnDisk};
+use super::file::{self, PlanDoc, PlanFileError, PlanHeader, PlanOnDisk, StepsOnDisk};
 use super::hash::Fnv64;
 use super::{History, Plan};
 
@@ -63,7 +63,17 @@ struct LineOnDisk {
     seq: u64,
     #[serde(default)]
     plans: BTreeMap<String, PlanOnDisk>,
-    steps: StepKeys,
+    steps: StepsLine,
+}
+
+/// A line's steps: plan keys, or whole plans in the lines of the first journal
+/// format (written before plans were keyed), read so that their changes are
+/// restored too.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum StepsLine {
+    Keys(StepKeys),
+    Whole(Box<StepsOnDisk>),
 }
 
 /// A history's steps as plan keys.
@@ -231,7 +241,11 @@ fn read_line(
             l.seq, doc.journal_seq
         ));
     }
-    Ok(Some((l.seq, history_of(&l.steps, plans)?)))
+    let history = match l.steps {
+        StepsLine::Keys(keys) => history_of(&keys, plans)?,
+        StepsLine::Whole(whole) => whole.into_history()?,
+    };
+    Ok(Some((l.seq, history)))
 }
 
 /// The history `steps` names, its keys resolved in `plans`.
@@ -943,5 +957,25 @@ mod tests {
             file::folder_of(&journal_path(Path::new("k.json"))),
             PathBuf::from(".")
         );
+    }
+
+    #[test]
+    fn lines_of_the_first_format_are_restored() {
+        let (path, doc, a, mut h) = started("first-format", "f.plan.json");
+        drop(a);
+        add_sphere(&mut h, 4.0);
+        // As the first journal format wrote a change: the whole history.
+        let steps = serde_json::to_string(&StepsOnDisk::of(&h)).unwrap();
+        let json = format!(
+            "{{\"doc\":\"{}\",\"seq\":1,\"steps\":{steps}}}",
+            doc.header.id
+        );
+        std::fs::write(
+            journal_path(&path),
+            format!("{:016x} {json}\n", key_of_json(&json)),
+        )
+        .unwrap();
+        let o = open(&path, false).unwrap();
+        assert_eq!((o.restored, o.doc.history.steps()), (1, h.steps()));
     }
 }
