@@ -148,19 +148,19 @@ pub fn open(path: &Path, force: bool) -> Result<Opened, PlanFileError> {
                 opened.restored += 1;
             }
             Err(what) => {
-                let err = PlanFileError::Journal {
-                    path: jpath.clone(),
-                    line,
-                    byte: pos as u64,
-                    what,
-                    last_good: doc.journal_seq,
-                };
                 if !force {
-                    return Err(err);
+                    return Err(PlanFileError::Journal {
+                        path: jpath.clone(),
+                        line,
+                        byte: pos as u64,
+                        what,
+                        last_good: doc.journal_seq,
+                    });
                 }
+                let at = format!("{}: line {line} (byte {pos})", jpath.display());
                 opened
                     .notes
-                    .push(forced_note(&jpath, line, pos, &err, doc.journal_seq));
+                    .push(forced_note(&at, &what, doc.journal_seq, &jpath));
                 opened.damaged = true;
                 break;
             }
@@ -182,16 +182,12 @@ pub fn open(path: &Path, force: bool) -> Result<Opened, PlanFileError> {
     Ok(opened)
 }
 
-/// What `--force` does past a damaged line, for the user.
-fn forced_note(jpath: &Path, line: usize, pos: usize, err: &PlanFileError, good: u64) -> String {
-    let what = match err {
-        PlanFileError::Journal { what, .. } => what.as_str(),
-        _ => "damaged",
-    };
+/// What `--force` does past the damaged line `at` of the journal `jpath`, for the
+/// user.
+fn forced_note(at: &str, what: &str, good: u64, jpath: &Path) -> String {
     format!(
-        "{}: line {line} (byte {pos}): {what}; continuing from the last good state, change {good} (--force): \
+        "{at}: {what}; continuing from the last good state, change {good} (--force): \
          the journal stays as it is until the plan is written, then it is kept as {}",
-        jpath.display(),
         damaged_path(jpath, 0).display()
     )
 }
