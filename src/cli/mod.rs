@@ -979,6 +979,10 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
         bail!("--hide and --ghost are stored in the plan: give --save-plan FILE");
     }
     let loaded = a.plan.open()?;
+    let opened = loaded.as_ref().map(|l| l.path.as_path());
+    if let Some(target) = &a.plan.save_plan {
+        resect::plan::journal::check_target(target, opened)?;
+    }
     let history = partition_history(loaded.as_ref(), extra)?;
     let tools = history.plan().tools();
     let write_options = match &a.out {
@@ -990,9 +994,10 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     };
     let t0 = Instant::now();
     let (spec, mesh) = partition_mesh(&a, loaded.as_ref())?;
-    if let Some(l) = &loaded {
-        l.check_mesh(&spec, &mesh, a.plan.force)?;
-    }
+    let mesh_forced = match &loaded {
+        Some(l) => l.check_mesh(&spec, &mesh, a.plan.force)?,
+        None => None,
+    };
     let mut plan_doc = match &a.plan.save_plan {
         Some(p) => {
             let info = plan_args::MeshInfo::of(&spec, &mesh);
@@ -1080,7 +1085,11 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     let hash = resect::plan::hash::partition_hash(&part);
     say!("partition hash {hash}");
     if let Some((path, doc)) = &plan_doc {
-        resect::plan::journal::write_new(path, doc)?;
+        // A damaged journal (--force) is the opened file's own.
+        let damaged = loaded
+            .as_ref()
+            .is_some_and(|l| l.opened.damaged && resect::plan::journal::same_file(&l.path, path));
+        resect::plan::journal::write_new(path, doc, damaged)?;
         say!("wrote the plan {}", path.display());
     }
     if let Some(out) = &a.out {
@@ -1102,6 +1111,9 @@ fn partition_cmd(a: PartitionArgs) -> Result<ExitCode> {
     if let Some(r) = &a.report {
         let mut rep = partition::report::build(&part, input, &timings);
         rep["partition_hash"] = hash.clone().into();
+        if let Some(forced) = mesh_forced {
+            rep["mesh_forced"] = forced;
+        }
         std::fs::write(r, serde_json::to_string_pretty(&rep)?)
             .with_context(|| r.display().to_string())?;
         say!("wrote {}", r.display());

@@ -66,7 +66,14 @@ impl Loaded {
 
     /// Refuses the plan when `mesh` (read from `spec`) is not the one it was made
     /// on, unless `force`.
-    pub fn check_mesh(&self, spec: &str, mesh: &TetMesh, force: bool) -> Result<()> {
+    /// A plan forced onto another mesh is used with a warning naming both hashes,
+    /// and returned as what a report records of it.
+    pub fn check_mesh(
+        &self,
+        spec: &str,
+        mesh: &TetMesh,
+        force: bool,
+    ) -> Result<Option<serde_json::Value>> {
         let hash = resect::plan::hash::mesh_hash(mesh);
         let recorded = &self.opened.doc.header.mesh.hash;
         if !force && spec == self.mesh_spec() && *recorded != hash {
@@ -77,7 +84,23 @@ impl Loaded {
             );
         }
         self.opened.doc.check_mesh(&self.path, spec, &hash, force)?;
-        Ok(())
+        let made_on = &self.opened.doc.header.mesh;
+        if made_on.hash == hash {
+            return Ok(None);
+        }
+        tracing::warn!(
+            "{}: the plan was made on mesh {} ({}), used on {spec} with content hash {hash} anyway (--force)",
+            self.path.display(),
+            made_on.path,
+            made_on.hash
+        );
+        Ok(Some(serde_json::json!({
+            "plan": self.path.display().to_string(),
+            "plan_mesh": made_on.path,
+            "plan_mesh_hash": made_on.hash,
+            "mesh": spec,
+            "mesh_hash": hash,
+        })))
     }
 }
 
@@ -184,8 +207,9 @@ pub fn start_autosave(
     info: &MeshInfo,
 ) -> Result<()> {
     let doc = document(loaded, info, client.history().clone());
+    journal::check_target(target, loaded.map(|l| l.path.as_path()))?;
     // A damaged journal is the opened file's own; a new target has none of ours.
-    let damaged = loaded.is_some_and(|l| l.opened.damaged && l.path == target);
+    let damaged = loaded.is_some_and(|l| l.opened.damaged && journal::same_file(&l.path, target));
     let a = journal::Autosave::start(target, &doc, damaged)?;
     say!(
         "autosaving the plan to {} (every change journaled to {})",

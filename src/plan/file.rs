@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::colors::Rgb;
-use super::{ColorEntry, History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_OPS};
+use super::{
+    ColorEntry, History, Plan, PlanOp, Strategy, Visibility, VisibilityEntry, MAX_NEXT_OP_ID,
+    MAX_OPS,
+};
 use crate::partition::tool::Tool;
 
 /// The `format` field of every plan file.
@@ -87,7 +90,7 @@ pub enum PlanFileError {
         mesh_hash: String,
     },
     /// A journal line that is complete but damaged, or out of sequence.
-    #[error("{path}: line {line} (byte {byte}): {what}; the plan file and the journal are left as they are (the last good state is change {last_good}); move the journal aside, or open with --force to continue from the last good state")]
+    #[error("{path}: line {line} (byte {byte}): {what}; the plan file and the journal are left as they are (the last good state is change {last_good}); move the journal aside, or open with --force to continue from the last good state (the journal is then kept aside as .damaged when the plan is written)")]
     Journal {
         /// The journal.
         path: PathBuf,
@@ -99,6 +102,22 @@ pub enum PlanFileError {
         what: String,
         /// Number of the last change that was read intact.
         last_good: u64,
+    },
+    /// A plan is not written over one whose content writing would destroy.
+    #[error("{path}: not written: {what}")]
+    Target {
+        /// The plan file that would be written.
+        path: PathBuf,
+        /// What is there and how to keep or recover it.
+        what: String,
+    },
+    /// Another session holds the plan's journal.
+    #[error("{path}: another resect has this plan open (its journal {journal} is locked); close that session first, or give another file")]
+    InUse {
+        /// The plan file.
+        path: PathBuf,
+        /// Its journal.
+        journal: PathBuf,
     },
 }
 
@@ -388,17 +407,22 @@ impl PlanOnDisk {
                 self.ops.len()
             ));
         }
+        if self.next_op_id > MAX_NEXT_OP_ID {
+            return Err(format!(
+                "{at}.next_op_id: {} is above the largest id a plan uses, {MAX_NEXT_OP_ID}",
+                self.next_op_id
+            ));
+        }
         let strategies = self.strategies.len();
-        let strategy_ok = |s: Option<usize>| s.is_none_or(|s| s < strategies);
         let mut ops: Vec<PlanOp> = Vec::with_capacity(self.ops.len());
         for (k, o) in self.ops.into_iter().enumerate() {
             o.tool
                 .check()
                 .map_err(|e| format!("{at}.ops[{k}] (id {}): {e}", o.id))?;
-            if !strategy_ok(o.strategy) {
+            if let Some(s) = o.strategy.filter(|&s| s >= strategies) {
                 return Err(format!(
-                    "{at}.ops[{k}] (id {}): strategy {:?} does not exist ({} strategies)",
-                    o.id, o.strategy, strategies
+                    "{at}.ops[{k}] (id {}): strategy {s} does not exist ({strategies} strategies)",
+                    o.id
                 ));
             }
             if o.id >= self.next_op_id || ops.iter().any(|p| p.id == o.id) {
@@ -416,11 +440,8 @@ impl PlanOnDisk {
         if let Some(t) = &self.pending {
             t.check().map_err(|e| format!("{at}.pending: {e}"))?;
         }
-        if !strategy_ok(self.active) {
-            return Err(format!(
-                "{at}.active: strategy {:?} does not exist",
-                self.active
-            ));
+        if let Some(s) = self.active.filter(|&s| s >= strategies) {
+            return Err(format!("{at}.active: strategy {s} does not exist"));
         }
         let mut plan = Plan {
             ops,
@@ -433,11 +454,8 @@ impl PlanOnDisk {
         };
         let mut visibility = Vec::with_capacity(self.visibility.len());
         for (k, e) in self.visibility.into_iter().enumerate() {
-            if !strategy_ok(e.strategy) {
-                return Err(format!(
-                    "{at}.visibility[{k}]: strategy {:?} does not exist",
-                    e.strategy
-                ));
+            if let Some(s) = e.strategy.filter(|&s| s >= strategies) {
+                return Err(format!("{at}.visibility[{k}]: strategy {s} does not exist"));
             }
             let key = plan
                 .key_of_region_id(e.strategy, &e.region)
@@ -461,11 +479,8 @@ fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<Col
     let strategies = plan.strategies.len();
     let mut colors: Vec<ColorEntry> = Vec::with_capacity(on_disk.len());
     for (k, e) in on_disk.into_iter().enumerate() {
-        if e.strategy.is_some_and(|s| s >= strategies) {
-            return Err(format!(
-                "{at}.colors[{k}]: strategy {:?} does not exist",
-                e.strategy
-            ));
+        if let Some(s) = e.strategy.filter(|&s| s >= strategies) {
+            return Err(format!("{at}.colors[{k}]: strategy {s} does not exist"));
         }
         let key = plan
             .key_of_region_id(e.strategy, &e.region)
@@ -489,7 +504,8 @@ fn colors_of(plan: &Plan, on_disk: Vec<ColorOnDisk>, at: &str) -> Result<Vec<Col
     Ok(colors)
 }
 
-/// The history's steps as written (in journals and plan files).
+/// The history's steps as a plan file holds them (and the lines of the first
+/// journal format).
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct StepsOnDisk {
@@ -645,10 +661,7 @@ pub fn read(path: &Path) -> Result<PlanDoc, PlanFileError> {
 /// rename over `path`, fsync of the folder. On error the old file is untouched and
 /// the temporary file is removed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlanFileError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let dir = folder_of(path);
     let name = path
         .file_name()
         .ok_or_else(|| PlanFileError::Invalid {
@@ -672,6 +685,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PlanFileError> {
         return Err(PlanFileError::io(path, e));
     }
     sync_dir(&dir).map_err(|e| PlanFileError::io(&dir, e))
+}
+
+/// The folder holding `path`: its parent, or `.` for a bare file name.
+pub(crate) fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
 }
 
 /// fsync of a folder, so a rename or a new file in it is durable.
@@ -824,6 +845,25 @@ mod tests {
             .to_string();
         assert!(
             e.contains("plan.ops[0] (id 0)") && e.contains("radius"),
+            "{e}"
+        );
+        let max_id = text.replace(
+            "\"next_op_id\": 2",
+            &format!("\"next_op_id\": {}", u64::MAX),
+        );
+        let e = from_text(Path::new("p.json"), &max_id)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("plan.next_op_id") && e.contains(&u64::MAX.to_string()),
+            "{e}"
+        );
+        let no_strategy = text.replacen("\"strategy\": 0", "\"strategy\": 3", 1);
+        let e = from_text(Path::new("p.json"), &no_strategy)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("plan.ops[1] (id 1): strategy 3 does not exist (1 strategies)"),
             "{e}"
         );
         let unknown_tool = text.replace("\"kind\": \"sphere\"", "\"kind\": \"surface\"");
