@@ -442,3 +442,68 @@ fn a_replay_reports_the_figures_of_its_plans_anatomy_files() {
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("--tumour: nope.stl"), "{text}");
 }
+
+/// A tumour given as a file colours the client's cut as a tumour material does: a
+/// box without tumour tets, cut through a ball tumour file, its far side hidden.
+#[test]
+fn a_tumour_file_colours_the_cut() {
+    use resect::app::cut_colors::{CUT_FAR_COLOR, CUT_NEAR_COLOR};
+    let mesh = resect::mesh::grid::box_mesh([16, 16, 16], [0.0; 3], [40.0; 3]);
+    let base = Partition::new(mesh, Tolerances::default()).unwrap();
+    let mut plan = Plan::from_tools(vec![Tool::Plane {
+        point: [0.0, 0.0, 16.0],
+        normal: [0.0, 0.0, 1.0],
+    }])
+    .unwrap();
+    plan.set_visibility(1, Visibility::Hidden);
+    let options = ClientOptions {
+        jobs: JobOptions {
+            threads: Some(1),
+            fault: None,
+        },
+        ..ClientOptions::default()
+    };
+    let mut client = Client::with_plan(base, plan, options);
+    let mut t = 0.0;
+    let cut_colours = |out: &FrameOut, c: [f32; 4]| {
+        let ids: Vec<u32> = out
+            .scene
+            .styles
+            .iter()
+            .filter(|s| s.color == c)
+            .map(|s| s.id)
+            .collect();
+        out.scene
+            .organ
+            .tri_region
+            .iter()
+            .filter(|r| ids.contains(r))
+            .count()
+    };
+    frames_until(&mut client, &mut t, |c| {
+        c.snapshot().partition.ops.len() == 1
+    });
+    let plain = frame(&mut client, &mut t, &[]);
+    assert_eq!(
+        cut_colours(&plain, CUT_NEAR_COLOR),
+        0,
+        "no tumour, no bands"
+    );
+    let ball = resect::geom::TriSurface::geodesic_sphere([20.0, 20.0, 14.0], 6.0, 8);
+    client.set_anatomy(FigureAnatomy {
+        tumour_files: vec![resect::jobs::figures::NamedSurface {
+            name: "ball.stl".into(),
+            surface: ball,
+        }],
+        ..FigureAnatomy::default()
+    });
+    let out = frame(&mut client, &mut t, &[]);
+    let (near, far) = (
+        cut_colours(&out, CUT_NEAR_COLOR),
+        cut_colours(&out, CUT_FAR_COLOR),
+    );
+    assert!(
+        near > 10 && far > 10,
+        "near {near}, far {far} cut triangles"
+    );
+}
