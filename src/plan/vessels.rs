@@ -241,6 +241,21 @@ fn fan_area(centre: P3, segs: &[Segment]) -> f64 {
         .sum()
 }
 
+/// `segments` without points and without repeats (within `eps`, either direction):
+/// a vessel edge lying in the cut, or a vessel vertex on it, is met by every
+/// triangle around it, and counted once it keeps the loop's length and area right.
+fn distinct(segments: Vec<Segment>, eps: f64) -> Vec<Segment> {
+    let key = |p: P3| -> [i64; 3] { p.map(|x| (x / eps).round() as i64) };
+    let mut seen = std::collections::HashSet::new();
+    segments
+        .into_iter()
+        .filter(|s| {
+            let (a, b) = (key(s[0]), key(s[1]));
+            a != b && seen.insert(if a < b { (a, b) } else { (b, a) })
+        })
+        .collect()
+}
+
 /// Where the cut surface `cut` crosses the vessel surface `vessel` (named `name`):
 /// one crossing per loop, in the order of their first segment.
 pub fn crossings(cut: &[[P3; 3]], name: &str, vessel: &TriSurface) -> Vec<VesselCrossing> {
@@ -261,6 +276,7 @@ pub fn crossings(cut: &[[P3; 3]], name: &str, vessel: &TriSurface) -> Vec<Vessel
         })
         .collect();
     let eps = 1e-7 * bins.bounds.union(&vessel.bounds()).diagonal();
+    let segments = distinct(segments, eps);
     loops(&segments, eps)
         .into_iter()
         .map(|g| {
@@ -268,4 +284,27 @@ pub fn crossings(cut: &[[P3; 3]], name: &str, vessel: &TriSurface) -> Vec<Vessel
             crossing_figures(name, &segs)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ball_centred_on_the_cut_is_one_round_crossing_of_its_radius() {
+        // The plane x = 0 holds vertices and edges of the geodesic sphere: every
+        // triangle around them meets it, the loop must still be the circle.
+        let s = TriSurface::geodesic_sphere([0.0, 0.0, 0.0], 3.0, 6);
+        let cut = [
+            [[0.0, -10.0, -10.0], [0.0, 10.0, -10.0], [0.0, 10.0, 10.0]],
+            [[0.0, -10.0, -10.0], [0.0, 10.0, 10.0], [0.0, -10.0, 10.0]],
+        ];
+        let c = crossings(&cut, "ball", &s);
+        assert_eq!(c.len(), 1, "{c:?}");
+        let c = &c[0];
+        assert!(!c.branching, "{c:?}");
+        assert!(c.radius_mm > 2.8 && c.radius_mm <= 3.0, "{c:?}");
+        let circle = 2.0 * std::f64::consts::PI * 3.0;
+        assert!(c.loop_mm > 0.97 * circle && c.loop_mm <= circle, "{c:?}");
+    }
 }
