@@ -1,6 +1,6 @@
 //! The repository stands alone: no tracked file reaches into the team's sibling
 //! folder of shared data and tools, so a clone on its own builds, tests and runs.
-//! Only the benchmark docs may name it, as where the optional large meshes live.
+//! Only the benchmark records may name it, as where the measured meshes were read.
 
 use std::path::Path;
 use std::process::Command;
@@ -10,10 +10,10 @@ fn needle() -> String {
     ["..", "shared"].join("/")
 }
 
-/// The benchmark docs: `docs/benchmarks.md` and the JSON records it cites, which
+/// The benchmark records `docs/benchmarks.md` cites (`docs/bench-*.json`), which
 /// keep the paths the measured meshes were read from.
 fn is_benchmark_doc(path: &str) -> bool {
-    path == "docs/benchmarks.md" || (path.starts_with("docs/bench-") && path.ends_with(".json"))
+    path.starts_with("docs/bench-") && path.ends_with(".json")
 }
 
 fn tracked_files(root: &Path) -> Vec<String> {
@@ -46,7 +46,7 @@ fn names_needle(root: &Path, path: &str, needle: &[u8]) -> bool {
 }
 
 #[test]
-fn no_tracked_file_but_the_benchmark_docs_names_the_shared_folder() {
+fn no_tracked_file_but_the_benchmark_records_names_the_shared_folder() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let needle = needle();
     let files = tracked_files(root);
@@ -59,6 +59,10 @@ fn no_tracked_file_but_the_benchmark_docs_names_the_shared_folder() {
         offenders.is_empty(),
         "these tracked files name {needle}, so a clone without it would break: {offenders:?}"
     );
-    // The search finds what it looks for: the benchmark docs do name it.
-    assert!(names_needle(root, "docs/benchmarks.md", needle.as_bytes()));
+    // The search finds what it looks for: the oldest benchmark record names it.
+    assert!(names_needle(
+        root,
+        "docs/bench-2026-12-14.json",
+        needle.as_bytes()
+    ));
 }
