@@ -118,24 +118,24 @@ impl Bins {
 /// Whether points lie inside the closed tumour surfaces: the parity of a ray's
 /// crossings, the majority of three rays in directions no mesh is aligned with
 /// (a ray that grazes an edge is outvoted).
-struct Inside {
-    tris: Vec<[P3; 3]>,
+struct Inside<'a> {
+    tris: &'a [[P3; 3]],
     bvh: crate::geom::bvh::Bvh,
     bounds: crate::geom::Aabb,
 }
 
-impl Inside {
+impl<'a> Inside<'a> {
     const RAYS: [P3; 3] = [
         [0.267_261, 0.534_522, 0.801_784],
         [-0.639_602, 0.426_401, 0.639_602],
         [0.408_248, -0.816_497, 0.408_248],
     ];
 
-    fn new(tris: &[[P3; 3]]) -> Inside {
+    fn new(tris: &'a [[P3; 3]]) -> Inside<'a> {
         let bvh = crate::geom::bvh::Bvh::build(tris);
         Inside {
             bounds: bvh.bounds(),
-            tris: tris.to_vec(),
+            tris,
             bvh,
         }
     }

@@ -113,11 +113,7 @@ fn render_views(
 /// towards white by `lighten` in [0, 1].
 fn srgb(c: [f32; 4], lighten: f32) -> RGBColor {
     let to = |x: f32| {
-        let s = if x <= 0.003_130_8 {
-            12.92 * x
-        } else {
-            1.055 * x.powf(1.0 / 2.4) - 0.055
-        };
+        let s = resect::plan::colors::srgb_of_linear(x);
         ((s + (1.0 - s) * lighten).clamp(0.0, 1.0) * 255.0).round() as u8
     };
     RGBColor(to(c[0]), to(c[1]), to(c[2]))

@@ -60,16 +60,18 @@ impl Rgb {
 
     /// The sRGB bytes of a linear colour (alpha ignored).
     pub fn of_linear(c: [f32; 4]) -> Rgb {
-        let e = |x: f32| {
-            let x = x.clamp(0.0, 1.0);
-            let s = if x <= 0.003_130_8 {
-                12.92 * x
-            } else {
-                1.055 * x.powf(1.0 / 2.4) - 0.055
-            };
-            (s * 255.0).round() as u8
-        };
+        let e = |x: f32| (srgb_of_linear(x) * 255.0).round() as u8;
         Rgb([e(c[0]), e(c[1]), e(c[2])])
+    }
+}
+
+/// The sRGB encoding (0..1) of a linear channel value (clamped to 0..1).
+pub fn srgb_of_linear(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
     }
 }
 
